@@ -1,0 +1,57 @@
+"""The ``predinav`` command line: a thin layer over the library, one module per command.
+
+Each module in ``predinav.commands`` defines ``register(subparsers)``; it imports nothing heavy at
+top level so that ``--help`` stays fast. Known errors (PredinavError) become one line and exit 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from predinav import __version__
+from predinav.errors import PredinavError
+
+# The command modules, in the order ``predinav --help`` lists them.
+COMMAND_MODULES: tuple[str, ...] = (
+    "predinav.commands.scenarios",
+    "predinav.commands.render",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The top-level parser with every command registered."""
+    parser = argparse.ArgumentParser(
+        prog="predinav",
+        description=(
+            "Predictive bio-inspired visual navigation (Gay et al., Information 2021): "
+            "a block-world simulator, the place/grid/head-direction cell model, its experiments."
+        ),
+    )
+    parser.add_argument("--version", action="version", version=f"predinav {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        importlib.import_module(name).register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the console script; returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except PredinavError as exc:
+        print(f"predinav: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("predinav: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

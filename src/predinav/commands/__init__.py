@@ -1,0 +1,1 @@
+"""The command modules of the CLI: each defines register(subparsers)."""

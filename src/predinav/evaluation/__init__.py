@@ -1,0 +1,1 @@
+"""Evaluation against ground truth: global estimates, errors, ATE / RPE, TUM trajectory files."""

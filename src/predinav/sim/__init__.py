@@ -1,0 +1,1 @@
+"""The block-world simulator of Sec. 5.1: scenarios, world, agent motion, ray casting. Never imports the model."""
