@@ -1,1 +1,4 @@
-"""The navigation model of Sec. 3-4: head direction, place and grid cells, the navigation graph. Never imports the simulator."""
+"""The navigation model of Sec. 3-4: head direction, place and grid cells, the graph.
+
+It never imports the simulator: contexts are its only input.
+"""

@@ -1,9 +1,10 @@
 """The two similarity kernels of the model, as plain references that read like the paper.
 
-- Eq. 4 (place cells): P = sum over pairs (e_i in C_H, e_j in C_P) of id(e_i, e_j) * f1(d(e_i, e_j)),
+- Eq. 4 (place cells): P = sum over pairs (e_i in C_H, e_j in C_P) of id(e_i, e_j) * f1(d),
   with id = +1 for the same type and -1 otherwise, f1(x) = max(0, 1 - x / alpha).
 - Eq. 5 (grid cells), evaluated for every head direction H and grid cell g as in Eq. 2:
-  G[H, g] = sum over same-type pairs of f2(|R(phi_H) p_i - (c_j - m_g)|), f2(x) = max(0, 1 - x / alpha').
+  G[H, g] = sum over same-type pairs of f2(|R(phi_H) p_i - (c_j - m_g)|),
+  f2(x) = max(0, 1 - x / alpha').
   The prediction of grid cell g is the place cell's context translated by -m_g (Sec. 4.4).
   Eq. 5 as printed sums over all pairs; grid cells "only compute similarity", so we read it as
   summing pairs of the same type (a cue of one colour does not confirm a cue of another).
