@@ -17,6 +17,9 @@ from predinav.errors import PredinavError
 COMMAND_MODULES: tuple[str, ...] = (
     "predinav.commands.scenarios",
     "predinav.commands.render",
+    "predinav.commands.dataset",
+    "predinav.commands.demo",
+    "predinav.commands.experiment",
 )
 
 

@@ -105,3 +105,142 @@ class ReferenceGridScorer:
         return grid_activity_reference(
             obs_types, obs_xy, self.pc_types, self.pc_xy, headings, offsets, self.alpha_prime
         )
+
+
+# --------------------------------------------------------------------------------------------
+# The implementations the model uses: vectorised NumPy, windowed by the offsets asked for.
+# Held equal to the references above by tests/model/test_model_kernels.py.
+# --------------------------------------------------------------------------------------------
+
+_CHUNK_ELEMENTS = 2_000_000
+"""Largest (headings x observed x stored) block evaluated at once, to bound memory."""
+
+
+def place_cell_activity_numpy(
+    obs_types: np.ndarray,
+    obs_xy: np.ndarray,
+    pc_types: np.ndarray,
+    pc_xy: np.ndarray,
+    headings: np.ndarray,
+    alpha: float,
+) -> np.ndarray:
+    """Eq. 4 for each rotation of the observed context, (H,): the reference, chunked over headings
+    and restricted to pairs within alpha (f1 is zero beyond)."""
+    obs_xy = np.asarray(obs_xy, float)
+    pc_xy = np.asarray(pc_xy, float)
+    headings = np.asarray(headings, float)
+    out = np.zeros(headings.shape[0])
+    if obs_xy.shape[0] == 0 or pc_xy.shape[0] == 0:
+        return out
+    ident = np.where(np.asarray(obs_types)[:, None] == np.asarray(pc_types)[None, :], 1.0, -1.0)
+    # a pair can only be within alpha under some rotation if | |p| - |c| | < alpha
+    r_obs = np.hypot(obs_xy[:, 0], obs_xy[:, 1])
+    r_pc = np.hypot(pc_xy[:, 0], pc_xy[:, 1])
+    reachable = np.abs(r_obs[:, None] - r_pc[None, :]) < alpha  # (N, M)
+    ii, jj = np.nonzero(reachable)
+    if ii.size == 0:
+        return out
+    p = obs_xy[ii]  # (K, 2)
+    c = pc_xy[jj]  # (K, 2)
+    w = ident[ii, jj]  # (K,)
+    step = max(1, _CHUNK_ELEMENTS // max(1, ii.size))
+    for start in range(0, headings.shape[0], step):
+        h = headings[start : start + step]
+        cs, sn = np.cos(h)[:, None], np.sin(h)[:, None]  # (h, 1)
+        dx = cs * p[None, :, 0] - sn * p[None, :, 1] - c[None, :, 0]  # (h, K)
+        dy = sn * p[None, :, 0] + cs * p[None, :, 1] - c[None, :, 1]
+        out[start : start + step] = f1(np.sqrt(dx * dx + dy * dy), alpha) @ w
+    return out
+
+
+def self_similarity(types: np.ndarray, xy: np.ndarray, alpha: float) -> float:
+    """Eq. 4 of a context against itself (no rotation): the normaliser of place-cell activity."""
+    return float(place_cell_activity_numpy(types, xy, types, xy, np.zeros(1), alpha)[0])
+
+
+def grid_activity_numpy(
+    obs_types: np.ndarray,
+    obs_xy: np.ndarray,
+    pc_types: np.ndarray,
+    pc_xy: np.ndarray,
+    headings: np.ndarray,
+    offsets: np.ndarray,
+    alpha_prime: float,
+) -> np.ndarray:
+    """Eq. 5 for every (head direction, grid cell) pair, (H, G), as the reference computes it, but
+    only over the same-type pairs that can be within alpha' of some requested offset (the offsets
+    of a tracking window lie within a small disc, so most pairs drop out)."""
+    return NumpyGridScorer(pc_types, pc_xy, alpha_prime)(obs_types, obs_xy, headings, offsets)
+
+
+class NumpyGridScorer:
+    """Vectorised, windowed Eq. 5 behind the GridScorer seam; the stored context is grouped by
+    type once, when the place cell becomes active (Sec. 3.3: predictions are computed once)."""
+
+    def __init__(self, pc_types: np.ndarray, pc_xy: np.ndarray, alpha_prime: float) -> None:
+        pc_types = np.asarray(pc_types)
+        pc_xy = np.asarray(pc_xy, float).reshape(-1, 2)
+        self.alpha_prime = float(alpha_prime)
+        self.by_type: dict[int, np.ndarray] = {
+            int(t): np.ascontiguousarray(pc_xy[pc_types == t]) for t in np.unique(pc_types)
+        }
+
+    def __call__(
+        self, obs_types: np.ndarray, obs_xy: np.ndarray, headings: np.ndarray, offsets: np.ndarray
+    ) -> np.ndarray:
+        headings = np.asarray(headings, float).reshape(-1)
+        offsets = np.asarray(offsets, float).reshape(-1, 2)
+        obs_types = np.asarray(obs_types)
+        obs_xy = np.asarray(obs_xy, float).reshape(-1, 2)
+        n_h, n_g = headings.shape[0], offsets.shape[0]
+        out = np.zeros(n_h * n_g)
+        if n_g == 0 or n_h == 0:
+            return out.reshape(n_h, n_g)
+        centre = 0.5 * (offsets.min(axis=0) + offsets.max(axis=0))
+        reach = float(np.max(np.hypot(*(offsets - centre).T))) + self.alpha_prime
+        cs, sn = np.cos(headings), np.sin(headings)
+        cols = np.arange(n_g)
+        for cue_type, stored in self.by_type.items():
+            seen = obs_xy[obs_types == cue_type]  # (n, 2)
+            if seen.shape[0] == 0:
+                continue
+            # the observed cue, rotated, as seen from the window centre, minus the stored cue
+            step = max(1, _CHUNK_ELEMENTS // max(1, seen.shape[0] * stored.shape[0]))
+            for start in range(0, n_h, step):
+                c = cs[start : start + step, None, None]
+                s = sn[start : start + step, None, None]
+                px = seen[None, :, None, 0]
+                py = seen[None, :, None, 1]
+                dx = c * px - s * py - stored[None, None, :, 0]  # (h, n, m)
+                dy = s * px + c * py - stored[None, None, :, 1]
+                ex = dx + centre[0]
+                ey = dy + centre[1]
+                hh, ii, jj = np.nonzero(ex * ex + ey * ey < reach * reach)
+                if hh.size == 0:
+                    continue
+                kx = dx[hh, ii, jj][:, None] + offsets[None, :, 0]  # (K, G)
+                ky = dy[hh, ii, jj][:, None] + offsets[None, :, 1]
+                vals = f2(np.sqrt(kx * kx + ky * ky), self.alpha_prime)
+                index = ((hh + start)[:, None] * n_g + cols[None, :]).ravel()
+                out += np.bincount(index, weights=vals.ravel(), minlength=n_h * n_g)
+        return out.reshape(n_h, n_g)
+
+
+def make_grid_scorer(
+    kind: str, pc_types: np.ndarray, pc_xy: np.ndarray, alpha_prime: float
+) -> GridScorer:
+    """The scorer of one place cell's stored context for ``kind`` in 'reference', 'numpy', 'fast'.
+
+    'fast' lives in ``predinav.model.fast_kernels`` (issue 5), imported only when asked for.
+    """
+    if kind == "reference":
+        return ReferenceGridScorer(pc_types, pc_xy, alpha_prime)
+    if kind == "numpy":
+        return NumpyGridScorer(pc_types, pc_xy, alpha_prime)
+    if kind == "fast":
+        from predinav.model import fast_kernels  # noqa: PLC0415 - optional, compiled on first use
+
+        return fast_kernels.make_grid_scorer(pc_types, pc_xy, alpha_prime)
+    from predinav.model.params import ParameterError
+
+    raise ParameterError(f"unknown grid kernel {kind!r}: use 'reference', 'numpy' or 'fast'")

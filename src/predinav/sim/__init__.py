@@ -1,4 +1,38 @@
-"""The block-world simulator of Sec. 5.1: scenarios, world, agent motion, ray casting.
+"""The block-world simulator of Sec. 5.1: scenarios, world, agent motion, ray casting, vision.
 
-It never imports the model.
+It never imports the model. The public names:
+
+- ``load_scenario(spec)``, ``list_scenarios()``, ``Scenario``: scenario files (docs/scenarios.md).
+- ``World``: the block grid. ``Pose``, ``Agent``, ``MoveResult``, ``RouteFollower``: motion.
+- ``cast_rays`` / ``cast_rays_reference``, ``RayScan``: exact ray casting.
+- ``VisionParams``, ``Eye``, ``Observation``: the visual system (polar image and context).
+- ``Simulation``: one seeded run tying them together.
 """
+
+from predinav.sim.agent import Agent, Command, MoveResult, Pose, RouteFollower, wrap_angle
+from predinav.sim.raycast import RayScan, cast_rays, cast_rays_reference
+from predinav.sim.scenario import Scenario, list_scenarios, load_scenario, load_scenario_file
+from predinav.sim.simulation import Simulation
+from predinav.sim.vision import Eye, Observation, VisionParams
+from predinav.sim.world import World
+
+__all__ = [
+    "Agent",
+    "Command",
+    "Eye",
+    "MoveResult",
+    "Observation",
+    "Pose",
+    "RayScan",
+    "RouteFollower",
+    "Scenario",
+    "Simulation",
+    "VisionParams",
+    "World",
+    "cast_rays",
+    "cast_rays_reference",
+    "list_scenarios",
+    "load_scenario",
+    "load_scenario_file",
+    "wrap_angle",
+]

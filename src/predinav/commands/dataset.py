@@ -1,0 +1,74 @@
+"""``predinav dataset killian``: the model on the MIT Killian Court laser log (issue 7)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``dataset`` command."""
+    p = subparsers.add_parser(
+        "dataset",
+        help="run the model on a real sensor log (killian: MIT Killian Court, 2002)",
+        description="Run the navigation model on a real laser log from the scans alone (no "
+        "odometry) and score it against the reference (the least-squares optimum of the log's "
+        "own pose graph) next to the log's odometry. Writes est.tum, ref.tum, odometry.tum, "
+        "killian.json and killian.png.",
+    )
+    p.add_argument("name", choices=["killian"], help="the dataset (killian needs rtb-data)")
+    p.add_argument("--out", metavar="DIR", default="predinav-out/killian",
+                   help="output folder (default: predinav-out/killian)")
+    p.add_argument("--scans", type=int, default=None, metavar="N",
+                   help="use the first N scans only (default: all 3,873)")
+    p.add_argument("--spacing", type=float, default=None, metavar="M",
+                   help="grid spacing in metres (default: that of building_params)")
+    p.add_argument("--detector", choices=["perception", "segments"], default=None,
+                   help="cue detector for the scans (default: perception, the simulator's)")
+    p.add_argument("--cache-dir", metavar="DIR", default=None,
+                   help="where the reference trajectory is cached (default: the user cache)")
+    p.add_argument("--quiet", action="store_true", help="no progress line")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from predinav.errors import PredinavError
+    from predinav.experiments.killian import KillianConfig, building_params
+    from predinav.experiments.killian import run as run_killian
+    from predinav.experiments.killian import write_outputs
+    from predinav.sensors.killian import load_killian
+
+    if args.scans is not None and args.scans < 2:
+        raise PredinavError(f"--scans must be at least 2, got {args.scans}")
+    config = KillianConfig(scans=args.scans, cache_dir=args.cache_dir)
+    if args.spacing is not None:
+        if not args.spacing > 0:
+            raise PredinavError(f"--spacing must be > 0, got {args.spacing}")
+        config = replace(config, params=building_params(args.spacing))
+    if args.detector is not None:
+        config = replace(config, scan=replace(config.scan, detector=args.detector))
+    print("loading the Killian Court log (the reference is computed once, then cached) ...",
+          file=sys.stderr)
+    log = load_killian(scans=args.scans, cache_dir=args.cache_dir)
+
+    def progress(k: int, n: int) -> None:
+        if k == n or k % 100 == 0:
+            print(f"\r  scan {k}/{n}", end="\n" if k == n else "", file=sys.stderr, flush=True)
+
+    result = run_killian(config, log=log, progress=None if args.quiet else progress)
+    files = write_outputs(result, args.out)
+    s = result.summary()
+    m, o, lc = s["model"], s["odometry"], s["model"]["loop_closures"]
+    print(f"{s['scans']} scans, {s['place_cells']} place cells, {s['seconds']:.1f} s "
+          f"(real time x {s['realtime_factor']:.0f})")
+    print(f"{'':10s} {'RPE %/10 m':>11s} {'RPE deg/m':>10s} {'ATE m':>8s}")
+    for name, e in (("model", m), ("odometry", o)):
+        print(f"{name:10s} {e['rpe_trans_pct']:11.2f} {e['rpe_rot_deg_per_m']:10.3f} "
+              f"{e['ate_rmse_m']:8.2f}")
+    precision = "n/a" if lc["precision"] is None else f"{lc['precision']:.3f}"
+    print(f"loop closures: {lc['found']} found, {lc['true_positive']} true, precision "
+          f"{precision}, recall {lc['recall']:.3f}")
+    print(f"wrote {', '.join(str(p) for p in files.values())}")
+    return 0

@@ -1,0 +1,109 @@
+"""The global estimate, for display and evaluation only (interpretation, "The navigation graph").
+
+The model only knows poses in the active place cell's frame. To compare it with ground truth, the
+edges of the graph are chained from the first place cell (through the shortest sequence, Sec. 4.8)
+and anchored at the true start pose: the first place cell was created where the agent started,
+with the head direction cells' heading 0 along the agent's first heading.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from predinav.model.graph import NavigationGraph
+
+
+def wrap_angle(angle: np.ndarray | float) -> np.ndarray:
+    """Angles wrapped into (-pi, pi]."""
+    return np.pi - np.mod(np.pi - np.asarray(angle, float), 2.0 * np.pi)
+
+
+def anchor(start_pose: np.ndarray, xy: np.ndarray, heading: np.ndarray | float) -> np.ndarray:
+    """Poses (..., 3) in the world from positions (..., 2) and headings in the model's frame
+    (the first place cell's), given the true start pose (x, y, heading)."""
+    x0, y0, h0 = np.asarray(start_pose, float).reshape(3)
+    xy = np.asarray(xy, float)
+    c, s = np.cos(h0), np.sin(h0)
+    wx = x0 + c * xy[..., 0] - s * xy[..., 1]
+    wy = y0 + s * xy[..., 0] + c * xy[..., 1]
+    return np.stack([wx, wy, wrap_angle(h0 + np.asarray(heading, float))], axis=-1)
+
+
+class GlobalEstimator:
+    """World poses from (graph, active place cell, local estimate), anchored at the true start.
+
+    The positions of the place cells relative to the first one are recomputed only when the graph
+    changes (its ``version``).
+    """
+
+    def __init__(self, start_pose: np.ndarray, origin: int = 0) -> None:
+        self.start_pose = np.asarray(start_pose, float).reshape(3)
+        self.origin = int(origin)
+        self._version = -1
+        self._positions: dict[int, np.ndarray] = {}
+
+    def cell_positions(self, graph: NavigationGraph) -> dict[int, np.ndarray]:
+        """Every place cell reachable from the origin, relative to it (model frame, BU)."""
+        if graph.version != self._version:
+            if self.origin in graph:
+                reach = graph.reach_from(self.origin)
+                self._positions = {k: r.position for k, r in reach.items()}
+            else:
+                self._positions = {}
+            self._version = graph.version
+        return self._positions
+
+    def world_cell_positions(self, graph: NavigationGraph) -> dict[int, np.ndarray]:
+        """Every reachable place cell's estimated position in the world (BU)."""
+        return {
+            k: anchor(self.start_pose, p, 0.0)[:2] for k, p in self.cell_positions(graph).items()
+        }
+
+    def __call__(
+        self,
+        graph: NavigationGraph,
+        place_cell: int | None,
+        position: np.ndarray,
+        heading: float,
+    ) -> np.ndarray:
+        """The world pose (3,) of a local estimate; NaNs when the place cell is unknown or not
+        connected to the origin."""
+        if place_cell is None:
+            return np.full(3, np.nan)
+        cell = self.cell_positions(graph).get(place_cell)
+        if cell is None:
+            return np.full(3, np.nan)
+        return anchor(self.start_pose, cell + np.asarray(position, float), heading)
+
+
+@dataclass(frozen=True)
+class PoseErrors:
+    """Errors of estimated world poses against ground truth, per step."""
+
+    position_bu: np.ndarray
+    """Euclidean position error (T,) in BU (NaN where there is no estimate)."""
+    heading_deg: np.ndarray
+    """Absolute heading error (T,) in degrees."""
+
+    @property
+    def mean_position(self) -> float:
+        return float(np.nanmean(self.position_bu)) if self.position_bu.size else float("nan")
+
+    @property
+    def max_position(self) -> float:
+        return float(np.nanmax(self.position_bu)) if self.position_bu.size else float("nan")
+
+    @property
+    def mean_heading(self) -> float:
+        return float(np.nanmean(self.heading_deg)) if self.heading_deg.size else float("nan")
+
+
+def pose_errors(ground_truth: np.ndarray, estimate: np.ndarray) -> PoseErrors:
+    """Position (BU) and heading (deg) errors of estimates (T, 3) against ground truth (T, 3)."""
+    gt = np.asarray(ground_truth, float).reshape(-1, 3)
+    est = np.asarray(estimate, float).reshape(-1, 3)
+    pos = np.hypot(est[:, 0] - gt[:, 0], est[:, 1] - gt[:, 1])
+    head = np.abs(np.rad2deg(wrap_angle(est[:, 2] - gt[:, 2])))
+    return PoseErrors(pos, head)

@@ -1,0 +1,196 @@
+"""Sec. 5.3 (Fig. 10-11): drift of the estimate while exploring a route, and loop closure.
+
+One run per seed (the seeds vary the perception noise); each run explores the scenario's route
+with a fresh Navigator. The global estimate chains the graph's edges from the first place cell,
+anchored at the true start pose (evaluation only).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from predinav.experiments.common import ExplorationRecord, explore, vision_params
+from predinav.model.params import NavigatorParams
+
+
+@dataclass(frozen=True)
+class DriftConfig:
+    """What the drift experiment runs (Sec. 5.3: five runs on the main loop)."""
+
+    scenario: str = "loop"
+    runs: int = 5
+    seed: int = 0
+    """Run k uses seed ``seed + k``."""
+    angle_noise_deg: float = 0.5
+    depth_noise: float = 0.01
+    params: NavigatorParams = field(default_factory=NavigatorParams)
+    max_steps: int | None = None
+    closure_radius: float = 3.0
+    """A recognition closes the loop when the recognised place cell was created within this
+    distance (BU) of the start (the route comes back to it)."""
+
+    def __post_init__(self) -> None:
+        from predinav.model.params import ParameterError
+
+        if not isinstance(self.runs, int) or self.runs < 1:
+            raise ParameterError(f"DriftConfig.runs must be an int >= 1, got {self.runs!r}")
+        for name in ("angle_noise_deg", "depth_noise"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ParameterError(f"DriftConfig.{name} must be a finite number >= 0, got {v!r}")
+
+    @property
+    def seeds(self) -> list[int]:
+        return [self.seed + k for k in range(self.runs)]
+
+    def to_dict(self) -> dict:
+        return {
+            "scenario": self.scenario,
+            "runs": self.runs,
+            "seed": self.seed,
+            "angle_noise_deg": self.angle_noise_deg,
+            "depth_noise": self.depth_noise,
+            "max_steps": self.max_steps,
+            "closure_radius": self.closure_radius,
+            "model": self.params.to_dict(),
+        }
+
+
+@dataclass
+class DriftRun:
+    """The figures of one run, and its record (for the figures and TUM files)."""
+
+    seed: int
+    mean_error_bu: float
+    max_error_bu: float
+    mean_heading_error_deg: float
+    place_cells: int
+    loop_closed: bool
+    closure_error_bu: float | None
+    """Error of the global estimate at the connection point, just before the link corrects it:
+    the drift accumulated around the loop (Sec. 5.3's "error at the connection point")."""
+    closure_error_after_bu: float | None
+    """The same just after the link (the estimate is then in the first place cell's frame)."""
+    recognitions: int
+    wrong_recognitions: int
+    """Recognitions that put the agent 1 BU or more from where it was (ground truth)."""
+    steps: int
+    elapsed_s: float
+    record: ExplorationRecord
+
+    def to_json(self) -> dict:
+        return {
+            "seed": self.seed,
+            "mean_error_bu": self.mean_error_bu,
+            "max_error_bu": self.max_error_bu,
+            "mean_heading_error_deg": self.mean_heading_error_deg,
+            "place_cells": self.place_cells,
+            "loop_closed": self.loop_closed,
+            "closure_error_bu": self.closure_error_bu,
+            "closure_error_after_bu": self.closure_error_after_bu,
+            "recognitions": self.recognitions,
+            "wrong_recognitions": self.wrong_recognitions,
+            "steps": self.steps,
+            "elapsed_s": round(self.elapsed_s, 3),
+        }
+
+
+@dataclass
+class DriftResult:
+    config: DriftConfig
+    runs: list[DriftRun]
+
+    @property
+    def summary(self) -> dict:
+        """Means over runs, the max of the maxima, the closure rate (drift.json's "summary")."""
+        closed = [r.closure_error_bu for r in self.runs if r.closure_error_bu is not None]
+        n_rec = sum(r.recognitions for r in self.runs)
+        n_wrong = sum(r.wrong_recognitions for r in self.runs)
+        return {
+            "mean_error_bu": float(np.mean([r.mean_error_bu for r in self.runs])),
+            "max_error_bu": float(np.max([r.max_error_bu for r in self.runs])),
+            "closure_error_bu": float(np.mean(closed)) if closed else None,
+            "loop_closure_rate": float(np.mean([r.loop_closed for r in self.runs])),
+            "mean_heading_error_deg": float(np.mean([r.mean_heading_error_deg for r in self.runs])),
+            "recognition_precision": (n_rec - n_wrong) / n_rec if n_rec else None,
+        }
+
+    def to_json(self) -> dict:
+        return {
+            "experiment": "drift",
+            "parameters": self.config.to_dict(),
+            "runs": [r.to_json() for r in self.runs],
+            "summary": self.summary,
+        }
+
+
+def summarise_run(record: ExplorationRecord, closure_radius: float = 3.0) -> DriftRun:
+    """The drift figures of one exploration record."""
+    errors = record.errors
+    closure = record.loop_closure(closure_radius)
+    before = after = None
+    if closure is not None:
+        pos = errors.position_bu
+        before = float(pos[max(closure.step - 1, 0)])
+        after = float(pos[closure.step])
+    return DriftRun(
+        seed=record.seed,
+        mean_error_bu=errors.mean_position,
+        max_error_bu=errors.max_position,
+        mean_heading_error_deg=errors.mean_heading,
+        place_cells=len(record.graph),
+        loop_closed=closure is not None,
+        closure_error_bu=before,
+        closure_error_after_bu=after,
+        recognitions=len(record.recognitions),
+        wrong_recognitions=sum(not r.correct for r in record.recognitions),
+        steps=record.steps,
+        elapsed_s=record.elapsed_s,
+        record=record,
+    )
+
+
+def run_one(
+    config: DriftConfig, seed: int, progress: Callable[[int], None] | None = None
+) -> DriftRun:
+    """One exploration run of the drift experiment."""
+    record = explore(
+        config.scenario,
+        seed=seed,
+        vision=vision_params(config.angle_noise_deg, config.depth_noise),
+        params=config.params,
+        max_steps=config.max_steps,
+        progress=progress,
+    )
+    return summarise_run(record, config.closure_radius)
+
+
+def run_drift(
+    config: DriftConfig | None = None,
+    jobs: int = 1,
+    progress: Callable[[int, int], None] | None = None,
+) -> DriftResult:
+    """Every run of the experiment; ``jobs`` > 1 runs the seeds in parallel processes.
+
+    ``progress(seed, step)`` is called during runs in this process (not from workers).
+    """
+    config = config or DriftConfig()
+    seeds = config.seeds
+    if jobs <= 1 or len(seeds) == 1:
+        runs = [run_one(config, s, None if progress is None else _bind(progress, s)) for s in seeds]
+    else:
+        with ProcessPoolExecutor(max_workers=min(jobs, len(seeds))) as pool:
+            runs = list(pool.map(run_one, [config] * len(seeds), seeds))
+    return DriftResult(config, runs)
+
+
+def _bind(progress: Callable[[int, int], None], seed: int) -> Callable[[int], None]:
+    def report(step: int) -> None:
+        progress(seed, step)
+
+    return report

@@ -1,0 +1,396 @@
+"""The Navigator: head direction, place and grid cells working together (Sec. 3.3, 4.4-4.7).
+
+``Navigator.step(context)`` takes what the agent sees now (an egocentric Context) and returns the
+pose estimate in the active place cell's frame. It never sees ground truth and never imports the
+simulator: contexts are its only input, so real sensors can feed it as well.
+
+One step:
+1. predict the pose by repeating the last estimated movement (Sec. 3.3, "predictive");
+2. localise around the active place cell: Eq. 2 over a window of head direction cells around the
+   predicted heading and of grid cells around the predicted cell, 3 x 3 barycenter, refinement;
+3. add newly seen cues to the active place cell's context (Sec. 4.4; switchable, Sec. 5.5);
+4. switch to a neighbour place cell that is closer, or disconnect it if its activity is negative
+   (Sec. 4.7);
+5. at a border cell (Sec. 4.5), recognise a known place cell (Sec. 4.6: gated by the estimated
+   position, confirmed by the grid match) or create a new one, linked to the active one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import StrEnum
+
+import numpy as np
+
+from predinav.context import Context
+from predinav.errors import ContextError
+from predinav.model.graph import NavigationGraph
+from predinav.model.grid_module import GridModule, ModuleMatch, ScorerFactory
+from predinav.model.head_direction import HeadDirectionCells, wrap_angle
+from predinav.model.params import NavigatorParams
+from predinav.model.place_cell import PlaceCell
+
+
+class Event(StrEnum):
+    """What happened during a step."""
+
+    CREATED = "created"
+    """A new place cell was created (the first one, or at a border cell, Sec. 4.5)."""
+    RECOGNISED = "recognised"
+    """A known place cell was recognised at a border cell and linked (Sec. 4.6, loop closure)."""
+    SWITCHED = "switched"
+    """A closer neighbour became the active place cell (Sec. 4.7)."""
+    LINK_REMOVED = "link_removed"
+    """A neighbour with negative activity when approached was disconnected (Sec. 4.7)."""
+    NO_ESTIMATE = "no_estimate"
+    """Nothing could be matched (empty context): the estimate is the prediction."""
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """The model's output for one step."""
+
+    step: int
+    """Index of the step (0 for the first context)."""
+    position: np.ndarray
+    """Position (2,) in BU in the active place cell's frame (allocentric-aligned)."""
+    heading: float
+    """Heading in rad, (-pi, pi], in the head direction cells' allocentric frame (0 = the
+    heading at the first step)."""
+    place_cell: int | None
+    """Id of the active place cell (None before the first place cell exists)."""
+    events: tuple[Event, ...]
+    quality: float
+    """Grid match quality: Eq. 5 activity per observed cue at the estimate (0 when none)."""
+    linked: int | None = None
+    """The place cell linked this step: the recognised one, or the new one."""
+    previous_place_cell: int | None = None
+    """The active place cell before this step."""
+
+    @property
+    def has_estimate(self) -> bool:
+        return Event.NO_ESTIMATE not in self.events
+
+
+class Navigator:
+    """The navigation model of Sec. 3-4, fed by contexts only."""
+
+    def __init__(
+        self,
+        params: NavigatorParams | None = None,
+        scorer_factory: ScorerFactory | None = None,
+    ) -> None:
+        self.params = params or NavigatorParams()
+        self.head_direction = HeadDirectionCells(self.params.head_direction)
+        self.modules = tuple(GridModule(mp, scorer_factory) for mp in self.params.grid_modules)
+        self.graph = NavigationGraph(self.params.place_cell)
+        self._primary = self.params.primary_module
+        self._active: int | None = None
+        self._pos = np.zeros(2)
+        self._heading = 0.0
+        self._vel = np.zeros(2)
+        self._omega = 0.0
+        self._t = -1
+        self._context = Context.empty()
+        self._match: ModuleMatch | None = None
+        self.module_matches: tuple[ModuleMatch | None, ...] = tuple(None for _ in self.modules)
+        """Each module's latest match (the primary one drives the estimate)."""
+
+    # read-only state --------------------------------------------------------------------------
+    @property
+    def primary(self) -> GridModule:
+        """The module with the smallest spacing: it drives border events (Sec. 4.5)."""
+        return self.modules[self._primary]
+
+    @property
+    def active_place_cell(self) -> PlaceCell | None:
+        return None if self._active is None else self.graph[self._active]
+
+    @property
+    def active_id(self) -> int | None:
+        return self._active
+
+    @property
+    def position(self) -> np.ndarray:
+        """Estimated position (2,) in the active place cell's frame."""
+        return self._pos.copy()
+
+    @property
+    def heading(self) -> float:
+        """Estimated heading (rad) in the allocentric frame."""
+        return float(wrap_angle(self._heading))
+
+    @property
+    def context(self) -> Context:
+        """The last context given to ``step``."""
+        return self._context
+
+    @property
+    def grid_activity(self) -> np.ndarray:
+        """Activity (N, N) of the primary module's cells at the estimated heading, for display."""
+        if self._active is None or self._context.is_empty:
+            return np.zeros((self.primary.params.size,) * 2)
+        return self.primary.full_activity(self._context.types, self._context.xy, self._heading)
+
+    @property
+    def head_direction_activity(self) -> np.ndarray:
+        """Activity (N_H,) of every head direction cell at the estimated position, for display."""
+        hd = self.head_direction
+        if self._active is None or self._context.is_empty:
+            return np.zeros(hd.params.n_cells)
+        act = self.primary.score(self._context.types, self._context.xy, hd.angles, self._pos[None])
+        hd.activity = act[:, 0]
+        return hd.activity.copy()
+
+    def place_cell_activities(self, ids: list[int] | None = None) -> dict[int, float]:
+        """Eq. 1 activity of place cells (all by default) for the last context."""
+        angles = self.head_direction.angles
+        chosen = self.graph.ids if ids is None else ids
+        return {i: self.graph[i].activity(self._context, angles)[0] for i in chosen}
+
+    def place_cell_position(self, cell_id: int) -> np.ndarray | None:
+        """A place cell's position relative to the agent (allocentric-aligned) through the
+        shortest sequence of the graph, or None when it is not connected (Sec. 4.10)."""
+        if self._active is None:
+            return None
+        rel = self.graph.relative_position(self._active, cell_id)
+        return None if rel is None else rel - self._pos
+
+    def egocentric_position(self, cell_id: int) -> np.ndarray | None:
+        """Eq. 3: the place cell's position in the agent's egocentric frame (x forward, y left)."""
+        rel = self.place_cell_position(cell_id)
+        if rel is None:
+            return None
+        c, s = np.cos(-self._heading), np.sin(-self._heading)
+        return np.array([c * rel[0] - s * rel[1], s * rel[0] + c * rel[1]])
+
+    # the step ---------------------------------------------------------------------------------
+    def step(self, context: Context | tuple[np.ndarray, np.ndarray]) -> Estimate:
+        """Process one observed context and return the estimate (see the module docstring)."""
+        ctx = _as_context(context)
+        if self.params.max_cue_distance is not None and len(ctx):
+            ctx = ctx.subset(np.hypot(ctx.xy[:, 0], ctx.xy[:, 1]) <= self.params.max_cue_distance)
+        self._t += 1
+        self._context = ctx
+        previous = self._active
+        if self._active is None:
+            if ctx.is_empty:
+                return self._estimate((Event.NO_ESTIMATE,), 0.0, None, previous)
+            pc = self._create(ctx, self._heading, np.zeros(2), ((0, 0),) * len(self.modules))
+            self._activate(pc.id)
+            return self._estimate((Event.CREATED,), 1.0, pc.id, previous)
+
+        events: list[Event] = []
+        linked: int | None = None
+        spacing = self.primary.params.spacing
+        pred_pos = self._pos + (self._vel if self.params.extrapolate else 0.0)
+        pred_head = self._heading + (self._omega if self.params.extrapolate else 0.0)
+        match = None
+        if not ctx.is_empty:
+            hd = self.head_direction
+            idx, angles = hd.window(pred_head, hd.params.tracking_window_deg)
+            match = self.primary.localise(
+                ctx.types, ctx.xy, angles, idx, pred_pos, self.primary.params.tracking_radius
+            )
+        if match is None:
+            # keep the prediction and say so
+            self._pos, self._heading = pred_pos, float(wrap_angle(pred_head))
+            self._match = None
+            return self._estimate((Event.NO_ESTIMATE,), 0.0, None, previous)
+
+        self._match = match
+        self.head_direction.record(match.heading_indices, match.heading_activity)
+        vel = match.position - self._pos
+        speed = float(np.hypot(*vel))
+        if speed > spacing:  # a jump is not a movement to repeat
+            vel *= spacing / speed
+        max_turn = np.deg2rad(self.head_direction.params.tracking_window_deg) / 2
+        self._vel = vel
+        self._omega = float(np.clip(wrap_angle(match.heading - self._heading), -max_turn, max_turn))
+        self._pos = match.position.copy()
+        self._heading = float(wrap_angle(match.heading))
+        self._secondary_modules(ctx)
+
+        self._update_context(ctx, match.quality)
+
+        # Sec. 4.7: a closer neighbour becomes active, or is disconnected
+        events += self._track_neighbours(ctx)
+
+        # Sec. 4.5-4.6: border cell -> recognise or create
+        if self.primary.is_border(self._pos):
+            rec = self._recognise(ctx, match.quality) if self.params.graph.recognition else None
+            if rec is not None:
+                events.append(Event.RECOGNISED)
+                linked = rec
+            else:
+                linked = self._create_at_border(ctx)
+                events.append(Event.CREATED)
+        return self._estimate(tuple(events), match.quality, linked, previous)
+
+    # parts of the step ---------------------------------------------------------------------------
+    def _estimate(
+        self,
+        events: tuple[Event, ...],
+        quality: float,
+        linked: int | None,
+        previous: int | None,
+    ) -> Estimate:
+        return Estimate(
+            step=self._t,
+            position=self._pos.copy(),
+            heading=float(wrap_angle(self._heading)),
+            place_cell=self._active,
+            events=events,
+            quality=float(quality),
+            linked=linked,
+            previous_place_cell=previous,
+        )
+
+    def _activate(self, cell_id: int) -> None:
+        self._active = cell_id
+        pc = self.graph[cell_id]
+        for module in self.modules:
+            module.load(pc)
+
+    def _create(
+        self,
+        ctx: Context,
+        heading: float,
+        agent_in_new_frame: np.ndarray,
+        grid_cells: tuple[tuple[int, int], ...],
+    ) -> PlaceCell:
+        """A place cell storing the observed context in its own allocentric-aligned frame."""
+        stored = ctx.transformed(heading, agent_in_new_frame) if len(ctx) else ctx
+        return self.graph.add_place_cell(stored.types, stored.xy, grid_cells)
+
+    def _create_at_border(self, ctx: Context) -> int:
+        """Sec. 4.5: a new place cell at the border cell reached, which becomes the centre."""
+        cell = self.primary.nearest_cell(self._pos)
+        centre = self.primary.cells_to_offsets(cell[None])[0]
+        residual = self._pos - centre
+        grid_cells = tuple(m.cell_of(centre) for m in self.modules)
+        pc = self._create(ctx, self._heading, residual, grid_cells)
+        self.graph.link(self._active, pc.id, centre)
+        self._pos = residual
+        self._activate(pc.id)
+        return pc.id
+
+    def _secondary_modules(self, ctx: Context) -> None:
+        matches: list[ModuleMatch | None] = []
+        for i, module in enumerate(self.modules):
+            if i == self._primary:
+                matches.append(self._match)
+                continue
+            hd = self.head_direction
+            idx, angles = hd.window(self._heading, hd.params.tracking_window_deg)
+            matches.append(
+                module.localise(
+                    ctx.types, ctx.xy, angles, idx, self._pos, module.params.tracking_radius
+                )
+            )
+        self.module_matches = tuple(matches)
+
+    def _update_context(self, ctx: Context, quality: float) -> None:
+        """End of Sec. 4.4: newly seen cues, moved into the active place cell's frame."""
+        pcp = self.params.place_cell
+        if not pcp.context_update or quality < pcp.update_min_quality:
+            return
+        near = np.hypot(ctx.xy[:, 0], ctx.xy[:, 1]) <= pcp.update_max_distance
+        if not np.any(near):
+            return
+        moved = ctx.subset(near).transformed(self._heading, self._pos)
+        self.active_place_cell.add_cues(moved.types, moved.xy)
+
+    def _track_neighbours(self, ctx: Context) -> list[Event]:
+        gp = self.params.graph
+        events: list[Event] = []
+        neighbours = self.graph.neighbours(self._active)
+        if not neighbours:
+            return events
+        here = float(np.hypot(*self._pos))
+        order = sorted(neighbours, key=lambda k: float(np.hypot(*(self._pos - neighbours[k]))))
+        for nb in order:
+            dist = float(np.hypot(*(self._pos - neighbours[nb])))
+            if dist >= here - gp.switch_hysteresis:
+                break
+            if gp.disconnect_negative:
+                act, _ = self.graph[nb].activity(ctx, self.head_direction.angles)
+                if act < 0.0:
+                    self.graph.unlink(self._active, nb)
+                    events.append(Event.LINK_REMOVED)
+                    continue
+            self._pos = self._pos - neighbours[nb]
+            self._activate(nb)
+            events.append(Event.SWITCHED)
+            break
+        return events
+
+    def _recognise(self, ctx: Context, current_quality: float) -> int | None:
+        """Sec. 4.6 with gating and confirmation (interpretation): returns the linked id or None."""
+        gp = self.params.graph
+        hdp = self.params.head_direction
+        reach = self.graph.reach_from(self._active)
+        candidates: list[tuple[float, int, np.ndarray, float]] = []
+        angles = self.head_direction.angles
+        for cid, r in reach.items():
+            if cid == self._active or r.hops < gp.min_hops:
+                continue
+            expected = self._pos - r.position  # the agent in the candidate's frame
+            bound = gp.drift_bound + gp.drift_per_bu * r.length
+            if float(np.max(np.abs(expected))) > self.primary.params.extent + bound:
+                continue
+            act, _ = self.graph[cid].activity(ctx, angles)  # Eq. 1
+            if act >= gp.recognition_threshold:
+                candidates.append((act, cid, expected, bound))
+        candidates.sort(key=lambda c: (-c[0], c[1]))
+        module = self.primary
+        active_pc = self.active_place_cell
+        best: tuple[float, int, ModuleMatch] | None = None
+        for _act, cid, expected, bound in candidates[: gp.max_candidates]:
+            module.load(self.graph[cid])
+            idx, hs = self.head_direction.window(self._heading, hdp.recognition_window_deg)
+            m = module.localise(ctx.types, ctx.xy, hs, idx, expected, radius=None)
+            if m is None:
+                continue
+            overlap, quality = self._overlap_quality(ctx, self.graph[cid], m)
+            ok = (
+                overlap >= gp.min_overlap
+                and quality >= gp.confirm_ratio * current_quality
+                and quality >= gp.confirm_min_quality
+                and float(np.hypot(*(m.position - expected))) <= bound
+                and not module.is_border(m.position)
+            )
+            if ok and (best is None or quality > best[0]):
+                best = (quality, cid, m)
+        module.load(active_pc)
+        if best is None:
+            return None
+        _, cid, m = best
+        self.graph.link(self._active, cid, self._pos - m.position)
+        self._pos = m.position.copy()
+        self._heading = float(wrap_angle(m.heading))
+        self._activate(cid)
+        return cid
+
+    def _overlap_quality(
+        self, ctx: Context, pc: PlaceCell, match: ModuleMatch
+    ) -> tuple[float, float]:
+        """(fraction of observed cues overlapping ``pc``'s context at the matched pose, Eq. 5
+        activity per overlapping cue)."""
+        seen = ctx.transformed(match.heading, match.position).xy  # (N, 2) in pc's frame
+        if len(pc) == 0 or seen.shape[0] == 0:
+            return 0.0, 0.0
+        d2 = np.sum((seen[:, None, :] - pc.xy[None, :, :]) ** 2, axis=-1)  # (N, M)
+        covered = int(np.count_nonzero(d2.min(axis=1) <= self.params.graph.overlap_radius**2))
+        return covered / seen.shape[0], match.score / max(covered, 1)
+
+
+def _as_context(context: object) -> Context:
+    """Accept a Context, or (types, xy) arrays validated into one; anything else is an error."""
+    if isinstance(context, Context):
+        return context
+    if isinstance(context, tuple) and len(context) == 2:
+        return Context(np.asarray(context[0]), np.asarray(context[1]))
+    raise ContextError(
+        f"Navigator.step expects a Context or a (types, xy) pair, got {type(context).__name__}"
+    )

@@ -1,0 +1,293 @@
+"""The model's parameters: one frozen, validated dataclass per component (Sec. 4-5 of the paper).
+
+Defaults are the paper's where it gives them (cited to the section) and our reading of it
+(``shared/design/interpretation.md``) where it does not. Override with ``dataclasses.replace``.
+Lengths are in block units (BU), angles in degrees unless the name says otherwise.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+from predinav.errors import PredinavError
+
+
+class ParameterError(PredinavError, ValueError):
+    """A model parameter is out of range; the message names the field."""
+
+
+KernelKind = Literal["reference", "numpy", "fast"]
+"""Which implementation of Eq. 5 a grid module uses: the plain reference of ``kernels.py``, the
+vectorised windowed NumPy one (default), or the compiled score fields of ``fast_kernels.py``."""
+
+
+def _positive(owner: str, name: str, value: float) -> None:
+    if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+        raise ParameterError(f"{owner}.{name} must be a positive finite number, got {value!r}")
+
+
+def _non_negative(owner: str, name: str, value: float) -> None:
+    if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+        raise ParameterError(f"{owner}.{name} must be a finite number >= 0, got {value!r}")
+
+
+@dataclass(frozen=True)
+class HeadDirectionParams:
+    """Head direction cells (Sec. 4.2): N_H cells covering [0, 2 pi) uniformly.
+
+    Tracking searches ``tracking_window_deg`` either side of the predicted heading (interpretation,
+    "Tracking is predictive"); recognition and relocalisation search all ``n_cells``.
+    """
+
+    n_cells: int = 360
+    """Number of head direction cells, one per degree (interpretation, Sec. 4.2)."""
+    tracking_window_deg: float = 12.0
+    """Half-width of the searched heading window around the predicted heading while tracking.
+    It must cover one step of turning (the scenarios turn 5 degrees per step) plus the error of
+    extrapolating the last turn when a turn starts or stops."""
+    recognition_window_deg: float = 20.0
+    """Half-width of the heading window when a gated candidate place cell is checked (Sec. 4.6).
+    All place cells share the allocentric frame of the head direction cells, so only the heading
+    drift accumulated since the candidate was recorded has to be searched."""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.n_cells, int) or self.n_cells < 4:
+            raise ParameterError(
+                f"HeadDirectionParams.n_cells must be an int >= 4, got {self.n_cells!r}"
+            )
+        _non_negative("HeadDirectionParams", "tracking_window_deg", self.tracking_window_deg)
+        _non_negative("HeadDirectionParams", "recognition_window_deg", self.recognition_window_deg)
+        if self.tracking_window_deg > 180 or self.recognition_window_deg > 180:
+            raise ParameterError("HeadDirectionParams windows must be at most 180 degrees")
+
+    @property
+    def resolution_deg(self) -> float:
+        """Angle between two neighbouring head direction cells."""
+        return 360.0 / self.n_cells
+
+
+@dataclass(frozen=True)
+class PlaceCellParams:
+    """Place cells (Sec. 4.3, Eq. 1 and 4) and their context update (end of Sec. 4.4)."""
+
+    alpha: float = 1.5
+    """alpha of f1 in Eq. 4, in BU. The paper's alpha = 15 is in its context image's units; at 10
+    image units per BU this is 1.5 BU, so a place field covers a 3.3 BU module (Sec. 5.1)."""
+    normalisation: Literal["max_self", "geometric"] = "max_self"
+    """How Eq. 4 is brought into [-1, 1] (Sec. 4.3): divide by the larger of the two contexts'
+    self-similarities ("max_self", the interpretation's default) or by their geometric mean;
+    both give exactly 1 for identical contexts. The result is clipped to [-1, 1]."""
+    context_update: bool = True
+    """Add newly seen cues to the active place cell's context (Sec. 4.4). Sec. 5.5 turns it off."""
+    merge_radius: float = 0.3
+    """A cue seen from a known pose is added only when no stored cue of the same type lies within
+    this radius (BU) of it, so that a cue seen again is not stored twice."""
+    update_max_distance: float = 4.0
+    """Only cues nearer than this (BU) to the agent are added: far cues are the least precise
+    (tanh depth, Sec. 5.1) and would carry the largest errors into the stored context."""
+    update_min_quality: float = 0.5
+    """The update runs only when the grid match quality (matched fraction of observed cues) is at
+    least this, so that a doubtful pose does not write wrong cues into memory."""
+    max_cues: int = 400
+    """Size cap of a stored context (interpretation, Sec. 4.3)."""
+
+    def __post_init__(self) -> None:
+        _positive("PlaceCellParams", "alpha", self.alpha)
+        _positive("PlaceCellParams", "merge_radius", self.merge_radius)
+        _positive("PlaceCellParams", "update_max_distance", self.update_max_distance)
+        _non_negative("PlaceCellParams", "update_min_quality", self.update_min_quality)
+        if self.normalisation not in ("max_self", "geometric"):
+            raise ParameterError(
+                f"PlaceCellParams.normalisation must be 'max_self' or 'geometric', "
+                f"got {self.normalisation!r}"
+            )
+        if not isinstance(self.max_cues, int) or self.max_cues < 1:
+            raise ParameterError(
+                f"PlaceCellParams.max_cues must be an int >= 1, got {self.max_cues!r}"
+            )
+        if not isinstance(self.context_update, bool):
+            raise ParameterError("PlaceCellParams.context_update must be a bool")
+
+
+@dataclass(frozen=True)
+class GridModuleParams:
+    """One grid cell module (Sec. 4.4-4.5, Eq. 2 and 5; 11 x 11 and 0.3 BU from Sec. 5.1-5.2)."""
+
+    size: int = 11
+    """Cells per side of the toroidal module (Sec. 5.1: 11 x 11); odd, so that a centre exists."""
+    spacing: float = 0.3
+    """Distance between neighbouring grid cells in BU (Sec. 5.2: 0.3 BU is the best compromise)."""
+    alpha_prime: float = 0.4
+    """alpha' of f2 in Eq. 5, in BU (the paper's 4 image units; a little wider than the spacing)."""
+    orientation_deg: float = 0.0
+    """Orientation of the module's lattice in the allocentric frame (Sec. 3.1: modules differ in
+    spacing and orientation)."""
+    tracking_radius: int = 2
+    """While tracking, only grid cells within this toric Chebyshev distance of the predicted cell
+    compete (Sec. 3.3, 4.7: "only elements close to the predicted position")."""
+    refinement: bool = True
+    """Fine joint refinement of heading and position around the coarse maximum (interpretation):
+    the heading error made at each new place cell is what accumulates."""
+    refine_levels: tuple[tuple[float, float, float, float], ...] = (
+        (1.0, 0.25, 0.15, 0.05),
+        (0.25, 0.05, 0.05, 0.01),
+    )
+    """Coarse-to-fine refinement passes, each (heading half-span deg, heading step deg, position
+    half-span BU, position step BU), centred on the previous pass's maximum (the first one on the
+    3 x 3 barycenter and the best head direction cell)."""
+    least_squares: bool = False
+    """After the refinement, align the matched cue pairs by weighted least squares (each observed
+    cue with its nearest stored cue of the same type within alpha', weighted by f2): the
+    continuous optimum of the same matching, free of the refinement's step sizes."""
+    least_squares_iterations: int = 3
+    kernel: KernelKind = "numpy"
+    """The implementation of Eq. 5 used by this module (see ``KernelKind``)."""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.size, int) or self.size < 5 or self.size % 2 == 0:
+            raise ParameterError(
+                f"GridModuleParams.size must be an odd int >= 5, got {self.size!r}"
+            )
+        _positive("GridModuleParams", "spacing", self.spacing)
+        _positive("GridModuleParams", "alpha_prime", self.alpha_prime)
+        if not math.isfinite(self.orientation_deg):
+            raise ParameterError("GridModuleParams.orientation_deg must be finite")
+        if not isinstance(self.tracking_radius, int) or not 1 <= self.tracking_radius <= self.half:
+            raise ParameterError(
+                f"GridModuleParams.tracking_radius must be an int in [1, {self.half}], "
+                f"got {self.tracking_radius!r}"
+            )
+        for level in self.refine_levels:
+            if len(level) != 4 or any(not math.isfinite(v) or v <= 0 for v in level):
+                raise ParameterError(
+                    "GridModuleParams.refine_levels items must be 4 positive numbers "
+                    f"(heading span, heading step, position span, position step), got {level!r}"
+                )
+        if self.kernel not in ("reference", "numpy", "fast"):
+            raise ParameterError(
+                "GridModuleParams.kernel must be 'reference', 'numpy' or 'fast', "
+                f"got {self.kernel!r}"
+            )
+
+    @property
+    def half(self) -> int:
+        """Toric Chebyshev distance of the border cells from the centre (5 for 11 x 11)."""
+        return self.size // 2
+
+    @property
+    def extent(self) -> float:
+        """Distance (BU) from the centre to the border cells along an axis (1.5 BU by default)."""
+        return self.half * self.spacing
+
+
+@dataclass(frozen=True)
+class GraphParams:
+    """The navigation graph (Sec. 4.6-4.7): recognition, switching, disconnection."""
+
+    recognition: bool = True
+    """Check for known place cells at border events before creating one (Sec. 4.6)."""
+    recognition_threshold: float = 0.1
+    """Eq. 1 activity (in [-1, 1]) a candidate needs to be considered recognised (Sec. 4.6)."""
+    confirm_ratio: float = 0.7
+    """The candidate's grid match quality must reach this fraction of the active place cell's, so
+    that a weak similarity (Eq. 4 discriminates poorly in block worlds) is not taken for a loop."""
+    confirm_min_quality: float = 0.3
+    """And at least this, in absolute terms (matched fraction of the overlapping cues)."""
+    overlap_radius: float = 0.5
+    """An observed cue overlaps a candidate's context when, at the matched pose, a stored cue of
+    any type lies within this distance (BU). The candidate's match quality is measured on the
+    overlapping cues: coming back from another direction, the agent sees parts of the place that
+    its place cell never stored (180 degree field of view), which is no evidence against it."""
+    min_overlap: float = 0.3
+    """The fraction of observed cues that must overlap the candidate's context."""
+    max_candidates: int = 6
+    """At most this many gated candidates (the most active first) are confirmed per event."""
+    drift_bound: float = 0.5
+    """The drift bound (BU) the graph's estimate of a place cell may be off by, plus
+    ``drift_per_bu`` per BU of the graph path to it (drift accumulates along the path). A
+    candidate is gated in when the agent's expected position in it lies within the module's
+    extent plus this bound, and confirmed only if the grid match puts the agent within this
+    bound of the expected position: an alias one or two blocks away (walls of unit blocks repeat
+    every BU) is rejected even when it matches well."""
+    drift_per_bu: float = 0.01
+    """Growth of the drift bound with the length of the graph path to the candidate."""
+    min_hops: int = 3
+    """Candidates nearer than this many edges are already tracked by switching (Sec. 4.7)."""
+    switch_hysteresis: float = 0.1
+    """A neighbour becomes active when it is nearer than the active place cell by this much (BU)."""
+    disconnect_negative: bool = True
+    """Disconnect a neighbour whose activity is negative when approached (Sec. 4.7)."""
+
+    def __post_init__(self) -> None:
+        for name in ("recognition", "disconnect_negative"):
+            if not isinstance(getattr(self, name), bool):
+                raise ParameterError(f"GraphParams.{name} must be a bool")
+        if not -1.0 <= self.recognition_threshold <= 1.0:
+            raise ParameterError(
+                "GraphParams.recognition_threshold must be in [-1, 1], "
+                f"got {self.recognition_threshold!r}"
+            )
+        _non_negative("GraphParams", "confirm_ratio", self.confirm_ratio)
+        _non_negative("GraphParams", "confirm_min_quality", self.confirm_min_quality)
+        _positive("GraphParams", "overlap_radius", self.overlap_radius)
+        if not 0.0 <= self.min_overlap <= 1.0:
+            raise ParameterError(
+                f"GraphParams.min_overlap must be in [0, 1], got {self.min_overlap!r}"
+            )
+        _positive("GraphParams", "drift_bound", self.drift_bound)
+        _non_negative("GraphParams", "drift_per_bu", self.drift_per_bu)
+        _non_negative("GraphParams", "switch_hysteresis", self.switch_hysteresis)
+        if not isinstance(self.max_candidates, int) or self.max_candidates < 1:
+            raise ParameterError(
+                f"GraphParams.max_candidates must be an int >= 1, got {self.max_candidates!r}"
+            )
+        if not isinstance(self.min_hops, int) or self.min_hops < 1:
+            raise ParameterError(f"GraphParams.min_hops must be an int >= 1, got {self.min_hops!r}")
+
+
+@dataclass(frozen=True)
+class NavigatorParams:
+    """Everything the Navigator needs; ``grid_modules`` is a tuple so several modules can exist
+    (Sec. 6's future work); the one with the smallest spacing drives border events (Sec. 4.5)."""
+
+    head_direction: HeadDirectionParams = field(default_factory=HeadDirectionParams)
+    place_cell: PlaceCellParams = field(default_factory=PlaceCellParams)
+    grid_modules: tuple[GridModuleParams, ...] = (GridModuleParams(),)
+    graph: GraphParams = field(default_factory=GraphParams)
+    extrapolate: bool = True
+    """Predict the next pose by repeating the last estimated movement (path integration from the
+    model's own estimates; interpretation, "Tracking is predictive"). Off: predict no movement."""
+
+    max_cue_distance: float | None = None
+    """Cues farther than this (BU) are not used (None: all). Depth precision falls with distance
+    (tanh depth, Sec. 5.1), so the farthest cues carry the largest errors."""
+
+    def __post_init__(self) -> None:
+        if self.max_cue_distance is not None:
+            _positive("NavigatorParams", "max_cue_distance", self.max_cue_distance)
+        if not isinstance(self.grid_modules, tuple) or not self.grid_modules:
+            raise ParameterError("NavigatorParams.grid_modules must be a non-empty tuple")
+        for m in self.grid_modules:
+            if not isinstance(m, GridModuleParams):
+                raise ParameterError("NavigatorParams.grid_modules items must be GridModuleParams")
+        checks = (
+            ("head_direction", HeadDirectionParams),
+            ("place_cell", PlaceCellParams),
+            ("graph", GraphParams),
+        )
+        for name, cls in checks:
+            if not isinstance(getattr(self, name), cls):
+                raise ParameterError(f"NavigatorParams.{name} must be a {cls.__name__}")
+
+    @property
+    def primary_module(self) -> int:
+        """Index of the module with the smallest spacing: it defines border events (Sec. 4.5)."""
+        return min(range(len(self.grid_modules)), key=lambda i: self.grid_modules[i].spacing)
+
+    def to_dict(self) -> dict:
+        """A JSON-ready description, for the experiments' records."""
+        from dataclasses import asdict
+
+        return asdict(self)

@@ -1,0 +1,153 @@
+"""Place cells (Sec. 4.3, Eq. 1 and 4): recorded contexts and their similarity to what is seen.
+
+A place cell stores its context in its own allocentric-aligned frame: the cues observed from a
+known pose, rotated by the estimated heading and centred on the place cell's position. All place
+cells share the orientation frame kept by the head direction cells (interpretation, Sec. 4.3).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from predinav.context import Context
+from predinav.model import kernels
+from predinav.model.params import PlaceCellParams
+
+
+class PlaceCell:
+    """One place cell: an id, a stored context (types (M,), xy (M, 2) in its frame), and the grid
+    cell of each module it is associated with (Sec. 3.3)."""
+
+    def __init__(
+        self,
+        cell_id: int,
+        types: np.ndarray,
+        xy: np.ndarray,
+        params: PlaceCellParams | None = None,
+        grid_cells: tuple[tuple[int, int], ...] = (),
+    ) -> None:
+        self.id = int(cell_id)
+        self.params = params or PlaceCellParams()
+        self._types = np.asarray(types, np.int8).copy()
+        self._xy = np.asarray(xy, float).reshape(-1, 2).copy()
+        self.grid_cells = tuple(grid_cells)
+        """Toric cell offset (i, j) of the associated grid cell in each module, in the module of
+        the place cell it was created from (display only: positions come from edges)."""
+        self.version = 0
+        """Incremented whenever the stored context changes (scorers are rebuilt then)."""
+        self._self_sim: float | None = None
+        if self._types.shape[0] > self.params.max_cues:
+            self._types = self._types[: self.params.max_cues]
+            self._xy = self._xy[: self.params.max_cues]
+
+    # the stored context -------------------------------------------------------------------------
+    @property
+    def types(self) -> np.ndarray:
+        """Stored cue types (M,), read-only view."""
+        view = self._types.view()
+        view.flags.writeable = False
+        return view
+
+    @property
+    def xy(self) -> np.ndarray:
+        """Stored cue positions (M, 2) in the place cell's frame, read-only view."""
+        view = self._xy.view()
+        view.flags.writeable = False
+        return view
+
+    @property
+    def context(self) -> Context:
+        """The stored context as a Context (in the place cell's frame)."""
+        return Context(self._types, self._xy)
+
+    def __len__(self) -> int:
+        return int(self._types.shape[0])
+
+    @property
+    def self_similarity(self) -> float:
+        """Eq. 4 of the stored context against itself."""
+        if self._self_sim is None:
+            self._self_sim = kernels.self_similarity(self._types, self._xy, self.params.alpha)
+        return self._self_sim
+
+    # Eq. 4 and Eq. 1 ----------------------------------------------------------------------------
+    def activities(self, context: Context, headings: np.ndarray) -> np.ndarray:
+        """P(C_H) for each rotation ``headings`` (rad) of the observed context, in [-1, 1] (H,).
+
+        Eq. 4 normalised by the larger self-similarity (or their geometric mean), then clipped:
+        an identical context scores exactly 1.
+        """
+        headings = np.asarray(headings, float).reshape(-1)
+        if len(context) == 0 or len(self) == 0:
+            return np.zeros(headings.shape[0])
+        raw = kernels.place_cell_activity_numpy(
+            context.types, context.xy, self._types, self._xy, headings, self.params.alpha
+        )
+        s_obs = kernels.self_similarity(context.types, context.xy, self.params.alpha)
+        s_pc = self.self_similarity
+        if self.params.normalisation == "max_self":
+            norm = max(s_obs, s_pc)
+        else:
+            norm = float(np.sqrt(max(s_obs, 0.0) * max(s_pc, 0.0)))
+        if norm <= 0.0:
+            # cluttered contexts of mixed types can have a self-similarity <= 0: fall back on the
+            # same-type part of it (always >= the number of cues), so the sign stays meaningful
+            norm = max(
+                _same_type_similarity(context.types, context.xy, self.params.alpha),
+                _same_type_similarity(self._types, self._xy, self.params.alpha),
+            )
+        return np.clip(raw / norm, -1.0, 1.0)
+
+    def activity(self, context: Context, headings: np.ndarray) -> tuple[float, float]:
+        """Eq. 1: the best activity over the given head directions, and the heading giving it."""
+        acts = self.activities(context, headings)
+        if acts.size == 0:
+            return 0.0, 0.0
+        k = int(np.argmax(acts))
+        return float(acts[k]), float(np.asarray(headings, float).reshape(-1)[k])
+
+    # context update (end of Sec. 4.4) ------------------------------------------------------------
+    def add_cues(self, types: np.ndarray, xy: np.ndarray) -> int:
+        """Add cues already moved into this place cell's frame, except those with a stored cue of
+        the same type within the merge radius, up to the size cap. Returns how many were added."""
+        types = np.asarray(types, np.int8).reshape(-1)
+        xy = np.asarray(xy, float).reshape(-1, 2)
+        room = self.params.max_cues - len(self)
+        if room <= 0 or types.size == 0:
+            return 0
+        r2 = self.params.merge_radius**2
+        keep = np.ones(types.shape[0], bool)
+        if len(self):
+            d2 = np.sum((xy[:, None, :] - self._xy[None, :, :]) ** 2, axis=-1)  # (n, M)
+            same = types[:, None] == self._types[None, :]
+            keep &= ~np.any(same & (d2 < r2), axis=1)
+        # cues of one observation that are too close to each other are added once
+        idx = np.flatnonzero(keep)
+        chosen: list[int] = []
+        for i in idx:
+            if len(chosen) >= room:
+                break
+            if chosen:
+                prev = np.asarray(chosen)
+                close = (types[prev] == types[i]) & (np.sum((xy[prev] - xy[i]) ** 2, axis=1) < r2)
+                if np.any(close):
+                    continue
+            chosen.append(int(i))
+        if not chosen:
+            return 0
+        sel = np.asarray(chosen)
+        self._types = np.concatenate([self._types, types[sel]])
+        self._xy = np.concatenate([self._xy, xy[sel]])
+        self._self_sim = None
+        self.version += 1
+        return len(chosen)
+
+    def __repr__(self) -> str:
+        return f"PlaceCell(id={self.id}, cues={len(self)})"
+
+
+def _same_type_similarity(types: np.ndarray, xy: np.ndarray, alpha: float) -> float:
+    """Eq. 4 of a context against itself counting only same-type pairs (all positive)."""
+    d = np.hypot(*(xy[:, None, :] - xy[None, :, :]).transpose(2, 0, 1))  # (M, M)
+    same = types[:, None] == types[None, :]
+    return float(np.sum(kernels.f1(d, alpha)[same]))

@@ -1,0 +1,296 @@
+"""2-D pose graphs in the g2o text format, and their least-squares optimum.
+
+Lines (g2o's ``types_slam2d``)::
+
+    VERTEX_SE2 id x y theta
+    EDGE_SE2 i j dx dy dtheta I11 I12 I13 I22 I23 I33
+
+An edge measures the pose of vertex j in the frame of vertex i; its information matrix is given
+by its upper triangle. ``#`` lines are comments; ``ROBOTLASER1`` lines (CARMEN laser messages,
+present in the g2o laser datasets) are returned alongside, each attached to the vertex declared
+just before it.
+
+:func:`optimize` minimises ``sum_e r_e^T I_e r_e`` with ``r_e = (Z_e^-1 (X_i^-1 X_j))`` as
+(x, y, wrapped theta), the standard SE(2) pose-graph objective, with SciPy's sparse trust-region
+least squares (``scipy.optimize.least_squares``, method 'trf', analytic sparse Jacobian) and the
+first vertex held fixed (it fixes the gauge).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from predinav.errors import DatasetError
+from predinav.evaluation.trajectory import se2_compose, se2_relative, wrap_angle
+from predinav.sensors.carmen import TAG as ROBOTLASER_TAG
+from predinav.sensors.carmen import RobotLaserMessage, parse_robotlaser1
+
+
+@dataclass(frozen=True, eq=False)
+class PoseGraph:
+    """Vertices (N,) ids with poses (N, 3), and edges between vertex *indices* (M, 2), their
+    measurements (M, 3) and information matrices (M, 3, 3)."""
+
+    ids: np.ndarray
+    poses: np.ndarray
+    edges: np.ndarray
+    measurements: np.ndarray
+    information: np.ndarray
+
+    def __post_init__(self) -> None:
+        n, m = self.ids.shape[0], self.edges.shape[0]
+        if self.poses.shape != (n, 3):
+            raise DatasetError(f"pose graph: {n} vertex ids but poses of shape {self.poses.shape}")
+        if self.edges.shape != (m, 2) or self.measurements.shape != (m, 3) or \
+                self.information.shape != (m, 3, 3):
+            raise DatasetError("pose graph: edges, measurements and information disagree")
+        if m and (self.edges.min() < 0 or self.edges.max() >= n):
+            raise DatasetError("pose graph: an edge refers to a vertex that does not exist")
+
+    @property
+    def sequential(self) -> np.ndarray:
+        """Mask (M,) of the edges from a vertex to the next one (odometry, in a SLAM log)."""
+        return self.edges[:, 1] == self.edges[:, 0] + 1
+
+    def chain(self, start: np.ndarray | None = None) -> np.ndarray:
+        """Poses (N, 3) from composing the sequential edges from vertex 0 (at ``start`` or at its
+        own pose): the odometry of a SLAM log. Every vertex must have its sequential edge."""
+        n = self.ids.shape[0]
+        seq = np.flatnonzero(self.sequential)
+        step = np.full((n - 1, 3), np.nan)
+        step[self.edges[seq, 0]] = self.measurements[seq]
+        if np.isnan(step).any():
+            missing = int(np.flatnonzero(np.isnan(step[:, 0]))[0])
+            raise DatasetError(
+                f"pose graph: no sequential edge from vertex {int(self.ids[missing])}"
+            )
+        out = np.empty((n, 3))
+        out[0] = self.poses[0] if start is None else start
+        for k in range(n - 1):
+            out[k + 1] = se2_compose(out[k], step[k])
+        return out
+
+    def residuals(self, poses: np.ndarray) -> np.ndarray:
+        """Per-edge errors (M, 3) ``Z^-1 (X_i^-1 X_j)`` (unweighted) at the given vertex poses."""
+        rel = se2_relative(poses[self.edges[:, 0]], poses[self.edges[:, 1]])
+        return se2_relative(self.measurements, rel)
+
+    def chi2(self, poses: np.ndarray) -> float:
+        """The objective ``sum r^T I r`` at the given poses."""
+        r = self.residuals(poses)
+        return float(np.einsum("mi,mij,mj->", r, self.information, r))
+
+    def subgraph(self, stop: int) -> PoseGraph:
+        """The vertices [0, stop) and the edges among them."""
+        keep = (self.edges < stop).all(axis=1)
+        return PoseGraph(self.ids[:stop], self.poses[:stop], self.edges[keep],
+                         self.measurements[keep], self.information[keep])
+
+
+@dataclass(frozen=True)
+class G2oFile:
+    """What a g2o file holds: its pose graph and its laser messages, with each message's vertex."""
+
+    graph: PoseGraph
+    lasers: list[RobotLaserMessage]
+    laser_vertex: np.ndarray  # (L,) index of the vertex each laser message belongs to
+
+
+def parse_g2o(lines: Iterable[str], source: str = "<g2o>") -> G2oFile:
+    """Parse the lines of a g2o file; malformed lines raise DatasetError naming source:line."""
+    ids: list[int] = []
+    poses: list[list[float]] = []
+    edge_rows: list[list[float]] = []
+    edge_where: list[str] = []
+    lasers: list[RobotLaserMessage] = []
+    laser_vertex: list[int] = []
+    for number, line in enumerate(lines, start=1):
+        tok = line.split()
+        if not tok or tok[0].startswith("#"):
+            continue
+        where = f"{source}:{number}"
+        tag = tok[0]
+        if tag == "VERTEX_SE2":
+            if len(tok) != 5:
+                raise DatasetError(f"{where}: VERTEX_SE2 needs 'id x y theta', got {len(tok) - 1}"
+                                   " values")
+            try:
+                ids.append(int(tok[1]))
+                poses.append([float(v) for v in tok[2:5]])
+            except ValueError as exc:
+                raise DatasetError(f"{where}: malformed VERTEX_SE2 ({exc})") from exc
+        elif tag == "EDGE_SE2":
+            if len(tok) != 12:
+                raise DatasetError(
+                    f"{where}: EDGE_SE2 needs 'i j dx dy dtheta' and 6 information values, got "
+                    f"{len(tok) - 1} values"
+                )
+            try:
+                edge_rows.append([float(int(tok[1])), float(int(tok[2]))]
+                                 + [float(v) for v in tok[3:12]])
+            except ValueError as exc:
+                raise DatasetError(f"{where}: malformed EDGE_SE2 ({exc})") from exc
+            edge_where.append(where)
+        elif tag == ROBOTLASER_TAG:
+            if not ids:
+                raise DatasetError(f"{where}: {ROBOTLASER_TAG} before any VERTEX_SE2")
+            lasers.append(parse_robotlaser1(line, where))
+            laser_vertex.append(len(ids) - 1)
+        else:
+            raise DatasetError(f"{where}: unsupported g2o line type {tag!r} (predinav reads "
+                               "VERTEX_SE2, EDGE_SE2 and ROBOTLASER1)")
+    if not ids:
+        raise DatasetError(f"{source}: no VERTEX_SE2 in g2o file")
+    id_arr = np.asarray(ids, dtype=np.int64)
+    if np.unique(id_arr).size != id_arr.size:
+        raise DatasetError(f"{source}: duplicate vertex ids")
+    index = {int(v): k for k, v in enumerate(id_arr)}
+    rows = np.asarray(edge_rows, dtype=np.float64).reshape(-1, 11)
+    edges = np.empty((rows.shape[0], 2), dtype=np.int64)
+    for k in range(rows.shape[0]):
+        try:
+            edges[k] = (index[int(rows[k, 0])], index[int(rows[k, 1])])
+        except KeyError as exc:
+            raise DatasetError(f"{edge_where[k]}: edge to an unknown vertex {exc}") from exc
+    info = np.empty((rows.shape[0], 3, 3))
+    u = rows[:, 5:11]  # I11 I12 I13 I22 I23 I33
+    info[:, 0, 0], info[:, 0, 1], info[:, 0, 2] = u[:, 0], u[:, 1], u[:, 2]
+    info[:, 1, 1], info[:, 1, 2], info[:, 2, 2] = u[:, 3], u[:, 4], u[:, 5]
+    info[:, 1, 0], info[:, 2, 0], info[:, 2, 1] = u[:, 1], u[:, 2], u[:, 4]
+    # a valid information matrix is symmetric positive definite
+    eig = np.linalg.eigvalsh(info) if rows.shape[0] else np.ones((0, 3))
+    if rows.shape[0] and eig.min() <= 0:
+        bad = int(np.flatnonzero(eig.min(axis=1) <= 0)[0])
+        raise DatasetError(f"{edge_where[bad]}: information matrix is not positive definite")
+    graph = PoseGraph(id_arr, np.asarray(poses, dtype=np.float64), edges, rows[:, 2:5].copy(),
+                      info)
+    return G2oFile(graph, lasers, np.asarray(laser_vertex, dtype=np.int64))
+
+
+@dataclass(frozen=True)
+class OptimizeResult:
+    """The optimised poses (N, 3), the objective before and after, and the solver's report."""
+
+    poses: np.ndarray
+    chi2_initial: float
+    chi2_final: float
+    iterations: int
+    success: bool
+    message: str
+
+
+def _problem(graph: PoseGraph, x0: np.ndarray, fixed: int):
+    """The weighted residual function, its sparse Jacobian and the free-variable packing."""
+    from scipy.sparse import csr_matrix
+
+    n = x0.shape[0]
+    free = np.ones(n, dtype=bool)
+    free[fixed] = False
+    n_free = int(free.sum())
+    col_of = np.full(n, -1, dtype=np.int64)
+    col_of[free] = np.arange(n_free)
+    # square roots of the information: I = S^T S, S upper triangular (Cholesky of I, transposed)
+    sqrt_info = np.transpose(np.linalg.cholesky(graph.information), (0, 2, 1))  # (M, 3, 3)
+    ei, ej = graph.edges[:, 0], graph.edges[:, 1]
+    zc, zs = np.cos(graph.measurements[:, 2]), np.sin(graph.measurements[:, 2])
+    m = ei.shape[0]
+    rows = np.arange(3 * m).reshape(m, 3)  # (M, 3) residual rows of each edge
+    cols = np.concatenate([3 * col_of[ei][:, None] + np.arange(3),
+                           3 * col_of[ej][:, None] + np.arange(3)], axis=1)  # (M, 6)
+    valid = np.concatenate([np.repeat(free[ei][:, None], 3, 1),
+                            np.repeat(free[ej][:, None], 3, 1)], axis=1)  # (M, 6)
+    vv = np.broadcast_to(valid[:, None, :], (m, 3, 6))
+    rr = np.broadcast_to(rows[:, :, None], (m, 3, 6))[vv]
+    cc = np.broadcast_to(cols[:, None, :], (m, 3, 6))[vv]
+
+    def unpack(v: np.ndarray) -> np.ndarray:
+        x = x0.copy()
+        x[free] = v.reshape(-1, 3)
+        return x
+
+    def fun(v: np.ndarray) -> np.ndarray:
+        r = graph.residuals(unpack(v))
+        return np.einsum("mij,mj->mi", sqrt_info, r).ravel()
+
+    def jac(v: np.ndarray) -> csr_matrix:
+        x = unpack(v)
+        ti, tj = x[ei, :2], x[ej, :2]
+        c, s = np.cos(x[ei, 2]), np.sin(x[ei, 2])
+        dt = tj - ti
+        # e_t = Rz^T (Ri^T (tj - ti) - tz); e_th = thj - thi - thz (wrapped)
+        rzt = np.stack([np.stack([zc, zs], -1), np.stack([-zs, zc], -1)], 1)  # (M, 2, 2)
+        rit = np.stack([np.stack([c, s], -1), np.stack([-s, c], -1)], 1)
+        drit = np.stack([np.stack([-s, c], -1), np.stack([-c, -s], -1)], 1)  # d Ri^T / d thi
+        a = rzt @ rit  # (M, 2, 2): d e_t / d tj
+        dth = np.einsum("mab,mbc,mc->ma", rzt, drit, dt)  # (M, 2)
+        je = np.zeros((m, 3, 6))  # columns: xi yi thi xj yj thj
+        je[:, :2, 0:2] = -a
+        je[:, :2, 2] = dth
+        je[:, :2, 3:5] = a
+        je[:, 2, 2] = -1.0
+        je[:, 2, 5] = 1.0
+        jw = sqrt_info @ je  # (M, 3, 6)
+        return csr_matrix((jw[vv], (rr, cc)), shape=(3 * m, 3 * n_free))
+
+    return fun, jac, unpack, x0[free].ravel()
+
+
+def optimize(graph: PoseGraph, initial: np.ndarray | None = None, fixed: int = 0,
+             method: Literal["trf", "gauss-newton"] = "trf", ftol: float = 1e-12,
+             max_iterations: int = 100) -> OptimizeResult:
+    """The least-squares optimum of a pose graph (see the module docstring).
+
+    ``initial`` (N, 3) defaults to the vertices; vertex ``fixed`` keeps its initial pose.
+    ``method`` "trf": ``scipy.optimize.least_squares`` (trust-region reflective, LSMR inner
+    solver with tight tolerances: the loose defaults stop millimetres short of the optimum on the
+    Killian graph); "gauss-newton": Gauss-Newton steps on the sparse normal equations solved by
+    SuperLU (``scipy.sparse.linalg.spsolve``), halving a step that does not lower the cost; about
+    15x faster, same optimum (tested).
+    """
+    x0 = np.array(graph.poses if initial is None else initial, dtype=np.float64)
+    if x0.shape != graph.poses.shape or not np.all(np.isfinite(x0)):
+        raise DatasetError(f"pose graph: initial poses must be finite (N, 3), got {x0.shape}")
+    if not 0 <= fixed < x0.shape[0]:
+        raise DatasetError(f"pose graph: fixed vertex {fixed} out of range")
+    fun, jac, unpack, v0 = _problem(graph, x0, fixed)
+    chi2_initial = graph.chi2(x0)
+    if method == "trf":
+        from scipy.optimize import least_squares
+
+        res = least_squares(fun, v0, jac=jac, method="trf", tr_solver="lsmr", x_scale="jac",
+                            ftol=ftol, xtol=1e-12, gtol=1e-12, max_nfev=max_iterations,
+                            tr_options={"atol": 1e-14, "btol": 1e-14, "maxiter": 20000})
+        v, iterations, success, message = res.x, int(res.nfev), bool(res.success), str(
+            res.message)
+    elif method == "gauss-newton":
+        from scipy.sparse.linalg import spsolve
+
+        v = v0.copy()
+        f = fun(v)
+        cost = 0.5 * float(f @ f)
+        success, message, iterations = False, "maximum number of iterations reached", 0
+        for iterations in range(1, max_iterations + 1):  # noqa: B007
+            j = jac(v)
+            step = spsolve((j.T @ j).tocsc(), -(j.T @ f))
+            for _ in range(30):
+                f_new = fun(v + step)
+                cost_new = 0.5 * float(f_new @ f_new)
+                if cost_new <= cost:
+                    break
+                step = 0.5 * step
+            else:
+                success, message = True, "no step lowers the cost"
+                break
+            v, f, old, cost = v + step, f_new, cost, cost_new
+            if old - cost <= ftol * max(old, 1e-300):
+                success, message = True, "relative cost reduction below ftol"
+                break
+    else:
+        raise DatasetError(f"pose graph: unknown method {method!r} (trf or gauss-newton)")
+    poses = unpack(v)
+    poses[:, 2] = wrap_angle(poses[:, 2])
+    return OptimizeResult(poses, chi2_initial, graph.chi2(poses), iterations, success, message)

@@ -1,0 +1,57 @@
+"""One simulated run: a scenario's world, its agent, an eye and a seeded generator."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from predinav.sim.agent import Agent, Command, MoveResult, Pose, RouteFollower
+from predinav.sim.scenario import Scenario
+from predinav.sim.vision import Eye, Observation, VisionParams
+
+
+class Simulation:
+    """The simulator of Sec. 5.1 for one run. Same scenario, vision and seed: same run, bit for bit.
+
+    ``seed`` is an int, a SeedSequence or a Generator (used as is). Ground truth (``true_pose``)
+    is for the experimenter and the evaluation, never for the model.
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        vision: VisionParams | None = None,
+        seed: int | np.random.SeedSequence | np.random.Generator | None = 0,
+        start: Pose | None = None,
+    ) -> None:
+        self.scenario = scenario
+        self.world = scenario.world
+        self.vision = vision or VisionParams()
+        self.eye = Eye(self.vision)
+        self.rng = np.random.default_rng(seed)
+        self.agent = Agent(
+            scenario.world,
+            start if start is not None else scenario.start,
+            scenario.speed,
+            scenario.turn_rate,
+            scenario.radius,
+        )
+        self.steps = 0
+
+    @property
+    def true_pose(self) -> Pose:
+        """The agent's true pose (ground truth)."""
+        return self.agent.pose
+
+    def observe(self) -> Observation:
+        """What the agent sees now (draws its noise from the run's generator)."""
+        return self.eye.observe(self.world, self.agent.pose, self.rng)
+
+    def apply(self, command: Command) -> MoveResult:
+        """Execute one motion command: ("turn", radians) or ("forward", BU)."""
+        self.steps += 1
+        return self.agent.apply(command)
+
+    def route_follower(self, waypoints: np.ndarray | None = None) -> RouteFollower:
+        """A new follower of the scenario's route (or of ``waypoints``) at its speed and rate."""
+        wp = self.scenario.waypoints if waypoints is None else waypoints
+        return RouteFollower(wp, self.scenario.speed, self.scenario.turn_rate)

@@ -1,0 +1,115 @@
+"""``predinav dataset killian`` and its runner on a short slice of the log (cut at test time)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from predinav.evaluation.trajectory import ate, read_tum, rpe
+from predinav.experiments.killian import KillianConfig, _recall, run, write_outputs
+from predinav.sensors.killian import load_killian
+from predinav.sensors.scan import ScanContextParams
+
+N = 120
+KEYS = {"rpe_trans_pct", "rpe_rot_deg_per_m", "ate_rmse_m"}
+
+
+@pytest.fixture(scope="module")
+def log(tmp_path_factory):
+    return load_killian(scans=N, cache_dir=tmp_path_factory.mktemp("cache"),
+                        method="gauss-newton")
+
+
+@pytest.fixture(scope="module")
+def result(log):
+    config = KillianConfig(scans=N, scan=ScanContextParams(detector="segments"))
+    return run(config, log=log)
+
+
+def test_summary_has_the_keys_of_issue_7(result, log) -> None:
+    s = result.summary()
+    for key in ("scans", "place_cells", "seconds", "realtime_factor", "model", "odometry"):
+        assert key in s
+    assert s["scans"] == N
+    assert KEYS <= set(s["model"]) and KEYS <= set(s["odometry"])
+    assert set(s["model"]["loop_closures"]) == {"found", "true_positive", "precision", "recall"}
+    assert s["place_cells"] == len(result.place_cells) >= 1
+    assert s["seconds"] > 0
+    assert s["realtime_factor"] == pytest.approx(log.duration / s["seconds"])
+    # the odometry figures are those of the log's own odometry against the reference
+    assert s["odometry"]["ate_rmse_m"] == pytest.approx(ate(log.reference, log.odometry).rmse)
+    assert s["odometry"]["rpe_trans_pct"] == pytest.approx(
+        rpe(log.reference, log.odometry, 10.0).trans_pct)
+    assert 0.0 < s["odometry"]["rpe_trans_pct"] < 2.0  # scan-matched odometry, ~0.7 % here
+
+
+def test_model_saw_only_scans_and_estimates_every_scan_or_says_so(result) -> None:
+    # every scan has a global estimate unless the model reported none or its cell is cut off
+    assert len(result.estimate) + result.no_estimate <= N
+    assert len(result.estimate) >= 1
+    assert np.all(np.isin(result.estimate.t, result.log.timestamps))
+    # the first estimate is anchored at the reference start pose
+    assert np.allclose(result.estimate.poses[0], result.log.reference.poses[0], atol=1e-9)
+
+
+def test_closures_are_judged_by_the_reference(result) -> None:
+    ref = result.log.reference.xy
+    for (j, k), true in zip(result.closures, result.closure_true, strict=True):
+        assert j <= k
+        assert bool(true) == (np.linalg.norm(ref[j] - ref[k]) <= 2.0)
+
+
+def test_recall_counts_loop_edges_joined_by_true_closures() -> None:
+    from types import SimpleNamespace
+
+    from predinav.evaluation.trajectory import Trajectory
+
+    # a path out and back along x: scan k at x = k for k < 10, then x = 19 - k
+    x = np.array([k if k < 10 else 19 - k for k in range(20)], dtype=float)
+    ref = Trajectory(np.arange(20.0), np.column_stack([x, np.zeros(20), np.zeros(20)]))
+    edges = np.array([[0, 19], [2, 17], [5, 14], [8, 11]])  # the log's loop edges: same places
+    fake = SimpleNamespace(reference=ref, loop_edges=edges)
+    assert _recall(fake, np.array([[2, 17]]), 0.5) == 0.25  # joins exactly one edge
+    assert _recall(fake, np.array([[17, 2]]), 0.5) == 0.25  # in either order
+    assert _recall(fake, np.array([[2, 18]]), 2.0) == 0.5  # within 2 m of (2, 17) and (0, 19)
+    assert _recall(fake, np.array([[2, 3]]), 0.5) == 0.0  # not a loop edge's pair of places
+    assert _recall(fake, np.zeros((0, 2), dtype=np.int64), 2.0) == 0.0
+
+
+def test_write_outputs(result, tmp_path) -> None:
+    files = write_outputs(result, tmp_path / "out")
+    s = json.loads(files["json"].read_text())
+    assert s["scans"] == N and set(s["model"]) >= KEYS
+    est = read_tum(files["est"])
+    assert len(est) == len(result.estimate)
+    assert np.allclose(est.xy, result.estimate.xy, atol=1e-6)
+    ref = read_tum(files["ref"])
+    assert np.allclose(ref.xy, result.log.reference.xy, atol=1e-6)
+    odo = read_tum(files["odometry"])
+    assert len(odo) == N
+    from PIL import Image
+
+    img = np.asarray(Image.open(files["figure"]).convert("RGB")).astype(int)
+    assert img.shape[0] > 500 and img.shape[1] > 500
+    # the three trajectories' colours are drawn
+    for colour in ("#222222", "#e07b00", "#00a0c8"):
+        rgb = np.array([int(colour[i:i + 2], 16) for i in (1, 3, 5)])
+        assert np.any(np.abs(img - rgb).sum(axis=2) < 30), colour
+
+
+def test_cli_dataset_killian(tmp_path, log, monkeypatch, capsys) -> None:
+    from predinav import cli
+    from predinav.sensors import killian as killian_mod
+
+    # the CLI loads the log itself; hand it the slice already loaded (no second parse)
+    monkeypatch.setattr(killian_mod, "load_killian", lambda **kw: log)
+    code = cli.main(["dataset", "killian", "--scans", str(N), "--out", str(tmp_path / "k"),
+                     "--detector", "segments", "--quiet"])
+    assert code == 0
+    out = capsys.readouterr().out
+    assert "place cells" in out and "odometry" in out
+    s = json.loads((tmp_path / "k" / "killian.json").read_text())
+    assert s["scans"] == N
+    assert cli.main(["dataset", "killian", "--scans", "1"]) == 1
