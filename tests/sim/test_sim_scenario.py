@@ -233,3 +233,11 @@ def test_simulation_of_every_bundled_scenario_observes_cues():
     for spec in ALL_BUNDLED:
         sim = Simulation(load_scenario(spec), seed=0)
         assert len(sim.observe().context) > 0
+
+
+def test_a_path_with_a_colon_is_still_a_path(tmp_path):
+    folder = tmp_path / "a:b"
+    folder.mkdir()
+    p = write(folder, GOOD)
+    assert load_scenario(str(p)).name == "tiny"
+    assert load_scenario(str(p) + ":open").variant == "open"

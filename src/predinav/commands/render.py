@@ -87,13 +87,13 @@ def run(args: argparse.Namespace) -> int:
 
     from matplotlib.figure import Figure  # no pyplot: no backend, no window
 
-    from predinav.plotting.scene import plot_figure8
+    from predinav.plotting.scene import figure8_size, plot_figure8
 
     title = (
         f"{scenario.label}: pose ({pose.x:.2f}, {pose.y:.2f}, {pose.heading_deg:.1f} deg), "
         f"{len(obs.context)} cues, noise {vision.angle_noise_deg:g} deg / {vision.depth_noise:g}"
     )
-    fig = Figure(figsize=(19, 5.2))
+    fig = Figure(figsize=figure8_size(scenario.world))
     plot_figure8(scenario.world, pose, obs, vision, route=scenario.waypoints, title=title, fig=fig)
     fig.savefig(out, dpi=110)
     print(f"wrote {out}")

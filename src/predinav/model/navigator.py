@@ -345,7 +345,8 @@ class Navigator:
         candidates.sort(key=lambda c: (-c[0], c[1]))
         module = self.primary
         active_pc = self.active_place_cell
-        best: tuple[float, int, ModuleMatch] | None = None
+        # confirm each candidate by the grid match against its context (Sec. 4.4)
+        matched: list[tuple[int, ModuleMatch, float, bool, np.ndarray]] = []
         for _act, cid, expected, bound in candidates[: gp.max_candidates]:
             module.load(self.graph[cid])
             idx, hs = self.head_direction.window(self._heading, hdp.recognition_window_deg)
@@ -353,15 +354,30 @@ class Navigator:
             if m is None:
                 continue
             overlap, quality = self._overlap_quality(ctx, self.graph[cid], m)
+            if overlap < gp.min_overlap or quality < gp.confirm_min_quality:
+                continue
             ok = (
-                overlap >= gp.min_overlap
-                and quality >= gp.confirm_ratio * current_quality
-                and quality >= gp.confirm_min_quality
+                quality >= gp.confirm_ratio * current_quality
                 and float(np.hypot(*(m.position - expected))) <= bound
                 and not module.is_border(m.position)
             )
-            if ok and (best is None or quality > best[0]):
-                best = (quality, cid, m)
+            # where this match puts the agent, in the active place cell's frame
+            implied = reach[cid].position + m.position
+            matched.append((cid, m, quality, ok, implied))
+        # neighbouring place cells that match must agree on where the agent is: an alias one or
+        # two blocks away is outvoted by the cells around the true place
+        best: tuple[tuple[int, float], int, ModuleMatch] | None = None
+        for cid, m, quality, ok, implied in matched:
+            if not ok:
+                continue
+            support = sum(
+                1
+                for other, _, _, _, p in matched
+                if other != cid and float(np.hypot(*(p - implied))) <= gp.support_radius
+            )
+            key = (support, quality)
+            if best is None or key > best[0]:
+                best = (key, cid, m)
         module.load(active_pc)
         if best is None:
             return None

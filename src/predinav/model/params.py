@@ -213,6 +213,9 @@ class GraphParams:
     every BU) is rejected even when it matches well."""
     drift_per_bu: float = 0.01
     """Growth of the drift bound with the length of the graph path to the candidate."""
+    support_radius: float = 0.5
+    """Candidates whose matches put the agent within this distance (BU) of each other support
+    each other; the most supported confirmed candidate is linked (then the best match)."""
     min_hops: int = 3
     """Candidates nearer than this many edges are already tracked by switching (Sec. 4.7)."""
     switch_hysteresis: float = 0.1
@@ -239,6 +242,7 @@ class GraphParams:
         _positive("GraphParams", "drift_bound", self.drift_bound)
         _non_negative("GraphParams", "drift_per_bu", self.drift_per_bu)
         _non_negative("GraphParams", "switch_hysteresis", self.switch_hysteresis)
+        _positive("GraphParams", "support_radius", self.support_radius)
         if not isinstance(self.max_candidates, int) or self.max_candidates < 1:
             raise ParameterError(
                 f"GraphParams.max_candidates must be an int >= 1, got {self.max_candidates!r}"

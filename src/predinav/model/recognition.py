@@ -142,17 +142,23 @@ def _rotation_activities(
                         centre = pth[j] - oth[i]
                         lo = int(math.floor((centre - half) / step))
                         hi = int(math.ceil((centre + half) / step))
-            for kk in range(lo, hi + 1):
-                k = kk % n_h
-                if (k - k_lo) % n_h >= k_count:
-                    continue
-                qx = cos_h[k] * ox[i] - sin_h[k] * oy[i]
-                qy = sin_h[k] * ox[i] + cos_h[k] * oy[i]
-                dx = qx - px[j]
-                dy = qy - py[j]
-                d2 = dx * dx + dy * dy
-                if d2 < a2:
-                    out[k] += sign * (1.0 - math.sqrt(d2) * inv_a)
+            if hi - lo + 1 >= n_h:
+                lo = 0
+                hi = n_h - 1
+            # the pair's headings lo..hi (unwrapped) against the window k_lo .. k_lo + k_count - 1
+            d0 = (lo - k_lo) % n_h
+            for shift in (d0, d0 - n_h):
+                a = max(shift, 0)
+                b = min(shift + hi - lo, k_count - 1)
+                for rel in range(a, b + 1):
+                    k = (k_lo + rel) % n_h
+                    qx = cos_h[k] * ox[i] - sin_h[k] * oy[i]
+                    qy = sin_h[k] * ox[i] + cos_h[k] * oy[i]
+                    dx = qx - px[j]
+                    dy = qy - py[j]
+                    d2 = dx * dx + dy * dy
+                    if d2 < a2:
+                        out[k] += sign * (1.0 - math.sqrt(d2) * inv_a)
     return out
 
 
@@ -233,13 +239,14 @@ def _bounds_all(ot, orho, s_obs, rows, starts, ends, types, rhos, selfs, alpha, 
 
 
 @nb.njit(cache=True)
-def _proxy_fields(ot, ox, oy, cos_k, sin_k, alpha, r, half, n_types):  # pragma: no cover
-    # F[cy, cx, t, k]: Eq. 4's sum over observed cues (rotated by proxy heading k) of
-    # id(t_i, t) * f1(|R_k p_i - centre of cell|), on cells of side r covering [-half, half]^2
+def _proxy_fields(ot, ox, oy, cos_k, sin_k, alpha, r, half, tmap, n_q):  # pragma: no cover
+    # on nodes of step r over [-half, half]^2, for each proxy heading k: S[cy, cx, q, k] = sum of
+    # f1(|R_k p_i - node|) over observed cues of the q-th observed type, and in the last slot
+    # (q = n_q) the sum over all observed cues. Eq. 4 at a stored cue of type t is then
+    # 2 S[t] - S[all] when t was observed, -S[all] otherwise.
     n = int(2.0 * half / r) + 1
     n_k = cos_k.shape[0]
-    same = np.zeros((n, n, n_types, n_k), np.float32)
-    allf = np.zeros((n, n, n_k), np.float32)
+    f = np.zeros((n, n, n_q + 1, n_k), np.float32)
     span = int(alpha / r) + 1
     inv_a = 1.0 / alpha
     for k in range(n_k):
@@ -250,38 +257,52 @@ def _proxy_fields(ot, ox, oy, cos_k, sin_k, alpha, r, half, n_types):  # pragma:
             qy = s * ox[i] + c * oy[i]
             cx0 = int(math.floor((qx + half) / r))
             cy0 = int(math.floor((qy + half) / r))
-            for cy in range(max(0, cy0 - span), min(n, cy0 + span + 1)):
-                yc = -half + (cy + 0.5) * r
-                for cx in range(max(0, cx0 - span), min(n, cx0 + span + 1)):
-                    xc = -half + (cx + 0.5) * r
+            q = tmap[ot[i]]
+            for cy in range(max(0, cy0 - span), min(n, cy0 + span + 2)):
+                yc = -half + cy * r
+                for cx in range(max(0, cx0 - span), min(n, cx0 + span + 2)):
+                    xc = -half + cx * r
                     d = math.sqrt((xc - qx) ** 2 + (yc - qy) ** 2)
                     if d < alpha:
                         v = 1.0 - d * inv_a
-                        same[cy, cx, ot[i], k] += v
-                        allf[cy, cx, k] += v
-    for cy in range(n):
-        for cx in range(n):
-            for t in range(n_types):
-                for k in range(n_k):
-                    same[cy, cx, t, k] = 2.0 * same[cy, cx, t, k] - allf[cy, cx, k]
-    return same
+                        f[cy, cx, q, k] += v
+                        f[cy, cx, n_q, k] += v
+    return f
 
 
 @nb.njit(cache=True)
-def _proxy_scores(field, r, half, px, py, pt, owner, n_rows):  # pragma: no cover
-    # for every row, the best over proxy headings of sum over its proxy cues of field(cue)
+def _proxy_scores(field, r, half, px, py, pt, owner, n_rows, tmap):  # pragma: no cover
+    # for every row, the best over proxy headings of the bilinear Eq. 4 field at its proxy cues
     n = field.shape[0]
+    n_q = field.shape[2] - 1
     n_k = field.shape[3]
     acc = np.zeros((n_rows, n_k), np.float32)
     for j in range(px.shape[0]):
-        cx = int(math.floor((px[j] + half) / r))
-        cy = int(math.floor((py[j] + half) / r))
-        if cx < 0 or cy < 0 or cx >= n or cy >= n:
+        ux = (px[j] + half) / r
+        uy = (py[j] + half) / r
+        cx = int(math.floor(ux))
+        cy = int(math.floor(uy))
+        if cx < 0 or cy < 0 or cx + 1 >= n or cy + 1 >= n:
             continue
+        fx = np.float32(ux - cx)
+        fy = np.float32(uy - cy)
+        w00 = (1 - fx) * (1 - fy)
+        w10 = fx * (1 - fy)
+        w01 = (1 - fx) * fy
+        w11 = fx * fy
         row = owner[j]
-        t = pt[j]
+        q = tmap[pt[j]]
         for k in range(n_k):
-            acc[row, k] += field[cy, cx, t, k]
+            v = -(
+                w00 * field[cy, cx, n_q, k] + w10 * field[cy, cx + 1, n_q, k]
+                + w01 * field[cy + 1, cx, n_q, k] + w11 * field[cy + 1, cx + 1, n_q, k]
+            )
+            if q >= 0:
+                v += 2 * (
+                    w00 * field[cy, cx, q, k] + w10 * field[cy, cx + 1, q, k]
+                    + w01 * field[cy + 1, cx, q, k] + w11 * field[cy + 1, cx + 1, q, k]
+                )
+            acc[row, k] += v
     best = np.empty(n_rows)
     for row in range(n_rows):
         m = acc[row, 0]
@@ -496,14 +517,17 @@ class PlaceRecognizer:
         ot, ox, oy, _, _, s_obs = prepared
         p = self.params
         hs = self._proxy_headings(k_lo, k_count)
+        present = np.unique(ot)
+        tmap = np.full(N_CUE_TYPES, -1, np.int64)
+        tmap[present] = np.arange(present.shape[0])
         field = _proxy_fields(
             ot, ox, oy, np.cos(hs), np.sin(hs), p.alpha, p.proxy_resolution, p.proxy_extent,
-            N_CUE_TYPES,
+            tmap, present.shape[0],
         )  # fmt: skip
         q = self._proxy
         raw = _proxy_scores(
             field, p.proxy_resolution, p.proxy_extent, q["x"].view, q["y"].view, q["types"].view,
-            q["owner"].view, len(self._ids),
+            q["owner"].view, len(self._ids), tmap,
         )  # fmt: skip
         norms = self._norms(s_obs)
         with np.errstate(divide="ignore", invalid="ignore"):

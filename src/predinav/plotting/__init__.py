@@ -6,6 +6,7 @@
 from predinav.plotting.scene import (
     BLOCK_COLOURS,
     CUE_COLOURS,
+    figure8_size,
     plot_context,
     plot_figure8,
     plot_polar_view,
@@ -16,6 +17,7 @@ from predinav.plotting.scene import (
 __all__ = [
     "BLOCK_COLOURS",
     "CUE_COLOURS",
+    "figure8_size",
     "plot_context",
     "plot_figure8",
     "plot_polar_view",

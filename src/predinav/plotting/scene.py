@@ -222,6 +222,9 @@ def plot_context(
         y1 = min(max(float(py.max()), 0.0) + 1.5, extent)
     else:
         x0, x1, y0, y1 = -extent, extent, -0.2 * extent, extent
+    if x1 - x0 < 1.2 * (y1 - y0):  # not too narrow a panel
+        grow = 0.5 * (1.2 * (y1 - y0) - (x1 - x0))
+        x0, x1 = x0 - grow, x1 + grow
     draw_agent(ax, 0.0, 0.0, math.pi / 2, size=max(x1 - x0, y1 - y0) / 40)
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
@@ -233,6 +236,11 @@ def plot_context(
     return fig, ax
 
 
+def figure8_size(world: World) -> tuple[float, float]:
+    """A figure size (inches) for ``plot_figure8`` of this world."""
+    return (14.0, 9.5) if world.width / max(world.height, 1) > 2.2 else (19.0, 5.2)
+
+
 def plot_figure8(
     world: World,
     pose: Pose,
@@ -242,13 +250,24 @@ def plot_figure8(
     title: str | None = None,
     fig: Figure | None = None,
 ) -> tuple[Figure, np.ndarray]:
-    """The three panels of Figure 8 side by side; returns (fig, axes (3,))."""
+    """The three panels of Figure 8; returns (fig, axes (3,)).
+
+    Side by side, or for long thin worlds (width over 2.2 times the height) the top view above
+    the other two. ``figure8_size(world)`` is the figure size that suits the world.
+    """
     import matplotlib.pyplot as plt
 
     if fig is None:
-        fig = plt.figure(figsize=(19, 5.2))
-    widths = [world.width / max(world.height, 1), 1.75, 1.6]
-    axes = np.array(fig.subplots(1, 3, gridspec_kw={"width_ratios": widths}))
+        fig = plt.figure(figsize=figure8_size(world))
+    aspect = world.width / max(world.height, 1)
+    if aspect > 2.2:
+        grid = fig.add_gridspec(2, 2, height_ratios=[1.0, 1.4])
+        axes = np.array(
+            [fig.add_subplot(grid[0, :]), fig.add_subplot(grid[1, 0]), fig.add_subplot(grid[1, 1])]
+        )
+    else:
+        widths = [aspect, 1.75, 1.6]
+        axes = np.array(fig.subplots(1, 3, gridspec_kw={"width_ratios": widths}))
     plot_top_view(world, pose, observation, vision, route=route, ax=axes[0])
     plot_polar_view(observation, vision, ax=axes[1])
     ctx = observation.context

@@ -210,3 +210,5 @@ class RouteFollower:
                 return ("turn", float(np.clip(err, -self.turn_rate, self.turn_rate)))
             return ("forward", min(dist, self.speed))
         return None
+
+    __call__ = next_command

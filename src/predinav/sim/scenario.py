@@ -112,7 +112,7 @@ def load_scenario(spec: str) -> Scenario:
     """Load a scenario by bundled name, ``.toml`` path, or either with ``:variant``."""
     spec = str(spec)
     base, variant = spec, None
-    if ":" in spec:
+    if ":" in spec and not Path(spec).is_file():
         head, _, tail = spec.rpartition(":")
         # a Windows drive letter ("C:\\...") is not a variant separator
         if head and not (len(head) == 1 and tail.startswith(("\\", "/"))):

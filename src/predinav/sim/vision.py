@@ -33,7 +33,7 @@ class VisionParams:
     - ``depth_scale``, ``depth_levels``: perceived depth d' = tanh(d / depth_scale) quantised to
       ``depth_levels`` steps (Sec. 5.1 writes tanh(d) in image units; interpretation.md). With
       10 BU and 256 levels the depth resolution is 0.04 BU at 3 BU, 0.1 BU at 10 BU, 0.6 BU at
-      20 BU, and the farthest distinguishable depth is about 38 BU.
+      20 BU, 3.9 BU at 30 BU, and every depth beyond about 35 BU reads as 34.7 BU.
     - ``angle_noise_deg``: standard deviation of each cue's bearing noise, 0.5 degree.
     - ``depth_noise``: standard deviation of each cue's multiplicative depth noise, 0.01.
     - ``min_rays_per_face``: a face seen by fewer rays gives no face cue (1: every face seen).

@@ -1,0 +1,852 @@
+"""The saved map: a navigation graph in one SQLite file (issue 6).
+
+What is in it (schema 1, see ``SCHEMA_SQL``): ``meta`` (magic, schema, the predinav version that
+created and last wrote it, created/updated UTC times, the NavigatorParams as JSON and the
+navigator's pose state), ``grid_modules`` (one row per module), ``place_cells`` (id, stored
+context as little-endian blobs: types int8 (M,), xy float64 (M, 2), in the place cell's own frame),
+``grid_cells`` (the grid cell each place cell is associated with in each module) and ``edges``
+(a < b, position of b relative to a, BU). ``PRAGMA application_id`` is ``APPLICATION_ID`` and
+``PRAGMA user_version`` the schema number.
+
+Durability: the file is in WAL mode and every ``MapWriter.sync`` is one transaction, so a process
+killed at any moment loses nothing that was committed and leaves a file that opens (the WAL is
+replayed by the next writer; readers see it too). A new map is built in a temporary file beside
+the target and linked into place only when complete.
+
+Safety: ``MapStore.open`` validates before any write. It first reads the 100-byte SQLite header
+with plain file I/O (magic, application id, schema), then opens the file read-only
+(``file:...?mode=ro``, with ``immutable=1`` when no WAL is beside it, so that SQLite creates no
+-wal/-shm files) to check integrity and the tables. A file that fails any of this raises
+MapFileError and is left byte-identical, with nothing created beside it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import sqlite3
+import struct
+import sys
+import tempfile
+import urllib.parse
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Literal
+
+import numpy as np
+
+from predinav.errors import MapFileError, PredinavError
+from predinav.store import params_json
+
+if TYPE_CHECKING:  # the model is imported lazily: ``predinav map info`` needs none of it
+    from predinav.model.graph import NavigationGraph
+    from predinav.model.navigator import Estimate, Navigator
+    from predinav.model.params import NavigatorParams
+
+SCHEMA_VERSION: int = 1
+"""The schema this predinav writes and the newest it reads (PRAGMA user_version)."""
+
+APPLICATION_ID: int = 0x50444E56
+"""PRAGMA application_id of a predinav map: the bytes 'PDNV'."""
+
+MAGIC: str = "predinav-map"
+"""meta['magic'] of a predinav map."""
+
+_SQLITE_MAGIC = b"SQLite format 3\x00"
+
+SCHEMA_SQL = """
+CREATE TABLE meta (
+    key   TEXT PRIMARY KEY,
+    value TEXT NOT NULL
+);
+CREATE TABLE grid_modules (
+    idx             INTEGER PRIMARY KEY,
+    size            INTEGER NOT NULL,
+    spacing         REAL NOT NULL,
+    orientation_deg REAL NOT NULL,
+    params          TEXT NOT NULL
+);
+CREATE TABLE place_cells (
+    id      INTEGER PRIMARY KEY,
+    n_cues  INTEGER NOT NULL,
+    types   BLOB NOT NULL,
+    xy      BLOB NOT NULL,
+    created TEXT NOT NULL,
+    updated TEXT NOT NULL
+);
+CREATE TABLE grid_cells (
+    place_cell INTEGER NOT NULL REFERENCES place_cells(id),
+    module     INTEGER NOT NULL REFERENCES grid_modules(idx),
+    i          INTEGER NOT NULL,
+    j          INTEGER NOT NULL,
+    PRIMARY KEY (place_cell, module)
+);
+CREATE TABLE edges (
+    a  INTEGER NOT NULL REFERENCES place_cells(id),
+    b  INTEGER NOT NULL REFERENCES place_cells(id),
+    dx REAL NOT NULL,
+    dy REAL NOT NULL,
+    PRIMARY KEY (a, b),
+    CHECK (a < b)
+);
+"""
+
+_TABLES = ("meta", "grid_modules", "place_cells", "grid_cells", "edges")
+_REQUIRED_META = ("magic", "schema", "predinav_version", "created", "updated", "params")
+
+
+def _now() -> str:
+    return datetime.now(UTC).isoformat(timespec="milliseconds").replace("+00:00", "Z")
+
+
+def _version() -> str:
+    from predinav import __version__
+
+    return __version__
+
+
+# ---------------------------------------------------------------------------------------------
+# validation without side effects
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class _Header:
+    page_size: int
+    wal: bool
+    user_version: int
+    application_id: int
+    pages: int | None
+
+
+def _read_header(path: Path) -> _Header:
+    """The SQLite header fields we check, read with plain file I/O (no SQLite, no side effect)."""
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(100)
+        size = path.stat().st_size
+    except FileNotFoundError:
+        raise MapFileError(f"{path}: no such map file") from None
+    except IsADirectoryError:
+        raise MapFileError(f"{path}: is a directory, not a map file") from None
+    except OSError as exc:
+        raise MapFileError(f"{path}: cannot be read ({exc.strerror})") from None
+    if len(head) < 100 or not head.startswith(_SQLITE_MAGIC):
+        raise MapFileError(f"{path}: not a predinav map (not an SQLite database)")
+    (page_size,) = struct.unpack(">H", head[16:18])
+    page_size = 65536 if page_size == 1 else page_size
+    if page_size < 512 or page_size & (page_size - 1):
+        raise MapFileError(f"{path}: corrupt map file (bad SQLite page size {page_size})")
+    write_v, read_v = head[18], head[19]
+    if write_v not in (1, 2) or read_v not in (1, 2):
+        raise MapFileError(f"{path}: corrupt map file (bad SQLite format bytes)")
+    (user_version,) = struct.unpack(">i", head[60:64])
+    (application_id,) = struct.unpack(">i", head[68:72])
+    change, valid_for = head[24:28], head[92:96]
+    (n_pages,) = struct.unpack(">I", head[28:32])
+    pages = n_pages if change == valid_for and n_pages > 0 else None
+    if application_id != APPLICATION_ID:
+        raise MapFileError(
+            f"{path}: not a predinav map (an SQLite database with application_id "
+            f"{application_id:#x}, a map has {APPLICATION_ID:#x})"
+        )
+    if user_version > SCHEMA_VERSION:
+        raise MapFileError(
+            f"{path}: written with map schema {user_version}, newer than the {SCHEMA_VERSION} "
+            f"this predinav {_version()} reads; upgrade predinav to open it"
+        )
+    if user_version < 1:
+        raise MapFileError(f"{path}: corrupt map file (schema version {user_version})")
+    if size % page_size or (pages is not None and size < pages * page_size):
+        raise MapFileError(
+            f"{path}: corrupt map file (truncated: {size} bytes, pages of {page_size})"
+        )
+    return _Header(page_size, read_v == 2, user_version, application_id, pages)
+
+
+def _ro_uri(path: Path, immutable: bool) -> str:
+    quoted = urllib.parse.quote(str(path.resolve()))
+    return f"file:{quoted}?mode=ro" + ("&immutable=1" if immutable else "")
+
+
+def _wal_path(path: Path) -> Path:
+    return path.with_name(path.name + "-wal")
+
+
+def _validate(path: Path) -> dict[str, str]:
+    """Check that ``path`` is a readable predinav map without changing it; return its meta."""
+    header = _read_header(path)
+    # with no WAL beside it, immutable=1 keeps SQLite from creating -wal/-shm files; with a WAL
+    # (left by a killed writer) its committed transactions must be read, so open it plainly
+    immutable = not _wal_path(path).exists()
+    try:
+        con = sqlite3.connect(_ro_uri(path, immutable), uri=True, isolation_level=None)
+    except sqlite3.Error as exc:
+        raise MapFileError(f"{path}: cannot be opened as a map ({exc})") from None
+    try:
+        return _check_contents(con, path, header)
+    except sqlite3.Error as exc:
+        raise MapFileError(f"{path}: corrupt map file ({exc})") from None
+    finally:
+        con.close()
+
+
+def _check_contents(con: sqlite3.Connection, path: Path, header: _Header) -> dict[str, str]:
+    rows = con.execute("PRAGMA quick_check").fetchall()
+    if [r[0] for r in rows] != ["ok"]:
+        detail = "; ".join(str(r[0]) for r in rows[:3])
+        raise MapFileError(f"{path}: corrupt map file (integrity check: {detail})")
+    uv = con.execute("PRAGMA user_version").fetchone()[0]
+    if uv > SCHEMA_VERSION:
+        raise MapFileError(
+            f"{path}: written with map schema {uv}, newer than the {SCHEMA_VERSION} this "
+            f"predinav {_version()} reads; upgrade predinav to open it"
+        )
+    tables = {r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+    missing = [t for t in _TABLES if t not in tables]
+    if missing:
+        raise MapFileError(f"{path}: not a predinav map (missing table(s) {missing})")
+    meta = dict(con.execute("SELECT key, value FROM meta").fetchall())
+    if meta.get("magic") != MAGIC:
+        raise MapFileError(f"{path}: not a predinav map (meta magic {meta.get('magic')!r})")
+    absent = [k for k in _REQUIRED_META if k not in meta]
+    if absent:
+        raise MapFileError(f"{path}: corrupt map file (meta lacks {absent})")
+    if meta["schema"] != str(uv):
+        raise MapFileError(
+            f"{path}: corrupt map file (meta schema {meta['schema']} but user_version {uv})"
+        )
+    # every row must decode: a map that opens must also load
+    for cid, n, tb, xb in con.execute("SELECT id, n_cues, types, xy FROM place_cells"):
+        if not (isinstance(tb, bytes) and isinstance(xb, bytes)):
+            raise MapFileError(f"{path}: corrupt map file (place cell {cid} context not a blob)")
+        if len(tb) != n or len(xb) != 16 * n:
+            raise MapFileError(f"{path}: corrupt map file (place cell {cid} context size)")
+    return meta
+
+
+# ---------------------------------------------------------------------------------------------
+# the store
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class MapInfo:
+    """What ``predinav map info`` prints: a summary of a map file."""
+
+    path: Path
+    schema: int
+    created_with: str
+    """The predinav version that created the map."""
+    written_with: str
+    """The predinav version that last wrote to it."""
+    created: str
+    updated: str
+    place_cells: int
+    edges: int
+    cues: int
+    grid_modules: tuple[dict[str, Any], ...]
+    params: dict[str, Any]
+    state: dict[str, Any] | None
+    file_bytes: int
+
+    def to_dict(self) -> dict[str, Any]:
+        d = {k: getattr(self, k) for k in self.__dataclass_fields__}
+        d["path"] = str(self.path)
+        d["grid_modules"] = list(self.grid_modules)
+        return d
+
+
+@dataclass(frozen=True)
+class StoredCell:
+    """One place cell as stored: id, context (in its own frame) and grid cell per module."""
+
+    id: int
+    types: np.ndarray
+    xy: np.ndarray
+    grid_cells: tuple[tuple[int, int], ...]
+
+
+@dataclass(frozen=True)
+class SyncStats:
+    """What one ``MapWriter.sync`` committed."""
+
+    new_cells: tuple[int, ...] = ()
+    updated_cells: tuple[int, ...] = ()
+    edges_added: int = 0
+    edges_removed: int = 0
+    committed: bool = False
+
+
+class MapStore:
+    """An open map file. Build with ``MapStore.create`` or ``MapStore.open``; close it (or use
+    ``with``). Reading: ``params``, ``info()``, ``cells()``, ``edges()``, ``load_graph()``,
+    ``load()``. Writing: ``writer(...)`` (incremental) or ``append_graph`` (one transaction)."""
+
+    def __init__(self, path: Path, con: sqlite3.Connection, readonly: bool) -> None:
+        self.path = path
+        self._con = con
+        self.readonly = readonly
+
+    # construction ------------------------------------------------------------------------------
+    @classmethod
+    def create(cls, path: str | os.PathLike, params: NavigatorParams | None = None) -> MapStore:
+        """A new, empty map at ``path`` (which must not exist) for a Navigator with ``params``.
+
+        The file appears complete or not at all: it is built in a temporary file in the same
+        folder and hard-linked into place (which fails if ``path`` appeared meanwhile).
+        """
+        from predinav.model.params import NavigatorParams
+
+        path = Path(path)
+        params = params if params is not None else NavigatorParams()
+        if path.exists() or path.is_symlink():
+            raise MapFileError(f"{path}: already exists (open it to continue the map)")
+        if not path.parent.is_dir():
+            raise MapFileError(f"{path}: folder {path.parent} does not exist")
+        fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        os.close(fd)
+        tmp = Path(tmp_name)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it private; a map is an ordinary file
+        try:
+            con = sqlite3.connect(tmp, isolation_level=None)
+            try:
+                _initialise(con, params)
+            finally:
+                con.close()
+            try:
+                os.link(tmp, path)
+            except FileExistsError:
+                raise MapFileError(f"{path}: already exists (created meanwhile)") from None
+            except OSError:  # a file system without hard links: no-clobber rename instead
+                if path.exists():
+                    raise MapFileError(f"{path}: already exists (created meanwhile)") from None
+                os.replace(tmp, path)
+        finally:
+            for leftover in (tmp, _wal_path(tmp), tmp.with_name(tmp.name + "-shm")):
+                with contextlib.suppress(FileNotFoundError):
+                    leftover.unlink()
+        return cls.open(path)
+
+    @classmethod
+    def open(cls, path: str | os.PathLike, *, readonly: bool = False) -> MapStore:
+        """Open an existing map, validating it first without changing it.
+
+        Raises MapFileError for a missing file, a file that is not a predinav map, a map from a
+        newer schema, or a corrupt one; such a file is left byte-identical.
+        """
+        path = Path(path)
+        _validate(path)
+        try:
+            if readonly:
+                immutable = not _wal_path(path).exists()
+                con = sqlite3.connect(_ro_uri(path, immutable), uri=True, isolation_level=None)
+            else:
+                con = sqlite3.connect(path, isolation_level=None, timeout=10.0)
+                mode = con.execute("PRAGMA journal_mode = WAL").fetchone()[0]
+                if mode != "wal":
+                    raise MapFileError(f"{path}: cannot switch to WAL journal (got {mode})")
+                con.execute("PRAGMA synchronous = NORMAL")
+                con.execute("PRAGMA foreign_keys = ON")
+        except sqlite3.Error as exc:
+            raise MapFileError(f"{path}: cannot be opened for writing ({exc})") from None
+        return cls(path, con, readonly)
+
+    def close(self) -> None:
+        """Close the file (a clean close checkpoints the WAL into the main file)."""
+        if self._con is not None:
+            self._con.close()
+            self._con = None  # type: ignore[assignment]
+
+    def __enter__(self) -> MapStore:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    @property
+    def con(self) -> sqlite3.Connection:
+        if self._con is None:
+            raise MapFileError(f"{self.path}: the map is closed")
+        return self._con
+
+    # reading -----------------------------------------------------------------------------------
+    def meta(self) -> dict[str, str]:
+        return dict(self.con.execute("SELECT key, value FROM meta").fetchall())
+
+    @property
+    def params(self) -> NavigatorParams:
+        """The NavigatorParams the map was built with."""
+        from predinav.model.params import NavigatorParams
+
+        text = self.meta()["params"]
+        try:
+            return params_json.loads(NavigatorParams, text)
+        except PredinavError as exc:
+            raise MapFileError(f"{self.path}: stored parameters do not fit: {exc}") from None
+
+    def state(self) -> dict[str, Any] | None:
+        """The navigator's pose state at the last sync (see ``navigator_state``), or None."""
+        text = self.meta().get("state")
+        return None if text is None else json.loads(text)
+
+    def cells(self) -> list[StoredCell]:
+        """Every stored place cell, by id."""
+        grid: dict[int, dict[int, tuple[int, int]]] = {}
+        for pc, m, i, j in self.con.execute("SELECT place_cell, module, i, j FROM grid_cells"):
+            grid.setdefault(pc, {})[m] = (int(i), int(j))
+        out = []
+        for cid, n, tb, xb in self.con.execute(
+            "SELECT id, n_cues, types, xy FROM place_cells ORDER BY id"
+        ):
+            types = np.frombuffer(tb, dtype="<i1").astype(np.int8)
+            xy = np.frombuffer(xb, dtype="<f8").astype(np.float64).reshape(n, 2)
+            g = grid.get(cid, {})
+            out.append(StoredCell(int(cid), types, xy, tuple(g[m] for m in sorted(g))))
+        return out
+
+    def edges(self) -> list[tuple[int, int, np.ndarray]]:
+        """Every edge once as (a, b, position of b relative to a) with a < b, sorted."""
+        return [
+            (int(a), int(b), np.array([dx, dy]))
+            for a, b, dx, dy in self.con.execute("SELECT a, b, dx, dy FROM edges ORDER BY a, b")
+        ]
+
+    def info(self) -> MapInfo:
+        """A summary of the map (``predinav map info``)."""
+        meta = self.meta()
+        con = self.con
+        n_cells, n_cues = con.execute(
+            "SELECT COUNT(*), COALESCE(SUM(n_cues), 0) FROM place_cells"
+        ).fetchone()
+        n_edges = con.execute("SELECT COUNT(*) FROM edges").fetchone()[0]
+        modules = tuple(
+            {"index": idx, "size": size, "spacing": spacing, "orientation_deg": orient}
+            for idx, size, spacing, orient in con.execute(
+                "SELECT idx, size, spacing, orientation_deg FROM grid_modules ORDER BY idx"
+            )
+        )
+        return MapInfo(
+            path=self.path,
+            schema=int(meta["schema"]),
+            created_with=meta["predinav_version"],
+            written_with=meta.get("written_with", meta["predinav_version"]),
+            created=meta["created"],
+            updated=meta["updated"],
+            place_cells=int(n_cells),
+            edges=int(n_edges),
+            cues=int(n_cues),
+            grid_modules=modules,
+            params=json.loads(meta["params"]),
+            state=None if "state" not in meta else json.loads(meta["state"]),
+            file_bytes=self.path.stat().st_size,
+        )
+
+    def load_graph(self) -> NavigationGraph:
+        """The stored navigation graph, rebuilt through NavigationGraph's public methods."""
+        from predinav.model.graph import NavigationGraph
+
+        graph = NavigationGraph(self.params.place_cell)
+        for cell in self.cells():
+            pc = graph.add_place_cell(cell.types, cell.xy, cell.grid_cells)
+            if pc.id != cell.id:
+                raise MapFileError(
+                    f"{self.path}: place cell ids are not 0..N-1 in order (stored {cell.id}, "
+                    f"rebuilt {pc.id}); this predinav cannot restore such a map"
+                )
+        for a, b, off in self.edges():
+            graph.link(a, b, off)
+        return graph
+
+    def load(
+        self,
+        resume: Literal["origin", "last", "none"] = "origin",
+        params: NavigatorParams | None = None,
+        **navigator_kwargs: Any,
+    ) -> Navigator:
+        """A Navigator holding the stored graph, with the map's parameters (or ``params``).
+
+        ``resume`` sets where the navigator believes it is:
+        - "origin" (default): at the first place cell's origin with heading 0, i.e. where the
+          agent started when the map was begun: a new run from the scenario's start continues
+          the map (the next border event links to it or recognises it);
+        - "last": the pose state of the last sync (continuing an interrupted run);
+        - "none": no active place cell (the next step starts a new, unconnected component).
+        """
+        from predinav.model.navigator import Navigator
+
+        nav = Navigator(params if params is not None else self.params, **navigator_kwargs)
+        graph = self.load_graph()
+        _install_graph(nav, graph)
+        if resume == "origin" and len(graph):
+            restore_navigator_state(
+                nav,
+                {
+                    "active": graph.ids[0],
+                    "position": [0.0, 0.0],
+                    "heading": 0.0,
+                    "velocity": [0.0, 0.0],
+                    "omega": 0.0,
+                    "step": -1,
+                },
+            )
+        elif resume == "last":
+            state = self.state()
+            if state is not None and state.get("active") is not None:
+                restore_navigator_state(nav, state)
+        elif resume not in ("origin", "none"):
+            raise MapFileError(f"resume must be 'origin', 'last' or 'none', got {resume!r}")
+        return nav
+
+    # writing -----------------------------------------------------------------------------------
+    def writer(self, graph: NavigationGraph | None = None) -> MapWriter:
+        """An incremental writer. With ``graph`` (one loaded from this map, or one being
+        continued), what is already stored is not written again."""
+        if self.readonly:
+            raise MapFileError(f"{self.path}: opened read-only")
+        return MapWriter(self, graph)
+
+    def append_graph(self, graph: NavigationGraph, state: dict[str, Any] | None = None) -> None:
+        """Write everything of ``graph`` that differs from the file, in one transaction."""
+        MapWriter(self, None).sync(graph, state)
+
+
+def _initialise(con: sqlite3.Connection, params: NavigatorParams) -> None:
+    con.execute(f"PRAGMA application_id = {APPLICATION_ID}")
+    mode = con.execute("PRAGMA journal_mode = WAL").fetchone()[0]
+    if mode != "wal":
+        raise MapFileError(f"cannot use a WAL journal here (got {mode})")
+    now = _now()
+    con.execute("BEGIN IMMEDIATE")
+    for stmt in SCHEMA_SQL.split(";"):
+        if stmt.strip():
+            con.execute(stmt)
+    meta = {
+        "magic": MAGIC,
+        "schema": str(SCHEMA_VERSION),
+        "predinav_version": _version(),
+        "written_with": _version(),
+        "created": now,
+        "updated": now,
+        "params": params_json.dumps(params),
+        "python": sys.version.split()[0],
+    }
+    con.executemany("INSERT INTO meta (key, value) VALUES (?, ?)", meta.items())
+    con.executemany(
+        "INSERT INTO grid_modules (idx, size, spacing, orientation_deg, params) "
+        "VALUES (?, ?, ?, ?, ?)",
+        [
+            (i, m.size, m.spacing, m.orientation_deg, params_json.dumps(m))
+            for i, m in enumerate(params.grid_modules)
+        ],
+    )
+    con.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
+    con.execute("COMMIT")
+    con.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+
+
+# ---------------------------------------------------------------------------------------------
+# the navigator's state: the one place that needs more than the model's public API
+# ---------------------------------------------------------------------------------------------
+def navigator_state(nav: Navigator) -> dict[str, Any]:
+    """The navigator's pose state, JSON-ready: active place cell, position and heading in its
+    frame, the last movement it extrapolates, and the step counter."""
+    vel = getattr(nav, "_vel", np.zeros(2))
+    return {
+        "active": nav.active_id,
+        "position": [float(v) for v in nav.position],
+        "heading": float(nav.heading),
+        "velocity": [float(v) for v in np.asarray(vel, float).reshape(2)],
+        "omega": float(getattr(nav, "_omega", 0.0)),
+        "step": int(getattr(nav, "_t", -1)),
+    }
+
+
+def restore_navigator_state(nav: Navigator, state: dict[str, Any]) -> None:
+    """Put ``nav`` at a stored pose state (see ``navigator_state``).
+
+    Uses ``Navigator.resume(...)`` when the model has it; until then it sets the navigator's
+    private pose attributes and loads the place cell into every module (the model has no public
+    hook for this yet: see the store's report).
+    """
+    active = state.get("active")
+    if active is None:
+        return
+    if active not in nav.graph:
+        raise MapFileError(f"stored state names place cell {active}, which the map lacks")
+    position = np.asarray(state.get("position", (0.0, 0.0)), float).reshape(2)
+    velocity = np.asarray(state.get("velocity", (0.0, 0.0)), float).reshape(2)
+    heading = float(state.get("heading", 0.0))
+    omega = float(state.get("omega", 0.0))
+    step = int(state.get("step", -1))
+    if not (
+        np.all(np.isfinite(position))
+        and np.all(np.isfinite(velocity))
+        and math.isfinite(heading)
+        and math.isfinite(omega)
+    ):
+        raise MapFileError("stored navigator state is not finite")
+    resume = getattr(nav, "resume", None)
+    if callable(resume):
+        resume(active, position, heading, velocity=velocity, omega=omega, step=step)
+        return
+    nav._active = int(active)  # noqa: SLF001 - no public hook yet (see docstring)
+    pc = nav.graph[int(active)]
+    for module in nav.modules:
+        module.load(pc)
+    nav._pos = position.copy()
+    nav._heading = heading
+    nav._vel = velocity.copy()
+    nav._omega = omega
+    nav._t = step
+
+
+def _install_graph(nav: Navigator, graph: NavigationGraph) -> None:
+    """Give a fresh navigator a graph (Navigator keeps it in its public ``graph`` attribute)."""
+    if nav.active_id is not None or len(nav.graph):
+        raise MapFileError("a map can only be loaded into a fresh Navigator")
+    nav.graph = graph
+
+
+# ---------------------------------------------------------------------------------------------
+# the incremental writer
+# ---------------------------------------------------------------------------------------------
+@dataclass
+class _Written:
+    cell_versions: dict[int, tuple[int, int]] = field(default_factory=dict)
+    """id -> (PlaceCell.version, number of cues) last written."""
+    edges: dict[tuple[int, int], tuple[float, float]] = field(default_factory=dict)
+    graph_version: int = -1
+
+
+class MapWriter:
+    """Writes a navigation graph into its map as it grows, one transaction per ``sync``.
+
+    Call ``after_step(navigator, estimate)`` after each ``Navigator.step`` (or ``sync(graph)``
+    with any NavigationGraph): new place cells, changed contexts (the context update of Sec. 4.4)
+    and added or removed edges are committed together with the navigator's pose state. Steps
+    that changed nothing cost a few comparisons and no transaction.
+    """
+
+    def __init__(self, store: MapStore, graph: NavigationGraph | None) -> None:
+        self.store = store
+        self._w = _Written()
+        self._attach(graph)
+        self.commits = 0
+        self.owns_store = False
+        """Whether ``close()`` closes the store too (writers from ``open_or_create_map``)."""
+
+    def close(self, navigator: Navigator | None = None) -> None:
+        """Commit what ``navigator`` (if given) still holds, with its final pose state; close
+        the file if this writer owns it."""
+        if navigator is not None:
+            self.sync(navigator.graph, navigator_state(navigator))
+            self.save_state(navigator)
+        if self.owns_store:
+            self.store.close()
+
+    def __enter__(self) -> MapWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.owns_store:
+            self.store.close()
+
+    def _attach(self, graph: NavigationGraph | None) -> None:
+        """Read what the file holds, so that it is not written again."""
+        con = self.store.con
+        stored = {int(r[0]): int(r[1]) for r in con.execute("SELECT id, n_cues FROM place_cells")}
+        self._w.edges = {
+            (int(a), int(b)): (float(dx), float(dy))
+            for a, b, dx, dy in con.execute("SELECT a, b, dx, dy FROM edges")
+        }
+        if graph is not None:
+            for pc in graph.place_cells:
+                if pc.id in stored and stored[pc.id] == len(pc):
+                    self._w.cell_versions[pc.id] = (pc.version, len(pc))
+        else:
+            self._w.cell_versions = {cid: (-1, n) for cid, n in stored.items()}
+
+    def after_step(self, navigator: Navigator, estimate: Estimate | None = None) -> SyncStats:
+        """Commit what the last step changed (call after every ``Navigator.step``)."""
+        return self.sync(
+            navigator.graph,
+            navigator_state(navigator),
+            check_all=False,
+            hint=None if estimate is None else estimate,
+        )
+
+    def sync(
+        self,
+        graph: NavigationGraph,
+        state: dict[str, Any] | None = None,
+        check_all: bool = True,
+        hint: Estimate | None = None,
+    ) -> SyncStats:
+        """Commit every difference between ``graph`` and the file in one transaction.
+
+        ``check_all=False`` with an Estimate ``hint`` looks for context changes only in the place
+        cells that step touched (active, previous, linked), which is where they happen.
+        """
+        w = self._w
+        graph_changed = graph.version != w.graph_version
+        if check_all or hint is None or graph_changed:
+            candidates = graph.ids
+        else:
+            candidates = tuple(
+                c
+                for c in {hint.place_cell, hint.previous_place_cell, hint.linked}
+                if c is not None and c in graph
+            )
+        new: list[int] = []
+        upd: list[int] = []
+        for cid in candidates:
+            pc = graph[cid]
+            seen = w.cell_versions.get(cid)
+            if seen is None:
+                new.append(cid)
+            elif seen[0] != pc.version or seen[1] != len(pc):
+                if seen[0] == -1 and seen[1] == len(pc):  # attached from the file: compare once
+                    if self._same_as_stored(pc):
+                        w.cell_versions[cid] = (pc.version, len(pc))
+                        continue
+                upd.append(cid)
+        add_e: list[tuple[int, int, float, float]] = []
+        del_e: list[tuple[int, int]] = []
+        if graph_changed:
+            now_edges = {(a, b): (float(o[0]), float(o[1])) for a, b, o in graph.edges()}
+            add_e = [(a, b, *o) for (a, b), o in now_edges.items() if w.edges.get((a, b)) != o]
+            del_e = [k for k in w.edges if k not in now_edges]
+        if not (new or upd or add_e or del_e):
+            w.graph_version = graph.version
+            return SyncStats()
+        now = _now()
+        con = self.store.con
+        try:
+            con.execute("BEGIN IMMEDIATE")
+            for cid in new:
+                pc = graph[cid]
+                con.execute(
+                    "INSERT INTO place_cells (id, n_cues, types, xy, created, updated) "
+                    "VALUES (?, ?, ?, ?, ?, ?)",
+                    (cid, len(pc), *_blobs(pc.types, pc.xy), now, now),
+                )
+                con.executemany(
+                    "INSERT INTO grid_cells (place_cell, module, i, j) VALUES (?, ?, ?, ?)",
+                    [(cid, m, int(i), int(j)) for m, (i, j) in enumerate(pc.grid_cells)],
+                )
+            for cid in upd:
+                pc = graph[cid]
+                con.execute(
+                    "UPDATE place_cells SET n_cues = ?, types = ?, xy = ?, updated = ? "
+                    "WHERE id = ?",
+                    (len(pc), *_blobs(pc.types, pc.xy), now, cid),
+                )
+            con.executemany("DELETE FROM edges WHERE a = ? AND b = ?", del_e)
+            con.executemany(
+                "INSERT OR REPLACE INTO edges (a, b, dx, dy) VALUES (?, ?, ?, ?)", add_e
+            )
+            meta = {"updated": now, "written_with": _version()}
+            if state is not None:
+                meta["state"] = json.dumps(state, allow_nan=False)
+            con.executemany("INSERT OR REPLACE INTO meta (key, value) VALUES (?, ?)", meta.items())
+            con.execute("COMMIT")
+        except BaseException as exc:
+            if con.in_transaction:
+                con.execute("ROLLBACK")
+            if isinstance(exc, sqlite3.Error):
+                raise MapFileError(f"{self.store.path}: writing failed ({exc})") from None
+            raise
+        for cid in (*new, *upd):
+            pc = graph[cid]
+            w.cell_versions[cid] = (pc.version, len(pc))
+        for a, b, dx, dy in add_e:
+            w.edges[(a, b)] = (dx, dy)
+        for k in del_e:
+            w.edges.pop(k, None)
+        w.graph_version = graph.version
+        self.commits += 1
+        return SyncStats(tuple(new), tuple(upd), len(add_e), len(del_e), True)
+
+    def save_state(self, navigator: Navigator) -> None:
+        """Commit the navigator's pose state alone (e.g. at the end of a run)."""
+        con = self.store.con
+        con.execute("BEGIN IMMEDIATE")
+        con.executemany(
+            "INSERT OR REPLACE INTO meta (key, value) VALUES (?, ?)",
+            {"state": json.dumps(navigator_state(navigator)), "updated": _now()}.items(),
+        )
+        con.execute("COMMIT")
+
+    def _same_as_stored(self, pc: Any) -> bool:
+        row = self.store.con.execute(
+            "SELECT types, xy FROM place_cells WHERE id = ?", (pc.id,)
+        ).fetchone()
+        return row is not None and _blobs(pc.types, pc.xy) == (row[0], row[1])
+
+
+def _blobs(types: np.ndarray, xy: np.ndarray) -> tuple[bytes, bytes]:
+    return (
+        np.ascontiguousarray(types, dtype="<i1").tobytes(),
+        np.ascontiguousarray(xy, dtype="<f8").reshape(-1, 2).tobytes(),
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# the one call for ``--map FILE``
+# ---------------------------------------------------------------------------------------------
+def open_or_create_map(
+    path: str | os.PathLike,
+    params: NavigatorParams | None = None,
+    *,
+    resume: Literal["origin", "last", "none"] = "origin",
+    on_params_mismatch: Literal["error", "use_map"] = "error",
+    **navigator_kwargs: Any,
+) -> tuple[Navigator, MapWriter]:
+    """``--map FILE``: load the map at ``path`` and keep adding to it, or create it.
+
+    Returns (navigator, writer): call ``writer.after_step(navigator, estimate)`` after every
+    ``navigator.step(...)`` and ``writer.close()`` at the end. An existing map brings its own
+    NavigatorParams; if ``params`` is given and differs, MapFileError names the differing fields
+    (``on_params_mismatch="use_map"`` takes the map's instead). See ``MapStore.load`` for
+    ``resume``.
+    """
+    from predinav.model.navigator import Navigator
+
+    p = Path(path)
+    if p.exists():
+        store = MapStore.open(p)
+        try:
+            stored = store.params
+            if params is not None and params != stored and on_params_mismatch == "error":
+                diff = _param_diff(params_json.to_jsonable(stored), params_json.to_jsonable(params))
+                raise MapFileError(
+                    f"{p}: the map was built with other parameters ({', '.join(diff)}); "
+                    "use the map's parameters or another map file"
+                )
+            nav = store.load(resume=resume, **navigator_kwargs)
+            writer = store.writer(nav.graph)
+        except BaseException:
+            store.close()
+            raise
+    else:
+        store = MapStore.create(p, params)
+        nav = Navigator(store.params, **navigator_kwargs)
+        writer = store.writer(nav.graph)
+    writer.owns_store = True
+    return nav, writer
+
+
+def _param_diff(a: Any, b: Any, where: str = "") -> list[str]:
+    if isinstance(a, dict) and isinstance(b, dict):
+        out: list[str] = []
+        for k in sorted(set(a) | set(b)):
+            out += _param_diff(a.get(k), b.get(k), f"{where}.{k}" if where else k)
+        return out
+    if isinstance(a, list) and isinstance(b, list) and len(a) == len(b):
+        out = []
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            out += _param_diff(x, y, f"{where}[{i}]")
+        return out
+    return [] if a == b else [f"{where}: map {a!r}, given {b!r}"]

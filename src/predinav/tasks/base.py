@@ -1,0 +1,371 @@
+"""Shared parts of the navigation tasks (Sec. 4.8-4.10): parameters, outcomes, steering, the run
+loop, and the few things the tasks need from the model that it does not offer publicly yet.
+
+A controller turns the model's state (the Navigator's estimate, active place cell, graph and last
+context) into one motion command per step, in the simulator's format: ``("turn", radians)`` or
+``("forward", BU)``. It never reads ground truth. The run loop (``run_task``) feeds the
+simulator's views to the Navigator, asks the controller for a command and records, for the
+evaluation only, the true poses. Every run ends with an ``Outcome``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from enum import StrEnum
+from typing import TYPE_CHECKING, Literal, Protocol
+
+import numpy as np
+
+from predinav.errors import PredinavError
+
+if TYPE_CHECKING:
+    from predinav.context import Context
+    from predinav.model.navigator import Estimate, Navigator
+
+Command = tuple[Literal["turn", "forward"], float]
+"""The simulator's motion command: ("turn", radians, CCW positive) or ("forward", BU)."""
+
+
+class TaskError(PredinavError, ValueError):
+    """A task is set up wrongly (unknown place cell, empty sequence, bad parameter)."""
+
+
+class Outcome(StrEnum):
+    """How a task run ended."""
+
+    REACHED = "reached"
+    """The model's estimate of the goal place cell came within ``TaskParams.goal_radius``."""
+    STUCK = "stuck"
+    """The model's estimate did not move by ``stuck_distance`` over ``stuck_window`` steps, or the
+    controller had no way on (goal not connected, nothing reachable after a full turn)."""
+    BUDGET = "budget"
+    """``TaskParams.max_steps`` steps were taken before the goal was reached."""
+
+
+@dataclass(frozen=True)
+class TaskParams:
+    """Parameters of the controllers and of a task run (lengths in BU, angles in degrees).
+
+    The paper gives none of these numbers; the defaults are ours and are documented here.
+    """
+
+    goal_radius: float = 0.3
+    """The goal is reached when the model's estimate of the goal place cell (Eq. 3) is within
+    this distance: one grid spacing (0.3 BU, Sec. 5.2), the model's own resolution."""
+    waypoint_radius: float = 0.3
+    """A place cell of a sequence is passed, and the next one becomes the target, when its
+    estimated position is within this distance (Sec. 4.8: "when the agent is close to P_k+1")."""
+    heading_tolerance_deg: float = 4.0
+    """The agent turns in place until the target's bearing is within this, then moves forward
+    (Sec. 5.1: "aligns itself towards the next place cell, then moves forward")."""
+    speed: float = 0.05
+    """Forward step (BU per step); the run helpers take the scenario's value."""
+    turn_rate_deg: float = 5.0
+    """Largest turn per step (degrees); the run helpers take the scenario's value."""
+    fov_deg: float = 180.0
+    """The eye's field of view (Sec. 5.1): a place cell is visible only within it (shortcuts)."""
+    fov_margin_deg: float = 5.0
+    """A place cell counts as visible only this far inside the field of view."""
+    clearance: float = 0.5
+    """Shortcut reachability (Sec. 4.8, 4.10): the straight segment to a place cell must pass no
+    observed cue nearer than this. Face cues sit at the centres of 1 BU block faces, so a segment
+    crossing a seen wall passes within 0.5 BU of one of its cues."""
+    improvement: float = 1.0
+    """Shortcut: a reachable place cell replaces the current target only when its graph distance
+    to the goal is shorter by at least this much (BU), so that the target does not flicker."""
+    max_target_distance: float = 25.0
+    """Shortcut: place cells estimated farther than this are not considered (far cues are seen
+    with the least depth precision, Sec. 5.1)."""
+    max_steps: int = 8000
+    """The step budget of a run."""
+    stuck_window: int = 200
+    """Steps over which the estimate must move ``stuck_distance`` (covers a full turn, 72 steps
+    at 5 degrees per step, with room to spare)."""
+    stuck_distance: float = 0.1
+
+    def __post_init__(self) -> None:
+        for name in (
+            "goal_radius", "waypoint_radius", "heading_tolerance_deg", "speed", "turn_rate_deg",
+            "fov_deg", "clearance", "max_target_distance", "stuck_distance",
+        ):  # fmt: skip
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise TaskError(f"TaskParams.{name} must be a positive finite number, got {v!r}")
+        for name in ("fov_margin_deg", "improvement"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
+                raise TaskError(f"TaskParams.{name} must be a finite number >= 0, got {v!r}")
+        for name in ("max_steps", "stuck_window"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or v < 1:
+                raise TaskError(f"TaskParams.{name} must be an int >= 1, got {v!r}")
+
+    @property
+    def turn_rate(self) -> float:
+        return math.radians(self.turn_rate_deg)
+
+    @property
+    def heading_tolerance(self) -> float:
+        return math.radians(self.heading_tolerance_deg)
+
+    def for_scenario(self, scenario) -> TaskParams:
+        """The same parameters with the scenario's speed and turn rate (``Scenario``)."""
+        return replace(
+            self, speed=float(scenario.speed), turn_rate_deg=math.degrees(scenario.turn_rate)
+        )
+
+
+class Controller(Protocol):
+    """What ``run_task`` drives: one command per step from the model's state, or None when the
+    controller has finished (then ``outcome`` says how)."""
+
+    name: str
+    outcome: Outcome | None
+    target: int | None
+
+    def command(self, nav: Navigator, estimate: Estimate) -> Command | None: ...
+
+
+# the model's state, read through its public API ---------------------------------------------------
+def egocentric_positions(nav: Navigator) -> dict[int, np.ndarray]:
+    """Eq. 3 for every place cell connected to the active one: its position in the agent's
+    egocentric frame (x forward, y left), through the graph's shortest sequences (Sec. 4.10)."""
+    if nav.active_id is None:
+        return {}
+    reach = nav.graph.reach_from(nav.active_id)
+    ids = list(reach)
+    rel = np.array([reach[i].position for i in ids]) - nav.position  # (K, 2) allocentric
+    c, s = math.cos(-nav.heading), math.sin(-nav.heading)
+    ego = np.stack([c * rel[:, 0] - s * rel[:, 1], s * rel[:, 0] + c * rel[:, 1]], axis=1)
+    return dict(zip(ids, ego, strict=True))
+
+
+def reachable(
+    targets: np.ndarray, context: Context, params: TaskParams, radius: float = 0.0
+) -> np.ndarray:
+    """Which egocentric points (K, 2) can be reached in a straight line (Sec. 4.8, 4.10): inside
+    the field of view, and no observed cue within ``clearance + radius`` of the segment from the
+    agent to the point. Returns a boolean array (K,)."""
+    pts = np.asarray(targets, float).reshape(-1, 2)
+    bearing = np.degrees(np.arctan2(pts[:, 1], pts[:, 0]))
+    visible = np.abs(bearing) <= params.fov_deg / 2 - params.fov_margin_deg
+    dist = np.hypot(pts[:, 0], pts[:, 1])
+    visible &= dist <= params.max_target_distance
+    if len(context) == 0 or not np.any(visible):
+        return visible
+    cues = context.xy  # (M, 2)
+    seg = pts[:, None, :]  # (K, 1, 2)
+    denom = np.maximum(np.sum(pts**2, axis=1), 1e-12)[:, None]  # (K, 1)
+    t = np.clip(np.sum(seg * cues[None, :, :], axis=-1) / denom, 0.0, 1.0)  # (K, M)
+    closest = t[..., None] * seg  # (K, M, 2)
+    d = np.hypot(closest[..., 0] - cues[None, :, 0], closest[..., 1] - cues[None, :, 1])
+    blocked = np.any(d < params.clearance + radius, axis=1)
+    return visible & ~blocked
+
+
+def steer(target: np.ndarray, params: TaskParams) -> Command:
+    """Sec. 5.1's repeat mode: turn in place toward the egocentric ``target`` until it is within
+    the heading tolerance, then move forward (never past it)."""
+    bearing = math.atan2(float(target[1]), float(target[0]))
+    if abs(bearing) > params.heading_tolerance:
+        return ("turn", float(np.clip(bearing, -params.turn_rate, params.turn_rate)))
+    return ("forward", float(min(math.hypot(float(target[0]), float(target[1])), params.speed)))
+
+
+def set_context_update(nav: Navigator, enabled: bool) -> None:
+    """Switch the place cells' context update (Sec. 4.4) on or off; Sec. 5.5 turns it off.
+
+    The Navigator reads ``params.place_cell.context_update`` at every step, so replacing its
+    (frozen) parameters is enough; no internal state is touched."""
+    pc = replace(nav.params.place_cell, context_update=bool(enabled))
+    nav.params = replace(nav.params, place_cell=pc)
+
+
+def place_agent(nav: Navigator, cell_id: int, position: np.ndarray, heading: float) -> None:
+    """Tell the model where the experimenter has put the agent: in place cell ``cell_id``'s frame
+    at ``position`` with ``heading`` (the model's own estimate recorded when it stood there).
+
+    Workaround: the Navigator has no public ``relocalise`` yet, so this sets its active place cell
+    and pose the way its ``_activate`` does (the request is in the tasks report). It is used only
+    to start a run where an earlier run's estimate was recorded, never during a run.
+    """
+    if cell_id not in nav.graph:
+        raise TaskError(f"place_agent: the graph has no place cell {cell_id!r}")
+    relocalise = getattr(nav, "relocalise", None)
+    if callable(relocalise):
+        relocalise(cell_id, np.asarray(position, float), float(heading))
+        return
+    nav._activate(cell_id)  # noqa: SLF001 - documented workaround, see the docstring
+    nav._pos = np.asarray(position, float).reshape(2).copy()  # noqa: SLF001
+    nav._heading = float(heading)  # noqa: SLF001
+    nav._vel = np.zeros(2)  # noqa: SLF001
+    nav._omega = 0.0  # noqa: SLF001
+
+
+def route_sequence(place_cells: np.ndarray) -> list[int]:
+    """The sequence of place cells an exploration went through: the active place cell per step,
+    without repeats, with back-and-forth switches (A, B, A) collapsed."""
+    seq: list[int] = []
+    for c in np.asarray(place_cells, int):
+        if c < 0 or (seq and seq[-1] == c):
+            continue
+        if len(seq) >= 2 and seq[-2] == c:
+            seq.pop()
+            continue
+        seq.append(int(c))
+    return seq
+
+
+# the run loop ----------------------------------------------------------------------------------------
+@dataclass
+class TaskRun:
+    """What one task run did, per step (T steps). Ground truth is for the evaluation only."""
+
+    task: str
+    outcome: Outcome
+    ground_truth: np.ndarray
+    """True poses (T, 3) in the world frame: x, y (BU), heading (rad)."""
+    estimate: np.ndarray
+    """The model's estimate (T, 3) in the active place cell's frame."""
+    place_cell: np.ndarray
+    """Active place cell per step (T,), -1 when none."""
+    target: np.ndarray
+    """The controller's target place cell per step (T,), -1 when none."""
+    events: list[tuple[str, ...]]
+    cells_before: int
+    """Number of place cells when the run started: ids from here on were created by the run."""
+    recognitions: list[tuple[int, int, int]] = field(default_factory=list)
+    """(step, from place cell, recognised place cell) of every recognition during the run."""
+    cell_true_origin: dict[int, np.ndarray] = field(default_factory=dict)
+    """World origin of the place cells created by the run (evaluation and figures only)."""
+    probe: dict | None = None
+    """What the probe callback captured (e.g. Fig. 14's activities), if any."""
+
+    @property
+    def steps(self) -> int:
+        return int(self.ground_truth.shape[0])
+
+    @property
+    def reached(self) -> bool:
+        return self.outcome is Outcome.REACHED
+
+    @property
+    def path_length(self) -> float:
+        """Length of the true trajectory (BU)."""
+        d = np.diff(self.ground_truth[:, :2], axis=0)
+        return float(np.sum(np.hypot(d[:, 0], d[:, 1])))
+
+
+ProbeFn = Callable[["Navigator", np.ndarray, int], dict | None]
+"""Called each step with (navigator, true pose (3,), step); the first non-None result is kept."""
+
+
+def true_origin(gt: np.ndarray, local: np.ndarray) -> np.ndarray:
+    """Where a place cell's origin lies in the world, from the true pose and the model's local
+    estimate at one step (evaluation only): the frame is turned by true minus estimated heading."""
+    rot = gt[2] - local[2]
+    c, s = math.cos(rot), math.sin(rot)
+    return np.array([gt[0] - (c * local[0] - s * local[1]), gt[1] - (s * local[0] + c * local[1])])
+
+
+def run_task(
+    sim,
+    nav: Navigator,
+    controller: Controller,
+    params: TaskParams | None = None,
+    probe: ProbeFn | None = None,
+) -> TaskRun:
+    """Drive ``sim`` (a Simulation) with ``controller`` until it finishes, gets stuck or runs out
+    of steps. The Navigator sees only the views; the true poses are recorded for evaluation."""
+    from predinav.model.navigator import Event
+
+    params = params or TaskParams()
+    n = params.max_steps + 1
+    gts = np.zeros((n, 3))
+    locs = np.zeros((n, 3))
+    cells = np.full(n, -1, dtype=int)
+    targets = np.full(n, -1, dtype=int)
+    events: list[tuple[str, ...]] = []
+    recognitions: list[tuple[int, int, int]] = []
+    origins: dict[int, np.ndarray] = {}
+    cells_before = len(nav.graph)
+    anchor = nav.active_id
+    travel = np.zeros((n, 2))  # the estimate relative to an anchor place cell (stuck detection)
+    probed: dict | None = None
+    outcome = Outcome.BUDGET
+    t = 0
+    while True:
+        obs = sim.observe()
+        est = nav.step(obs.context)
+        pose = sim.true_pose
+        gts[t] = (pose.x, pose.y, pose.heading)
+        locs[t] = (est.position[0], est.position[1], est.heading)
+        cells[t] = -1 if est.place_cell is None else est.place_cell
+        events.append(tuple(str(e) for e in est.events))
+        if Event.CREATED in est.events and est.place_cell is not None:
+            origins[est.place_cell] = true_origin(gts[t], locs[t])
+        if Event.RECOGNISED in est.events and est.linked is not None:
+            prev = -1 if est.previous_place_cell is None else int(est.previous_place_cell)
+            recognitions.append((t, prev, int(est.linked)))
+        if probe is not None and probed is None:
+            probed = probe(nav, gts[t].copy(), t)
+        # stuck detection on the model's own estimate, relative to a fixed place cell
+        rel = None if anchor is None else nav.place_cell_position(anchor)
+        if rel is None:
+            anchor = nav.active_id
+            rel = np.zeros(2) if anchor is None else nav.place_cell_position(anchor)
+            travel[: t + 1] = np.nan  # the anchor changed: restart the window
+        travel[t] = -rel
+        command = controller.command(nav, est)
+        targets[t] = -1 if controller.target is None else controller.target
+        t += 1
+        if command is None:
+            outcome = controller.outcome or Outcome.REACHED
+            break
+        if t > params.max_steps:
+            outcome = Outcome.BUDGET
+            break
+        if t > params.stuck_window:
+            window = travel[t - params.stuck_window : t]
+            ok = window[np.all(np.isfinite(window), axis=1)]
+            if len(ok) == params.stuck_window:
+                span = float(np.max(np.hypot(*(ok - ok[-1]).T)))
+                if span < params.stuck_distance:
+                    outcome = Outcome.STUCK
+                    break
+        sim.apply(command)
+    return TaskRun(
+        task=controller.name,
+        outcome=outcome,
+        ground_truth=gts[:t].copy(),
+        estimate=locs[:t].copy(),
+        place_cell=cells[:t].copy(),
+        target=targets[:t].copy(),
+        events=events,
+        cells_before=cells_before,
+        recognitions=recognitions,
+        cell_true_origin=origins,
+        probe=probed,
+    )
+
+
+class Experimenter:
+    """The paper's "manual control" (Sec. 5.1) for exploration: the simulator's RouteFollower
+    steering by the TRUE pose, as a person watching the screen would. Not a task controller: it
+    is the one place where ground truth drives the agent, and only to build the graph."""
+
+    name = "explore"
+
+    def __init__(self, sim, waypoints: np.ndarray | None = None) -> None:
+        self._sim = sim
+        self._follower = sim.route_follower(waypoints)
+        self.outcome: Outcome | None = None
+        self.target: int | None = None
+
+    def command(self, nav: Navigator, estimate: Estimate) -> Command | None:
+        cmd = self._follower.next_command(self._sim.true_pose)
+        if cmd is None:
+            self.outcome = Outcome.REACHED
+        return cmd
