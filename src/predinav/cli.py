@@ -20,6 +20,11 @@ COMMAND_MODULES: tuple[str, ...] = (
     "predinav.commands.dataset",
     "predinav.commands.demo",
     "predinav.commands.experiment",
+    "predinav.commands.run",
+    "predinav.commands.map",
+    "predinav.commands.track",
+    "predinav.commands.view",
+    "predinav.commands.bench",
 )
 
 

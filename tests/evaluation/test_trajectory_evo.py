@@ -1,4 +1,4 @@
-"""Our ATE / RPE equal evo's on the same TUM files (issue 6; evo is in the optional ``eval`` extra)."""
+"""Our ATE / RPE equal evo's on the same TUM files (issue 6; evo: the optional ``eval`` extra)."""
 
 from __future__ import annotations
 

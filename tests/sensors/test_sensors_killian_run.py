@@ -99,17 +99,35 @@ def test_write_outputs(result, tmp_path) -> None:
         assert np.any(np.abs(img - rgb).sum(axis=2) < 30), colour
 
 
-def test_cli_dataset_killian(tmp_path, log, monkeypatch, capsys) -> None:
+def test_cli_dataset_killian(tmp_path, log, result, monkeypatch, capsys) -> None:
     from predinav import cli
+    from predinav.experiments import killian as experiment
     from predinav.sensors import killian as killian_mod
 
-    # the CLI loads the log itself; hand it the slice already loaded (no second parse)
-    monkeypatch.setattr(killian_mod, "load_killian", lambda **kw: log)
+    # the CLI's own wiring: it loads the log, runs, writes and prints (loading and running are
+    # tested above; here they hand back the slice and its result)
+    calls = {}
+
+    def fake_load(**kw):
+        calls["load"] = kw
+        return log
+
+    def fake_run(config, log=None, progress=None):
+        calls["config"] = config
+        return result
+
+    monkeypatch.setattr(killian_mod, "load_killian", fake_load)
+    monkeypatch.setattr(experiment, "run", fake_run)
     code = cli.main(["dataset", "killian", "--scans", str(N), "--out", str(tmp_path / "k"),
-                     "--detector", "segments", "--quiet"])
+                     "--detector", "perception", "--spacing", "0.4", "--quiet"])
     assert code == 0
+    assert calls["load"]["scans"] == N
+    assert calls["config"].scan.detector == "perception"
+    assert calls["config"].params.grid_modules[0].spacing == 0.4
     out = capsys.readouterr().out
-    assert "place cells" in out and "odometry" in out
+    assert "place cells" in out and "odometry" in out and "loop closures" in out
     s = json.loads((tmp_path / "k" / "killian.json").read_text())
     assert s["scans"] == N
+    assert (tmp_path / "k" / "est.tum").is_file() and (tmp_path / "k" / "killian.png").is_file()
     assert cli.main(["dataset", "killian", "--scans", "1"]) == 1
+    assert "--scans must be at least 2" in capsys.readouterr().err

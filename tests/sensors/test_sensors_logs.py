@@ -178,3 +178,14 @@ def test_rosbag_round_trip(tmp_path) -> None:
         read_rosbag_scans(bag, topic="/other")
     with pytest.raises(DatasetError, match="cannot open"):
         read_rosbag_scans(tmp_path / "missing")
+
+
+def test_rosbag_without_rosbags_says_what_to_install(monkeypatch, tmp_path) -> None:
+    import sys
+
+    from predinav.errors import DependencyMissing
+    from predinav.sensors.rosbag import read_rosbag_scans
+
+    monkeypatch.setitem(sys.modules, "rosbags.rosbag2", None)  # import fails
+    with pytest.raises(DependencyMissing, match=r"pip install 'predinav\[ros\]'"):
+        read_rosbag_scans(tmp_path)

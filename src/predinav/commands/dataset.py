@@ -35,9 +35,8 @@ def run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from predinav.errors import PredinavError
-    from predinav.experiments.killian import KillianConfig, building_params
+    from predinav.experiments.killian import KillianConfig, building_params, write_outputs
     from predinav.experiments.killian import run as run_killian
-    from predinav.experiments.killian import write_outputs
     from predinav.sensors.killian import load_killian
 
     if args.scans is not None and args.scans < 2:

@@ -19,7 +19,7 @@ fraction of the log's loop edges (a, b) joined by a true closure (j, k) whose sc
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from os import PathLike
 from pathlib import Path
@@ -36,7 +36,7 @@ from predinav.model.params import (
     PlaceCellParams,
 )
 from predinav.sensors.killian import KillianLog, load_killian
-from predinav.sensors.scan import ScanContextParams
+from predinav.sensors.scan import RangeScan, ScanContextParams
 
 ProgressFn = Callable[[int, int], None]
 
@@ -63,7 +63,13 @@ class KillianConfig:
     scans: int | None = None
     """Use the first N scans only (None: the whole log, 3,873 scans)."""
     params: NavigatorParams = field(default_factory=building_params)
-    scan: ScanContextParams = field(default_factory=ScanContextParams)
+    scan: ScanContextParams = field(
+        default_factory=lambda: ScanContextParams(detector="segments")
+    )
+    """How scans become contexts. The "segments" detector, not the simulator's: on these scans
+    the perception path's HIT cues (every 5th beam of a run) move with the sensor, and matching
+    a scan against the previous one then finds no motion (median error 0.43 m for 0.5 m steps,
+    against 0.065 m with "segments"); it is also 7 times slower (1.9 against 0.27 ms a scan)."""
     rpe_delta: float = 10.0
     """Segment length (m) of the RPE (issue 7: per 10 m travelled)."""
     closure_distance: float = 2.0
@@ -105,6 +111,8 @@ class KillianResult:
     """Scans for which the model reported no estimate (its own lost-track signal)."""
     seconds: float
     """Wall time of the model: scans to contexts and Navigator steps (not loading, not scoring)."""
+    cpu_seconds: float
+    """Processor time of the same work."""
 
     @property
     def realtime_factor(self) -> float:
@@ -133,6 +141,9 @@ class KillianResult:
             "model": model,
             "odometry": odo,
             "model_online": online,
+            "cpu_seconds": self.cpu_seconds,
+            "realtime_factor_cpu": (self.log.duration / self.cpu_seconds
+                                    if self.cpu_seconds > 0 else None),
             "no_estimate_scans": self.no_estimate,
             "estimated_scans": len(self.estimate),
             "log": {
@@ -159,12 +170,112 @@ def _errors(ref: Trajectory, est: Trajectory, delta: float) -> dict:
                 "error": str(exc)}
 
 
-def run(config: KillianConfig | None = None, log: KillianLog | None = None,
-        progress: ProgressFn | None = None) -> KillianResult:
-    """Run the model on the log's scans (``log`` is loaded from rtb-data unless given)."""
+@dataclass(frozen=True, eq=False)
+class Tracking:
+    """What the Navigator made of a sequence of scans (T scans), for evaluation.
+
+    ``local`` (T, 3): pose in the active place cell's frame (NaN without an estimate); ``cell``
+    (T,): active place cell (-1: none); ``final`` and ``online`` (T, 3): global poses in the
+    first place cell's frame (the final graph's shortest sequences; the creation chain at the
+    time), NaN where unknown; ``recognised``: (scan, place cell) of each RECOGNISED event.
+    """
+
+    local: np.ndarray
+    cell: np.ndarray
+    final: np.ndarray
+    online: np.ndarray
+    recognised: list[tuple[int, int]]
+    no_estimate: int
+    seconds: float
+    """Wall time of the model's work (scans to contexts and steps)."""
+    cpu_seconds: float
+    """Processor time of the same work (this process): the wall time on a shared machine is
+    longer."""
+    place_cells: dict[int, np.ndarray]
+    """Position (2,) of each place cell connected to the first one, in its frame."""
+    edges: list[tuple[int, int]]
+
+    def world(self, start_pose: np.ndarray, online: bool = False) -> np.ndarray:
+        """The global poses (T, 3) anchored at ``start_pose`` (x, y, heading of the first scan)."""
+        from predinav.evaluation.global_estimate import anchor
+
+        poses = self.online if online else self.final
+        out = anchor(start_pose, poses[:, :2], poses[:, 2])
+        out[~np.isfinite(poses).all(axis=1)] = np.nan
+        return out
+
+
+def track_scans(scans: Iterable[RangeScan], params: NavigatorParams | None = None,
+                scan_params: ScanContextParams | None = None,
+                progress: ProgressFn | None = None, total: int = 0) -> Tracking:
+    """Feed each scan's context to a fresh Navigator (nothing else: no odometry, no poses).
+
+    ``seconds`` counts only the model's work: scans to contexts and Navigator steps.
+    """
     from predinav.evaluation.global_estimate import GlobalEstimator
     from predinav.model.navigator import Event, Navigator
     from predinav.sensors.adapter import scan_to_context
+
+    scan_params = scan_params or ScanContextParams()
+    nav = Navigator(params or building_params())
+    local: list[tuple[float, float, float]] = []
+    cells: list[int] = []
+    online: list[tuple[float, float, float]] = []
+    recognised: list[tuple[int, int]] = []  # (scan k, place cell c)
+    cell_online: dict[int, np.ndarray] = {}  # place cell -> position in the first cell's frame
+    no_estimate = 0
+    nan3 = (np.nan, np.nan, np.nan)
+    model_time = 0.0
+    cpu_time = 0.0
+    for k, scan in enumerate(scans):
+        t0, c0 = time.perf_counter(), time.process_time()
+        est = nav.step(scan_to_context(scan, scan_params))
+        model_time += time.perf_counter() - t0
+        cpu_time += time.process_time() - c0
+        if Event.NO_ESTIMATE in est.events:
+            no_estimate += 1
+        ok = est.place_cell is not None and est.has_estimate
+        local.append((est.position[0], est.position[1], est.heading) if ok else nan3)
+        cells.append(int(est.place_cell) if ok else -1)
+        new = None
+        if Event.CREATED in est.events and est.linked is not None:
+            new = est.linked
+        elif Event.SWITCHED in est.events and est.place_cell not in cell_online:
+            new = est.place_cell
+        if new is not None:
+            if est.previous_place_cell is None:
+                cell_online[new] = np.zeros(2)
+            elif est.previous_place_cell in cell_online:
+                offset = nav.graph.neighbours(est.previous_place_cell).get(new)
+                if offset is not None:
+                    cell_online[new] = cell_online[est.previous_place_cell] + offset
+        if Event.RECOGNISED in est.events and est.linked is not None:
+            recognised.append((k, est.linked))
+        if ok and cells[-1] in cell_online:
+            p = cell_online[cells[-1]] + est.position
+            online.append((p[0], p[1], est.heading))
+        else:
+            online.append(nan3)
+        if progress is not None:
+            progress(k + 1, total)
+    local_a = np.array(local, dtype=np.float64).reshape(-1, 3)
+    cell_a = np.array(cells, dtype=np.int64)
+    positions = GlobalEstimator(np.zeros(3)).cell_positions(nav.graph) if len(nav.graph) else {}
+    final = np.full_like(local_a, np.nan)
+    for k in range(cell_a.shape[0]):
+        if cell_a[k] >= 0 and int(cell_a[k]) in positions:
+            final[k, :2] = positions[int(cell_a[k])] + local_a[k, :2]
+            final[k, 2] = local_a[k, 2]
+    edges = [(a, b) for a, b, _ in nav.graph.edges()]
+    return Tracking(local_a, cell_a, final, np.array(online, dtype=np.float64).reshape(-1, 3),
+                    recognised, no_estimate, model_time, cpu_time,
+                    {c: np.asarray(p, float) for c, p in positions.items()}, edges)
+
+
+def run(config: KillianConfig | None = None, log: KillianLog | None = None,
+        progress: ProgressFn | None = None) -> KillianResult:
+    """Run the model on the log's scans (``log`` is loaded from rtb-data unless given)."""
+    from predinav.evaluation.global_estimate import anchor
 
     config = config or KillianConfig()
     if log is None:
@@ -172,68 +283,22 @@ def run(config: KillianConfig | None = None, log: KillianLog | None = None,
     elif config.scans is not None and config.scans != len(log):
         raise DatasetError(f"config.scans = {config.scans} but the log given has {len(log)} scans")
     n = len(log)
-    nav = Navigator(config.params)
-    local = np.full((n, 3), np.nan)  # (n, 3) pose in the active place cell's frame
-    cell = np.full(n, -1, dtype=np.int64)
-    online = np.full((n, 3), np.nan)
-    recognised: list[tuple[int, int]] = []  # (scan k, place cell c)
-    cell_online: dict[int, np.ndarray] = {}  # place cell -> position in the first cell's frame
-    no_estimate = 0
-    t0 = time.perf_counter()
-    elapsed_eval = 0.0
-    for k in range(n):
-        ctx = scan_to_context(log.scan(k), config.scan)
-        est = nav.step(ctx)
-        t1 = time.perf_counter()
-        if Event.NO_ESTIMATE in est.events:
-            no_estimate += 1
-        if est.place_cell is not None and est.has_estimate:
-            local[k] = (est.position[0], est.position[1], est.heading)
-            cell[k] = est.place_cell
-        if Event.CREATED in est.events and est.linked is not None:
-            if est.previous_place_cell is None:
-                cell_online[est.linked] = np.zeros(2)
-            elif est.previous_place_cell in cell_online:
-                offset = nav.graph.neighbours(est.previous_place_cell).get(est.linked)
-                if offset is not None:
-                    cell_online[est.linked] = cell_online[est.previous_place_cell] + offset
-        if Event.SWITCHED in est.events and est.place_cell not in cell_online and \
-                est.previous_place_cell in cell_online:
-            offset = nav.graph.neighbours(est.previous_place_cell).get(est.place_cell)
-            if offset is not None:
-                cell_online[est.place_cell] = cell_online[est.previous_place_cell] + offset
-        if Event.RECOGNISED in est.events and est.linked is not None:
-            recognised.append((k, est.linked))
-        if cell[k] >= 0 and int(cell[k]) in cell_online:
-            online[k, :2] = cell_online[int(cell[k])] + local[k, :2]
-            online[k, 2] = local[k, 2]
-        if progress is not None:
-            progress(k + 1, n)
-        elapsed_eval += time.perf_counter() - t1
-    seconds = time.perf_counter() - t0 - elapsed_eval
-
+    tracking = track_scans((log.scan(k) for k in range(n)), config.params, config.scan,
+                           progress, n)
     start = log.reference.poses[0]
-    glob = GlobalEstimator(start)
-    positions = glob.cell_positions(nav.graph)
-    from predinav.evaluation.global_estimate import anchor
-
-    final = np.full((n, 3), np.nan)
-    for k in range(n):
-        if cell[k] >= 0 and int(cell[k]) in positions:
-            final[k] = anchor(start, positions[int(cell[k])] + local[k, :2], local[k, 2])
-    online_world = anchor(start, online[:, :2], online[:, 2])
-    online_world[~np.isfinite(online).all(axis=1)] = np.nan
 
     def traj(poses: np.ndarray) -> Trajectory:
         ok = np.isfinite(poses).all(axis=1)
         return Trajectory(log.timestamps[ok], poses[ok])
 
-    closures, truth = _closures(log, recognised, cell, local, config.closure_distance)
+    closures, truth = _closures(log, tracking.recognised, tracking.cell, tracking.local,
+                                config.closure_distance)
     recall = _recall(log, closures[truth], config.closure_distance)
-    place_cells = {c: anchor(start, p, 0.0)[:2] for c, p in positions.items()}
-    edges = [(a, b) for a, b, _ in nav.graph.edges()]
-    return KillianResult(config, log, traj(final), traj(online_world), place_cells, edges,
-                         closures, truth, recall, no_estimate, seconds)
+    place_cells = {c: anchor(start, p, 0.0)[:2] for c, p in tracking.place_cells.items()}
+    return KillianResult(config, log, traj(tracking.world(start)),
+                         traj(tracking.world(start, online=True)), place_cells, tracking.edges,
+                         closures, truth, recall, tracking.no_estimate, tracking.seconds,
+                         tracking.cpu_seconds)
 
 
 def _closures(log: KillianLog, recognised: list[tuple[int, int]], cell: np.ndarray,
@@ -316,4 +381,7 @@ def _json_default(obj: object) -> object:
     raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
-__all__ = ["KillianConfig", "KillianResult", "building_params", "run", "write_outputs"]
+__all__ = [
+    "KillianConfig", "KillianResult", "Tracking", "building_params", "run", "track_scans",
+    "write_outputs",
+]

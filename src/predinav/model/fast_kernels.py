@@ -5,7 +5,10 @@ Two kinds of kernel live here (issue 5):
 - **Exact** ones: Numba loops over cue pairs with the cut-off of f (a pair farther apart than alpha
   adds nothing), for Eq. 4 (:func:`place_cell_activity_fast`), Eq. 5 on a full (H, G) grid
   (:func:`grid_activity_fast`) and Eq. 5 on listed (heading, grid cell) pairs (the refinement).
-  They equal the references to rounding (1e-9 is tested).
+  For Eq. 5 the stored cues of each type sit in buckets of side alpha', so an observed cue only
+  meets the stored cues of the 3 x 3 buckets around it; when the grid cells searched are close
+  together (a tracking window, a refinement) each observed cue's neighbours are gathered once
+  per heading. They equal the references to rounding (1e-9 is tested).
 - **Score fields** (correlative scan matching, Olson 2009): the place cell's cues of each type are
   rasterised once into a field F_t(x) = sum_j f2(|x - c_j|) on a lattice of step ``resolution``;
   Eq. 5 for (H, g) is then sum_i F_t(R(phi_H) p_i + m_g), one bilinear look-up per observed cue.
@@ -13,16 +16,28 @@ Two kinds of kernel live here (issue 5):
   module of Sec. 4.4), the field is stored as "phase planes", so that the 121 look-ups of one
   rotated cue are contiguous rows and compile to vector adds.
 
-Error bound of a field look-up (derivation): f2 is (1/alpha')-Lipschitz, and a bilinear
-interpolant at x is the convex combination sum_k w_k f(c_k) of the four corners of its cell, with
-sum_k w_k |x - c_k| <= r / sqrt(2) (the largest value, at the cell centre). So one cone's error is
-at most r / (sqrt(2) alpha'), and only cones whose support meets the cell can err. The field
-therefore keeps, per cell, the count K of same-type cues within alpha' + r / sqrt(2) of the cell
-centre, and every field score comes with the rigorous bound
-|field(H, g) - exact(H, g)| <= r / (sqrt(2) alpha') * sum_i K(cell of look-up i).
+Error bound of a field look-up (derivation). F_t is a sum of cones f_j(x) = f2(|x - c_j|), so
+the interpolation error of F_t on a cell is at most the sum of its cones' errors there:
+- a cone whose support misses the cell (nearest point of the cell at d_min >= alpha') adds 0;
+- any cone adds at most r / (sqrt(2) alpha'): f2 is (1/alpha')-Lipschitz, and the bilinear value
+  at x is the convex combination sum_k w_k f(c_k) of the cell's corners, with
+  sum_k w_k |x - c_k| <= r / sqrt(2) (its largest value, at the cell centre);
+- a cone that is smooth on the whole cell (the cell inside its support, the apex outside the
+  cell) adds at most (r^2 / 8)(max |f_xx| + max |f_yy|) <= r^2 / (4 alpha' d_min), since both
+  second derivatives of 1 - d / alpha' are at most 1 / (alpha' d) (the tensor-product bilinear
+  error bound).
+The field keeps this per-cell bound E_t next to F_t, and every field score comes with the
+rigorous bound |field(H, g) - exact(H, g)| <= sum_i E_t(cell of look-up i). At r = 0.02 BU and
+alpha' = 0.4 BU a pair adds at most 0.035, and 0.0025 once the apex is 0.1 BU away.
 The scorer then re-scores exactly every entry whose bound interval reaches the best lower bound,
 so the returned matrix has the exact maximum at the exact argmax, and every other entry is within
-its bound (at r = 0.02 BU, alpha' = 0.4 BU: 0.035 per overlapping pair, at most).
+its bound.
+
+Branch and bound over head directions (``prune=True``, the full 360 x 121 search): the headings
+are cut into blocks; a coarse pyramid of max-pooled upper bounds (:class:`BoundPyramid`) bounds
+every entry of a block with one look-up per cue, and blocks are evaluated best first until the
+next block's bound falls below the best lower bound found. On ``loop`` about 3 of 45 blocks are
+evaluated.
 """
 
 from __future__ import annotations
@@ -48,7 +63,6 @@ __all__ = [
     "self_similarity_fast",
 ]
 
-_SQRT1_2 = 1.0 / math.sqrt(2.0)
 
 
 class KernelError(PredinavError, ValueError):
@@ -132,10 +146,12 @@ def self_similarity_fast(types: np.ndarray, xy: np.ndarray, alpha: float) -> flo
 
 
 @nb.njit(cache=True)
-def _grid_pairs_kernel(
-    ot, ox, oy, t_start, t_end, sx, sy, cos_h, sin_h, gx, gy, h_idx, g_idx, alpha_p
+def _grid_pairs_bucketed(
+    ot, ox, oy, cos_h, sin_h, gx, gy, h_idx, g_idx, alpha_p, bx0, by0, bnx, bny, boff, cstart,
+    sx, sy, inv_c,
 ):  # pragma: no cover
-    # Eq. 5 at listed (h, g) pairs: sum over same-type pairs of f2(|R p_i + m_g - c_j|)  (P,)
+    # Eq. 5 at listed (h, g) pairs, each observed cue meeting only the stored cues of its type in
+    # the 3 x 3 buckets (of side >= alpha') around it: the others are farther than alpha'.  (P,)
     n_p = h_idx.shape[0]
     out = np.zeros(n_p)
     a2 = alpha_p * alpha_p
@@ -154,18 +170,127 @@ def _grid_pairs_kernel(
                 continue
             qx = c * ox[i] - s * oy[i] + mx
             qy = s * ox[i] + c * oy[i] + my
-            for j in range(t_start[t], t_end[t]):
-                dx = qx - sx[j]
-                if dx >= alpha_p or dx <= -alpha_p:
-                    continue
-                dy = qy - sy[j]
-                if dy >= alpha_p or dy <= -alpha_p:
-                    continue
-                d2 = dx * dx + dy * dy
-                if d2 < a2:
-                    acc += 1.0 - math.sqrt(d2) * inv_a
+            fx = (qx - bx0[t]) * inv_c
+            fy = (qy - by0[t]) * inv_c
+            if fx < -1.0 or fy < -1.0 or fx >= bnx[t] + 1.0 or fy >= bny[t] + 1.0:
+                continue
+            cx = int(math.floor(fx))
+            cy = int(math.floor(fy))
+            for yy in range(max(0, cy - 1), min(bny[t], cy + 2)):
+                row = boff[t] + yy * bnx[t]
+                for xx in range(max(0, cx - 1), min(bnx[t], cx + 2)):
+                    cell = row + xx
+                    for j in range(cstart[cell], cstart[cell + 1]):
+                        dx = qx - sx[j]
+                        dy = qy - sy[j]
+                        d2 = dx * dx + dy * dy
+                        if d2 < a2:
+                            acc += 1.0 - math.sqrt(d2) * inv_a
         out[k] = acc
     return out
+
+
+@nb.njit(cache=True)
+def _grid_full_grouped(
+    ot, ox, oy, cos_h, sin_h, gx, gy, mcx, mcy, reach, alpha_p, bx0, by0, bnx, bny, boff,
+    cstart, sx, sy, inv_c,
+):  # pragma: no cover
+    # Eq. 5 on the full (H, G) grid when the offsets are close together (within ``reach`` -
+    # alpha' of their centre (mcx, mcy)): for each heading and observed cue, the stored cues that
+    # any offset could reach are gathered once from the buckets, then every offset meets only them
+    n_h = cos_h.shape[0]
+    n_g = gx.shape[0]
+    out = np.zeros((n_h, n_g))
+    a2 = alpha_p * alpha_p
+    inv_a = 1.0 / alpha_p
+    reach2 = reach * reach
+    ring = int(math.ceil(reach * inv_c))
+    cand_x = np.empty(sx.shape[0])
+    cand_y = np.empty(sx.shape[0])
+    for h in range(n_h):
+        c = cos_h[h]
+        s = sin_h[h]
+        for i in range(ot.shape[0]):
+            t = ot[i]
+            if t < 0:
+                continue
+            qx = c * ox[i] - s * oy[i]
+            qy = s * ox[i] + c * oy[i]
+            px = qx + mcx
+            py = qy + mcy
+            fx = (px - bx0[t]) * inv_c
+            fy = (py - by0[t]) * inv_c
+            if fx < -ring or fy < -ring or fx >= bnx[t] + ring or fy >= bny[t] + ring:
+                continue
+            cx = int(math.floor(fx))
+            cy = int(math.floor(fy))
+            n_c = 0
+            for yy in range(max(0, cy - ring), min(bny[t], cy + ring + 1)):
+                row = boff[t] + yy * bnx[t]
+                for xx in range(max(0, cx - ring), min(bnx[t], cx + ring + 1)):
+                    cell = row + xx
+                    for j in range(cstart[cell], cstart[cell + 1]):
+                        dx = px - sx[j]
+                        dy = py - sy[j]
+                        if dx * dx + dy * dy < reach2:
+                            cand_x[n_c] = sx[j] - px
+                            cand_y[n_c] = sy[j] - py
+                            n_c += 1
+            if n_c == 0:
+                continue
+            for g in range(n_g):
+                mx = gx[g]
+                my = gy[g]
+                acc = 0.0
+                for j in range(n_c):
+                    dx = mx - cand_x[j]
+                    dy = my - cand_y[j]
+                    d2 = dx * dx + dy * dy
+                    if d2 < a2:
+                        acc += 1.0 - math.sqrt(d2) * inv_a
+                out[h, g] += acc
+    return out
+
+
+class _Buckets:
+    """Stored cues of each type in a uniform grid of buckets of side ``cell`` (>= alpha')."""
+
+    def __init__(self, cues: _SortedCues, cell: float) -> None:
+        n_t = cues.present.shape[0]
+        self.inv_c = 1.0 / cell
+        self.bx0 = np.zeros(n_t)
+        self.by0 = np.zeros(n_t)
+        self.bnx = np.zeros(n_t, np.int64)
+        self.bny = np.zeros(n_t, np.int64)
+        self.boff = np.zeros(n_t, np.int64)
+        starts: list[np.ndarray] = []
+        xs: list[np.ndarray] = []
+        ys: list[np.ndarray] = []
+        total = 0
+        for t in range(n_t):
+            sl = slice(cues.t_start[t], cues.t_end[t])
+            x, y = cues.x[sl], cues.y[sl]
+            self.bx0[t], self.by0[t] = x.min(), y.min()
+            nx = int((x.max() - x.min()) / cell) + 1
+            ny = int((y.max() - y.min()) / cell) + 1
+            self.bnx[t], self.bny[t] = nx, ny
+            cx = np.minimum(((x - x.min()) / cell).astype(np.int64), nx - 1)
+            cy = np.minimum(((y - y.min()) / cell).astype(np.int64), ny - 1)
+            ids = cy * nx + cx
+            order = np.argsort(ids, kind="stable")
+            counts = np.bincount(ids, minlength=nx * ny)
+            starts.append(total + np.concatenate([[0], np.cumsum(counts)])[:-1])
+            xs.append(x[order])
+            ys.append(y[order])
+            self.boff[t] = sum(a.shape[0] for a in starts[:-1])
+            total += x.shape[0]
+        n_cells = sum(a.shape[0] for a in starts)
+        self.cstart = np.empty(n_cells + 1, np.int64)
+        if starts:
+            self.cstart[:-1] = np.concatenate(starts)
+        self.cstart[-1] = total
+        self.sx = np.concatenate(xs) if xs else np.zeros(0)
+        self.sy = np.concatenate(ys) if ys else np.zeros(0)
 
 
 class _SortedCues:
@@ -187,6 +312,13 @@ class _SortedCues:
         self.t_end = np.searchsorted(self.types, self.present, side="right").astype(np.int64)
         self._lut = np.full(256, -1, np.int64)
         self._lut[self.present] = np.arange(self.present.shape[0])
+
+    def buckets(self, cell: float) -> _Buckets:
+        """The stored cues in buckets of side ``cell`` (built once per side)."""
+        cache = self.__dict__.setdefault("_buckets", {})
+        if cell not in cache:
+            cache[cell] = _Buckets(self, cell)
+        return cache[cell]
 
     def index_of(self, obs_types: np.ndarray) -> np.ndarray:
         """For each observed cue, the index of its type among the stored types, or -1."""
@@ -217,22 +349,17 @@ def _exact_pairs(cues, obs_types, obs_xy, headings, offsets, h_idx, g_idx, alpha
     headings = np.asarray(headings, np.float64).reshape(-1)
     offsets = np.asarray(offsets, np.float64).reshape(-1, 2)
     ox, oy = _split(obs_xy)
-    return _grid_pairs_kernel(
-        cues.index_of(obs_types),
-        ox,
-        oy,
-        cues.t_start,
-        cues.t_end,
-        cues.x,
-        cues.y,
-        np.cos(headings),
-        np.sin(headings),
-        np.ascontiguousarray(offsets[:, 0]),
-        np.ascontiguousarray(offsets[:, 1]),
-        np.asarray(h_idx, np.int64).reshape(-1),
-        np.asarray(g_idx, np.int64).reshape(-1),
-        float(alpha_prime),
-    )
+    ot = cues.index_of(obs_types)
+    h_idx = np.asarray(h_idx, np.int64).reshape(-1)
+    g_idx = np.asarray(g_idx, np.int64).reshape(-1)
+    if cues.present.shape[0] == 0:
+        return np.zeros(h_idx.shape[0])
+    b = cues.buckets(float(alpha_prime))
+    return _grid_pairs_bucketed(
+        ot, ox, oy, np.cos(headings), np.sin(headings), np.ascontiguousarray(offsets[:, 0]),
+        np.ascontiguousarray(offsets[:, 1]), h_idx, g_idx, float(alpha_prime), b.bx0, b.by0,
+        b.bnx, b.bny, b.boff, b.cstart, b.sx, b.sy, b.inv_c,
+    )  # fmt: skip
 
 
 def grid_activity_fast(
@@ -261,14 +388,14 @@ def grid_activity_fast(
 
 @nb.njit(cache=True)
 def _rasterise(sx, sy, ix0, iy0, nx, ny, r, alpha_p):  # pragma: no cover
-    # F[y, x] = sum_j f2(|node - c_j|) and K[y, x] = #cues within alpha' + r/sqrt2 of the cell centre
+    # F[y, x] = sum_j f2(|node - c_j|) at the nodes, and E[y, x] = a bound of the bilinear
+    # interpolation error of F over the cell whose lower-left node is (x, y) (module docstring)
     f = np.zeros((ny, nx), np.float32)
-    kc = np.zeros((ny, nx), np.float32)
+    e = np.zeros((ny, nx), np.float32)
     inv_a = 1.0 / alpha_p
-    reach = alpha_p + r * 0.7071067811865476
-    reach2 = reach * reach
     a2 = alpha_p * alpha_p
-    span = int(math.ceil(reach / r)) + 1
+    lip = r * 0.7071067811865476 * inv_a
+    span = int(math.ceil(alpha_p / r)) + 2
     for j in range(sx.shape[0]):
         cx = sx[j] / r - ix0
         cy = sy[j] / r - iy0
@@ -283,15 +410,25 @@ def _rasterise(sx, sy, ix0, iy0, nx, ny, r, alpha_p):  # pragma: no cover
                 d2 = dx * dx + dy * dy
                 if d2 < a2:
                     f[yy, xx] += 1.0 - math.sqrt(d2) * inv_a
-                ex = dx + 0.5 * r
-                ey = dy + 0.5 * r
-                if ex * ex + ey * ey < reach2:
-                    kc[yy, xx] += 1.0
-    return f, kc
+                # the cell [x, x + r] x [y, y + r]: nearest and farthest distance to the cue
+                ex = max(0.0, max(dx, -(dx + r)))
+                ey = max(0.0, max(dy, -(dy + r)))
+                d_min = math.sqrt(ex * ex + ey * ey)
+                if d_min >= alpha_p:
+                    continue
+                fx = max(abs(dx), abs(dx + r))
+                fy = max(abs(dy), abs(dy + r))
+                d_max = math.sqrt(fx * fx + fy * fy)
+                if d_max <= alpha_p and d_min > 0.0:
+                    # smooth on the cell: |f_xx|, |f_yy| <= 1 / (alpha' d), error <= r^2/8 * sum
+                    e[yy, xx] += min(lip, r * r * 0.25 * inv_a / d_min)
+                else:
+                    e[yy, xx] += lip
+    return f, e
 
 
 class ScoreField:
-    """The score fields of one place cell: per stored type, F_t and the count field K_t, stored as
+    """The score fields of one place cell: per stored type, F_t and its error bound E_t, stored as
     phase planes for a lattice step of ``step`` nodes (see the module docstring).
 
     ``planes`` holds, per type, [phase_y, phase_x, Y, X] flattened; node (x, y) of type t is at
@@ -310,6 +447,8 @@ class ScoreField:
         self.n_x = np.zeros(n_t, np.int64)  # X extent (in lattice steps)
         self.n_y = np.zeros(n_t, np.int64)
         self.start = np.zeros(n_t, np.int64)
+        self.emax = np.zeros(n_t)
+        """The largest error bound of any cell, per type (caps the bound of any look-up)."""
         f_parts: list[np.ndarray] = []
         k_parts: list[np.ndarray] = []
         pos = 0
@@ -331,23 +470,116 @@ class ScoreField:
             self.ix0[t], self.iy0[t] = ix0, iy0
             self.n_x[t], self.n_y[t] = big_x, big_y
             self.start[t] = pos
+            self.emax[t] = float(kc.max()) if kc.size else 0.0
             pos += f.size
             f_parts.append(f)
             k_parts.append(kc)
         self.planes = np.concatenate(f_parts) if f_parts else np.zeros(0, np.float32)
-        self.counts = np.concatenate(k_parts) if k_parts else np.zeros(0, np.float32)
+        self.errs = np.concatenate(k_parts) if k_parts else np.zeros(0, np.float32)
+
+        self._pyramid: dict[int, BoundPyramid] = {}
+
+    def fine(self, t: int) -> tuple[np.ndarray, np.ndarray]:
+        """F_t and E_t of type index t as (ny, nx) node arrays (undoing the phase planes)."""
+        k = self.step
+        big_x, big_y = int(self.n_x[t]), int(self.n_y[t])
+        size = k * k * big_x * big_y
+        sl = slice(int(self.start[t]), int(self.start[t]) + size)
+        shape = (k, k, big_y, big_x)
+        f = self.planes[sl].reshape(shape).transpose(2, 0, 3, 1).reshape(big_y * k, big_x * k)
+        e = self.errs[sl].reshape(shape).transpose(2, 0, 3, 1).reshape(big_y * k, big_x * k)
+        return f, e
+
+    def pyramid(self, coarse: int) -> BoundPyramid:
+        """Upper-bound fields on cells of ``coarse`` raster steps (built once)."""
+        if coarse not in self._pyramid:
+            self._pyramid[coarse] = BoundPyramid(self, coarse)
+        return self._pyramid[coarse]
 
     @property
     def nbytes(self) -> int:
-        """Memory held by the fields."""
-        return int(self.planes.nbytes + self.counts.nbytes)
+        """Memory held by the fields (and their bound pyramids, once built)."""
+        extra = sum(p.nbytes for p in self._pyramid.values())
+        return int(self.planes.nbytes + self.errs.nbytes + extra)
+
+
+class BoundPyramid:
+    """Upper bounds of Eq. 5 over heading blocks, for branch and bound over head directions.
+
+    On coarse cells of side ``coarse * r``: U(C) = max over the fine cells in C of (the largest of
+    the cell's four node values of F + its error bound E), an upper bound of the exact cone sum,
+    and of the bilinear field, anywhere in C. Level w dilates U by w coarse cells (a max filter):
+    a look-up at x bounds every point within w coarse cells of x's cell, so a cue at radius rho,
+    turned anywhere within half a block of headings (half-angle a) around the block's centre
+    heading, is bounded by level w >= 2 rho sin(a / 2) / (coarse r). Stored as phase planes for the
+    lattice step ``field.step / coarse``.
+    """
+
+    LEVELS: tuple[int, ...] = (0, 1, 2, 4, 8, 16, 32)
+
+    def __init__(self, field: ScoreField, coarse: int) -> None:
+        from scipy.ndimage import maximum_filter
+
+        if field.step % coarse:
+            raise KernelError(f"coarse factor {coarse} must divide the lattice step {field.step}")
+        self.coarse = c = int(coarse)
+        self.step = kc = field.step // c
+        self.resolution = field.resolution * c
+        n_t = field.ix0.shape[0]
+        n_l = len(self.LEVELS)
+        self.ix0 = np.zeros(n_l * n_t, np.int64)
+        self.iy0 = np.zeros(n_l * n_t, np.int64)
+        self.n_x = np.zeros(n_l * n_t, np.int64)
+        self.n_y = np.zeros(n_l * n_t, np.int64)
+        self.start = np.zeros(n_l * n_t, np.int64)
+        self.umax = np.zeros(n_t)
+        parts: list[np.ndarray] = []
+        pos = 0
+        for t in range(n_t):
+            f, e = field.fine(t)
+            fp = np.pad(f, ((0, 1), (0, 1)))
+            u = np.maximum(
+                np.maximum(fp[:-1, :-1], fp[:-1, 1:]), np.maximum(fp[1:, :-1], fp[1:, 1:])
+            )
+            u = u + e  # (ny, nx): a bound over the fine cell with lower-left node (x, y)
+            ix0, iy0 = int(field.ix0[t]), int(field.iy0[t])
+            cx0, cy0 = ix0 // c, iy0 // c
+            front_x, front_y = ix0 - cx0 * c, iy0 - cy0 * c
+            ny, nx = u.shape
+            nxc = -(-(nx + front_x) // c)
+            nyc = -(-(ny + front_y) // c)
+            up = np.zeros((nyc * c, nxc * c), np.float32)
+            up[front_y : front_y + ny, front_x : front_x + nx] = u
+            uc = up.reshape(nyc, c, nxc, c).max(axis=(1, 3))
+            self.umax[t] = float(uc.max()) if uc.size else 0.0
+            for li, w in enumerate(self.LEVELS):
+                padded = np.pad(uc, w)
+                dil = maximum_filter(padded, size=2 * w + 1, mode="constant") if w else padded
+                big_x = -(-dil.shape[1] // kc)
+                big_y = -(-dil.shape[0] // kc)
+                full = np.zeros((big_y * kc, big_x * kc), np.float32)
+                full[: dil.shape[0], : dil.shape[1]] = dil
+                planes = full.reshape(big_y, kc, big_x, kc).transpose(1, 3, 0, 2).ravel()
+                slot = li * n_t + t
+                self.ix0[slot], self.iy0[slot] = cx0 - w, cy0 - w
+                self.n_x[slot], self.n_y[slot] = big_x, big_y
+                self.start[slot] = pos
+                pos += planes.size
+                parts.append(planes)
+        self.planes = np.concatenate(parts) if parts else np.zeros(0, np.float32)
+
+    @property
+    def nbytes(self) -> int:
+        return int(self.planes.nbytes)
 
 
 @nb.njit(cache=True)
 def _lattice_scores(
-    ot, ox, oy, cos_h, sin_h, planes, counts, start, ix0, iy0, n_x, n_y, k, inv_r, lx0, ly0, ni, nj
+    ot, ox, oy, cos_h, sin_h, planes, errs, start, ix0, iy0, n_x, n_y, k, inv_r, lx0, ly0, ni, nj,
+    with_bound,
 ):  # pragma: no cover
-    # field scores and bound counts on an (nj x ni) lattice of grid cells m = (lx0 + k i, ly0 + k j) r
+    # field scores (and, with_bound, error bounds) on an (nj x ni) lattice of grid cells
+    # m = (lx0 + k i, ly0 + k j) r
     n_h = cos_h.shape[0]
     score = np.zeros(n_h * nj * ni, np.float32)
     bound = np.zeros(n_h * nj * ni, np.float32)
@@ -373,39 +605,137 @@ def _lattice_scores(
             if (bx + 1) // k + ni <= 0 or (by + 1) // k + nj <= 0:
                 continue
             plane_size = big_x * big_y
+            # the two columns and rows of the bilinear corners: phase and lattice index
+            xx0 = bx // k
+            px0 = bx - xx0 * k
+            yy0 = by // k
+            py0 = by - yy0 * k
             for dy in range(2):
-                cy = by + dy
-                py = cy % k
-                yy = cy // k
+                if dy == 0:
+                    py = py0
+                    yy = yy0
+                elif py0 == k - 1:
+                    py = 0
+                    yy = yy0 + 1
+                else:
+                    py = py0 + 1
+                    yy = yy0
                 j0 = max(0, -yy)
                 j1 = min(nj, big_y - yy)
                 wy = fy if dy == 1 else 1.0 - fy
                 for dx in range(2):
-                    cx = bx + dx
-                    px = cx % k
-                    xx = cx // k
+                    if dx == 0:
+                        px = px0
+                        xx = xx0
+                    elif px0 == k - 1:
+                        px = 0
+                        xx = xx0 + 1
+                    else:
+                        px = px0 + 1
+                        xx = xx0
                     i0 = max(0, -xx)
                     i1 = min(ni, big_x - xx)
                     w = np.float32(wy * (fx if dx == 1 else 1.0 - fx))
                     base = start[t] + (py * k + px) * plane_size + xx
+                    full11 = i0 == 0 and i1 == 11
                     for j in range(j0, j1):
                         row = base + (yy + j) * big_x
                         out = h_base + j * ni
-                        for i in range(i0, i1):
-                            score[out + i] += w * planes[row + i]
-                        if dx == 0 and dy == 0:
+                        if full11:
+                            # the 11 x 11 module: a constant trip count the compiler vectorises
+                            for i in range(11):
+                                score[out + i] += w * planes[row + i]
+                        else:
                             for i in range(i0, i1):
-                                bound[out + i] += counts[row + i]
+                                score[out + i] += w * planes[row + i]
+                        if with_bound and dx == 0 and dy == 0:
+                            for i in range(i0, i1):
+                                bound[out + i] += errs[row + i]
     score = score.reshape((n_h, nj, ni))
     bound = bound.reshape((n_h, nj, ni))
     return score, bound
 
 
 @nb.njit(cache=True)
-def _general_scores(
-    ot, ox, oy, cos_h, sin_h, planes, counts, start, ix0, iy0, n_x, n_y, k, inv_r, gx, gy
+def _lattice_upper(
+    ot, lev, ox, oy, cos_h, sin_h, planes, start, ix0, iy0, n_x, n_y, k, inv_r, lx0, ly0, ni, nj,
+    n_t, umax,
 ):  # pragma: no cover
-    # field scores and bound counts at arbitrary grid-cell offsets (gx, gy) in BU  (H, G)
+    # upper bounds per heading block (cos_h, sin_h: the blocks' centre headings) and grid cell:
+    # each cue looks up its level ``lev`` of the bound pyramid (-1: its type's largest bound)
+    n_h = cos_h.shape[0]
+    out = np.zeros(n_h * nj * ni, np.float32)
+    const = 0.0
+    for n in range(ot.shape[0]):
+        if ot[n] >= 0 and lev[n] < 0:
+            const += umax[ot[n]]
+    for h in range(n_h):
+        c = cos_h[h]
+        s = sin_h[h]
+        h_base = h * nj * ni
+        for n in range(ot.shape[0]):
+            t = ot[n]
+            if t < 0 or lev[n] < 0:
+                continue
+            slot = lev[n] * n_t + t
+            bx = int(math.floor((c * ox[n] - s * oy[n]) * inv_r + (lx0 - ix0[slot])))
+            by = int(math.floor((s * ox[n] + c * oy[n]) * inv_r + (ly0 - iy0[slot])))
+            xx = bx // k
+            px = bx - xx * k
+            yy = by // k
+            py = by - yy * k
+            big_x = n_x[slot]
+            big_y = n_y[slot]
+            i0 = max(0, -xx)
+            i1 = min(ni, big_x - xx)
+            j0 = max(0, -yy)
+            j1 = min(nj, big_y - yy)
+            base = start[slot] + (py * k + px) * big_x * big_y + xx
+            for j in range(j0, j1):
+                row = base + (yy + j) * big_x
+                o = h_base + j * ni
+                for i in range(i0, i1):
+                    out[o + i] += planes[row + i]
+    for e in range(out.shape[0]):
+        out[e] += const
+    return out.reshape((n_h, nj, ni))
+
+
+@nb.njit(cache=True)
+def _entry_bounds(
+    ot, ox, oy, cos_h, sin_h, errs, start, ix0, iy0, n_x, n_y, k, inv_r, lx0, ly0, gi, gj, h_idx,
+    g_idx,
+):  # pragma: no cover
+    # the error bound of listed (h, g) entries of _lattice_scores, grid cell g at lattice (gi, gj)
+    out = np.zeros(h_idx.shape[0])
+    for e in range(h_idx.shape[0]):
+        h = h_idx[e]
+        g = g_idx[e]
+        c = cos_h[h]
+        s = sin_h[h]
+        acc = 0.0
+        for n in range(ot.shape[0]):
+            t = ot[n]
+            if t < 0:
+                continue
+            # the same arithmetic as _lattice_scores, so that the same cell is found
+            cx = int(math.floor((c * ox[n] - s * oy[n]) * inv_r + (lx0 - ix0[t]))) + k * gi[g]
+            cy = int(math.floor((s * ox[n] + c * oy[n]) * inv_r + (ly0 - iy0[t]))) + k * gj[g]
+            if cx < 0 or cy < 0 or cx >= n_x[t] * k or cy >= n_y[t] * k:
+                continue
+            plane_size = n_x[t] * n_y[t]
+            acc += errs[
+                start[t] + ((cy % k) * k + cx % k) * plane_size + (cy // k) * n_x[t] + cx // k
+            ]
+        out[e] = acc
+    return out
+
+
+@nb.njit(cache=True)
+def _general_scores(
+    ot, ox, oy, cos_h, sin_h, planes, errs, start, ix0, iy0, n_x, n_y, k, inv_r, gx, gy
+):  # pragma: no cover
+    # field scores and error bounds at arbitrary grid-cell offsets (gx, gy) in BU  (H, G)
     n_h = cos_h.shape[0]
     n_g = gx.shape[0]
     score = np.zeros((n_h, n_g))
@@ -446,7 +776,7 @@ def _general_scores(
                         )
                         acc += w * planes[idx]
                         if dx == 0 and dy == 0:
-                            bound[h, g] += counts[idx]
+                            bound[h, g] += errs[idx]
                 score[h, g] += acc
     return score, bound
 
@@ -492,9 +822,25 @@ _SHARED_CACHE = FieldCache(8)
 _SCORER_IDS = itertools.count()
 
 
+_LATTICE_CACHE: OrderedDict[tuple[bytes, float], object] = OrderedDict()
+
+
 def _lattice(offsets: np.ndarray, r: float):
     """If the offsets are a full rectangular lattice of equal steps that are multiples of r, its
-    (lx0, ly0, step, ni, nj, order) with order[g] = j * ni + i; else None."""
+    (lx0, ly0, step, ni, nj, order) with order[g] = j * ni + i; else None (memoised: a module
+    passes the same few offset sets again and again)."""
+    key = (np.ascontiguousarray(offsets).tobytes(), float(r))
+    if key in _LATTICE_CACHE:
+        _LATTICE_CACHE.move_to_end(key)
+        return _LATTICE_CACHE[key]
+    out = _lattice_uncached(offsets, r)
+    _LATTICE_CACHE[key] = out
+    while len(_LATTICE_CACHE) > 64:
+        _LATTICE_CACHE.popitem(last=False)
+    return out
+
+
+def _lattice_uncached(offsets: np.ndarray, r: float):
     u = offsets / r
     ui = np.rint(u)
     if offsets.shape[0] < 2 or np.max(np.abs(u - ui)) > 1e-6:
@@ -530,7 +876,16 @@ class FastGridScorer:
     resolution: raster step of the fields in BU (0.02: 0.035 per overlapping pair at worst).
     refine: re-score exactly the entries whose bound interval reaches the maximum.
     cache: where the fields are kept (a shared LRU of 8 place cells by default).
-    key: the place cell's cache key (for example (id, version)); by default this scorer's id.
+    key: the place cell's cache key (for example (id, version)); by default this scorer's own.
+    exact_max_entries: searches of at most this many (H x G) entries are evaluated exactly
+      (4096: the model's tracking window, 25 x 25, and its refinements, 11 x 121, cost about as
+      much exactly as through a field, and a field would have to be rebuilt whenever the place
+      cell's context is updated).
+    prune: branch and bound over head directions for large searches (uniform headings on a
+      lattice of grid cells): the headings are cut into blocks of ``block``; a block whose upper
+      bound (the bound pyramid, see BoundPyramid) is below the best lower bound found is not
+      evaluated: its entries hold the middle of [0, upper bound] (below the maximum, so the
+      argmax is unchanged), with half of it in ``last_bound``: bounds, not scores.
     """
 
     def __init__(
@@ -543,6 +898,9 @@ class FastGridScorer:
         refine: bool = True,
         cache: FieldCache | None = None,
         key: object | None = None,
+        exact_max_entries: int = 4096,
+        prune: bool = False,
+        block: int = 8,
     ) -> None:
         if not (math.isfinite(alpha_prime) and alpha_prime > 0):
             raise KernelError(f"alpha_prime must be a positive finite number, got {alpha_prime!r}")
@@ -555,6 +913,21 @@ class FastGridScorer:
         self.alpha_prime = float(alpha_prime)
         self.resolution = float(resolution)
         self.refine = bool(refine)
+        if not isinstance(exact_max_entries, int) or exact_max_entries < 0:
+            raise KernelError(
+                f"FastGridScorer.exact_max_entries must be an int >= 0, got {exact_max_entries!r}"
+            )
+        self.exact_max_entries = exact_max_entries
+        if not isinstance(block, int) or block < 2:
+            raise KernelError(f"FastGridScorer.block must be an int >= 2, got {block!r}")
+        self.prune = bool(prune)
+        self.block = block
+        self.last_evaluated_blocks = 0
+        """With ``prune``: how many heading blocks the last search evaluated (the rest were
+        bounded out)."""
+        self.group_spread = 3.0 * self.alpha_prime
+        """Exact searches whose offsets lie within this distance of their centre gather each
+        observed cue's stored neighbours once per heading (a tracking window, a refinement)."""
         self._cues = _SortedCues(self.pc_types, self.pc_xy)
         self._cache = cache if cache is not None else _SHARED_CACHE
         self._key = key if key is not None else ("scorer", next(_SCORER_IDS))
@@ -575,16 +948,38 @@ class FastGridScorer:
         """Exact Eq. 5 on the full (H, G) grid (compiled pair loops with the f2 cut-off)."""
         headings = np.asarray(headings, np.float64).reshape(-1)
         offsets = np.asarray(offsets, np.float64).reshape(-1, 2)
-        hh, gg = np.divmod(np.arange(headings.shape[0] * offsets.shape[0]), offsets.shape[0])
-        out = _exact_pairs(
-            self._cues, obs_types, obs_xy, headings, offsets, hh, gg, self.alpha_prime
-        )
-        return out.reshape(headings.shape[0], offsets.shape[0])
+        n_h, n_g = headings.shape[0], offsets.shape[0]
+        cues = self._cues
+        if n_h == 0 or n_g == 0 or cues.present.shape[0] == 0:
+            return np.zeros((n_h, n_g))
+        lo, hi = offsets.min(axis=0), offsets.max(axis=0)
+        centre = 0.5 * (lo + hi)
+        spread = 0.5 * float(np.hypot(*(hi - lo)))
+        if n_g >= 4 and spread <= self.group_spread:
+            # offsets close together (a refinement): gather each cue's neighbours once
+            b = cues.buckets(self.alpha_prime)
+            ox, oy = _split(obs_xy)
+            return _grid_full_grouped(
+                cues.index_of(obs_types), ox, oy, np.cos(headings), np.sin(headings),
+                np.ascontiguousarray(offsets[:, 0] - centre[0]),
+                np.ascontiguousarray(offsets[:, 1] - centre[1]), float(centre[0]),
+                float(centre[1]), self.alpha_prime + spread + 1e-9, self.alpha_prime, b.bx0,
+                b.by0, b.bnx, b.bny, b.boff, b.cstart, b.sx, b.sy, b.inv_c,
+            )  # fmt: skip
+        hh, gg = np.divmod(np.arange(n_h * n_g), n_g)
+        out = _exact_pairs(cues, obs_types, obs_xy, headings, offsets, hh, gg, self.alpha_prime)
+        return out.reshape(n_h, n_g)
 
     def field_scores(
         self, obs_types: np.ndarray, obs_xy: np.ndarray, headings: np.ndarray, offsets: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
         """Field scores (H, G) and their rigorous error bounds (H, G), no refinement."""
+        score, bound, _ = self._field_scores(obs_types, obs_xy, headings, offsets, True)
+        return score, bound
+
+    def _field_scores(self, obs_types, obs_xy, headings, offsets, with_bound: bool):
+        """(score, bound or None, lattice) for the field path; without ``with_bound`` a lattice
+        search leaves the bounds to :meth:`_lattice_bounds`."""
         headings = np.asarray(headings, np.float64).reshape(-1)
         offsets = np.asarray(offsets, np.float64).reshape(-1, 2)
         ot = self._cues.index_of(obs_types)
@@ -596,19 +991,89 @@ class FastGridScorer:
             lx0, ly0, step, ni, nj, order = lat
             fld = self.field(step)
             score, bound = _lattice_scores(
-                ot, ox, oy, cos_h, sin_h, fld.planes, fld.counts, fld.start, fld.ix0, fld.iy0,
-                fld.n_x, fld.n_y, step, 1.0 / r, lx0, ly0, ni, nj,
+                ot, ox, oy, cos_h, sin_h, fld.planes, fld.errs, fld.start, fld.ix0, fld.iy0,
+                fld.n_x, fld.n_y, step, 1.0 / r, lx0, ly0, ni, nj, with_bound,
             )  # fmt: skip
-            score = score.reshape(headings.shape[0], ni * nj)[:, order]
-            bound = bound.reshape(headings.shape[0], ni * nj)[:, order]
+            score = score.reshape(headings.shape[0], ni * nj)[:, order].astype(np.float64)
+            if not with_bound:
+                return score, None, lat
+            bound = bound.reshape(headings.shape[0], ni * nj)[:, order].astype(np.float64)
         else:
             fld = self.field(1)
             score, bound = _general_scores(
-                ot, ox, oy, cos_h, sin_h, fld.planes, fld.counts, fld.start, fld.ix0, fld.iy0,
+                ot, ox, oy, cos_h, sin_h, fld.planes, fld.errs, fld.start, fld.ix0, fld.iy0,
                 fld.n_x, fld.n_y, 1, 1.0 / r,
                 np.ascontiguousarray(offsets[:, 0]), np.ascontiguousarray(offsets[:, 1]),
             )  # fmt: skip
-        return score, bound * (r * _SQRT1_2 / self.alpha_prime)
+        return score, bound.astype(np.float64), lat
+
+    def _branch_and_bound(self, obs_types, obs_xy, headings, offsets, lat, ot):
+        """Field scores and bounds with heading blocks bounded out; None when not applicable."""
+        n_h = headings.shape[0]
+        lx0, ly0, step, ni, nj, order = lat
+        coarse = next((c for c in (5, 3, 4, 2) if step % c == 0 and lx0 % c == 0
+                       and ly0 % c == 0), None)  # fmt: skip
+        if coarse is None or n_h < 2 * self.block:
+            return None
+        d = np.diff(headings)
+        if d[0] == 0 or float(np.max(np.abs(d - d[0]))) > 1e-9:
+            return None
+        fld = self.field(step)
+        pyr = fld.pyramid(coarse)
+        b0 = np.arange(0, n_h, self.block)
+        b1 = np.minimum(b0 + self.block, n_h)
+        centres = headings[b0] + 0.5 * (b1 - b0 - 1) * d[0]
+        half = 0.5 * (self.block - 1) * abs(float(d[0]))
+        ox, oy = _split(obs_xy)
+        rho = np.hypot(ox, oy)
+        need = np.ceil(2.0 * rho * math.sin(0.5 * half) / pyr.resolution - 1e-12)
+        levels = np.asarray(BoundPyramid.LEVELS)
+        lev = np.searchsorted(levels, need, side="left").astype(np.int64)
+        lev[lev >= levels.shape[0]] = -1
+        upper = _lattice_upper(
+            ot, lev, ox, oy, np.cos(centres), np.sin(centres), pyr.planes, pyr.start, pyr.ix0,
+            pyr.iy0, pyr.n_x, pyr.n_y, pyr.step, 1.0 / pyr.resolution, lx0 // coarse,
+            ly0 // coarse, ni, nj, fld.ix0.shape[0], pyr.umax,
+        ).reshape(b0.shape[0], ni * nj)[:, order].astype(np.float64)  # fmt: skip
+        block_ub = upper.max(axis=1)
+        score = np.empty((n_h, offsets.shape[0]))
+        bound = np.empty((n_h, offsets.shape[0]))
+        lower = -np.inf
+        done = np.zeros(b0.shape[0], bool)
+        cos_h, sin_h = np.cos(headings), np.sin(headings)
+        inv_r = 1.0 / self.resolution
+        for b in np.argsort(-block_ub, kind="stable"):
+            if block_ub[b] < lower:
+                break
+            sl = slice(int(b0[b]), int(b1[b]))
+            sb, bb = _lattice_scores(
+                ot, ox, oy, cos_h[sl], sin_h[sl], fld.planes, fld.errs, fld.start, fld.ix0,
+                fld.iy0, fld.n_x, fld.n_y, step, inv_r, lx0, ly0, ni, nj, True,
+            )  # fmt: skip
+            n_b = sl.stop - sl.start
+            score[sl] = sb.reshape(n_b, ni * nj)[:, order]
+            bound[sl] = bb.reshape(n_b, ni * nj)[:, order]
+            lower = max(lower, float(np.max(score[sl] - bound[sl])))
+            done[b] = True
+        self.last_evaluated_blocks = int(done.sum())
+        # a bounded-out entry lies in [0, U] with U below the best lower bound: report the
+        # middle of that interval, and half of it as its bound
+        rows_block = np.arange(n_h) // self.block
+        rest = ~done[rows_block]
+        score[rest] = 0.5 * upper[rows_block[rest]]
+        bound[rest] = score[rest]
+        return score, bound, np.flatnonzero(~rest)
+
+    def _lattice_bounds(self, obs_types, obs_xy, headings, lat, hh, gg) -> np.ndarray:
+        """The error bounds of listed entries of a lattice field search."""
+        lx0, ly0, step, ni, _, order = lat
+        fld = self.field(step)
+        ox, oy = _split(obs_xy)
+        return _entry_bounds(
+            self._cues.index_of(obs_types), ox, oy, np.cos(headings), np.sin(headings), fld.errs,
+            fld.start, fld.ix0, fld.iy0, fld.n_x, fld.n_y, step, 1.0 / self.resolution, lx0, ly0,
+            order % ni, order // ni, hh, gg,
+        )  # fmt: skip
 
     def __call__(
         self, obs_types: np.ndarray, obs_xy: np.ndarray, headings: np.ndarray, offsets: np.ndarray
@@ -620,16 +1085,43 @@ class FastGridScorer:
         if n_h == 0 or n_g == 0 or not np.any(ot >= 0):
             self.last_bound = np.zeros((n_h, n_g))
             return np.zeros((n_h, n_g))
-        # cost model: exact pairs vs look-ups (4 per cue and cell) plus a field build
-        per_type = (self._cues.t_end - self._cues.t_start).astype(np.float64)
-        pairs = float(np.sum(per_type[ot[ot >= 0]]))
-        if pairs <= 6.0 * float(np.sum(ot >= 0)):
+        # small searches (tracking windows, refinements) are cheaper exactly: an observed cue
+        # meets only the stored cues in its 3 x 3 buckets, and no field has to be built
+        if n_h * n_g <= self.exact_max_entries:
             self.last_bound = np.zeros((n_h, n_g))
             return self.exact(obs_types, obs_xy, headings, offsets)
-        if n_h * n_g * pairs <= 2.0e5:
-            self.last_bound = np.zeros((n_h, n_g))
-            return self.exact(obs_types, obs_xy, headings, offsets)
-        score, bound = self.field_scores(obs_types, obs_xy, headings, offsets)
+        lat = _lattice(offsets, self.resolution)
+        pruned = None
+        if self.prune and lat is not None:
+            pruned = self._branch_and_bound(obs_types, obs_xy, headings, offsets, lat, ot)
+        if pruned is not None:
+            score, bound, rows = pruned
+            if self.refine:
+                # only the evaluated blocks can hold the maximum (the others are bounded below it)
+                sub_s, sub_b = score[rows], bound[rows]
+                lower = float(np.max(sub_s - sub_b))
+                cand = np.flatnonzero((sub_s + sub_b).ravel() >= lower)
+                hr, gg = np.divmod(cand, n_g)
+                hh = rows[hr]
+                score[hh, gg] = _exact_pairs(
+                    self._cues, obs_types, obs_xy, headings, offsets, hh, gg, self.alpha_prime
+                )
+                bound[hh, gg] = 0.0
+            self.last_bound = bound
+            return score
+        else:
+            lazy = self.refine and lat is not None
+            score, bound, lat = self._field_scores(obs_types, obs_xy, headings, offsets, not lazy)
+        if lazy:
+            # bounds only where the maximum could be: every bound is at most b_cap, so an entry
+            # more than 2 b_cap below the best field score cannot reach the best lower bound
+            fld = self.field(lat[2])
+            b_cap = float(np.sum(fld.emax[ot[ot >= 0]]))
+            near = np.flatnonzero(score.ravel() >= score.max() - 2.0 * b_cap)
+            hh, gg = np.divmod(near, n_g)
+            b_near = self._lattice_bounds(obs_types, obs_xy, headings, lat, hh, gg)
+            bound = np.full((n_h, n_g), b_cap)
+            bound[hh, gg] = b_near
         if self.refine:
             lower = float(np.max(score - bound))
             cand = np.flatnonzero((score + bound).ravel() >= lower)

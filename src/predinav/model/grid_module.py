@@ -152,13 +152,16 @@ class GridModule:
             return None
         centre_cell = self.nearest_cell(predicted_position)
         if radius is None or 2 * radius + 1 >= p.size:
-            # the whole torus, as offsets around the wrapped predicted cell
+            # the whole torus: every cell once, at its shortest toric offset (recognition)
             window = self.cells
         else:
+            # tracking: the cells around the predicted one on the unrolled torus. Wrapping them
+            # (a cell past the border is the opposite border cell) would let the 3.3 BU period
+            # of the torus alias with the 1 BU period of block walls and make the estimate jump
+            # across the module; the border event re-centres the module before that matters.
             d = np.arange(-radius, radius + 1)
             di, dj = np.meshgrid(d, d, indexing="ij")
             window = centre_cell + np.stack([di.ravel(), dj.ravel()], axis=1)
-        window = self.wrap(window)
         act = self.score(obs_types, obs_xy, headings, self.cells_to_offsets(window))  # (H, W)
         h_best, w_best = np.unravel_index(int(np.argmax(act)), act.shape)
         if act[h_best, w_best] <= 0.0:
@@ -193,7 +196,8 @@ class GridModule:
             best_score = float(
                 self.score(obs_types, obs_xy, np.array([best_heading]), best_position[None])[0, 0]
             )
-        best_cell_t = (int(best_cell[0]), int(best_cell[1]))
+        wrapped = self.wrap(best_cell)
+        best_cell_t = (int(wrapped[0]), int(wrapped[1]))
         return ModuleMatch(
             place_cell=self.place_cell.id if self.place_cell is not None else -1,
             heading=best_heading,

@@ -200,15 +200,23 @@ class Navigator:
 
         self._match = match
         self.head_direction.record(match.heading_indices, match.heading_activity)
-        vel = match.position - self._pos
+        # an alpha-beta filter of the measured pose around the prediction (alpha = 1: the
+        # measurement as it is, Eq. 2; below 1, successive noisy views are averaged)
+        a, b = self.params.smoothing
+        r_pos = match.position - pred_pos
+        r_head = float(wrap_angle(match.heading - pred_head))
+        new_pos = pred_pos + a * r_pos
+        new_head = pred_head + a * r_head
+        vel = (new_pos - self._pos) if b >= 1.0 else self._vel + b * r_pos
+        omega = float(wrap_angle(new_head - self._heading)) if b >= 1.0 else self._omega + b * r_head
         speed = float(np.hypot(*vel))
         if speed > spacing:  # a jump is not a movement to repeat
             vel *= spacing / speed
         max_turn = np.deg2rad(self.head_direction.params.tracking_window_deg) / 2
         self._vel = vel
-        self._omega = float(np.clip(wrap_angle(match.heading - self._heading), -max_turn, max_turn))
-        self._pos = match.position.copy()
-        self._heading = float(wrap_angle(match.heading))
+        self._omega = float(np.clip(omega, -max_turn, max_turn))
+        self._pos = new_pos
+        self._heading = float(wrap_angle(new_head))
         self._secondary_modules(ctx)
 
         self._update_context(ctx, match.quality)

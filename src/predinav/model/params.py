@@ -90,6 +90,12 @@ class PlaceCellParams:
     update_min_quality: float = 0.5
     """The update runs only when the grid match quality (matched fraction of observed cues) is at
     least this, so that a doubtful pose does not write wrong cues into memory."""
+    average_cues: bool = False
+    """Context update by averaging too: a stored cue seen again from a known pose moves to the
+    running mean of its observations (up to ``average_cap`` of them), so that the noise of the
+    single view a place cell was created from fades."""
+    average_cap: int = 20
+    """Observations a stored cue's running mean gives weight to (later ones weigh 1/cap)."""
     max_cues: int = 400
     """Size cap of a stored context (interpretation, Sec. 4.3)."""
 
@@ -102,6 +108,10 @@ class PlaceCellParams:
             raise ParameterError(
                 f"PlaceCellParams.normalisation must be 'max_self' or 'geometric', "
                 f"got {self.normalisation!r}"
+            )
+        if not isinstance(self.average_cap, int) or self.average_cap < 1:
+            raise ParameterError(
+                f"PlaceCellParams.average_cap must be an int >= 1, got {self.average_cap!r}"
             )
         if not isinstance(self.max_cues, int) or self.max_cues < 1:
             raise ParameterError(
@@ -264,11 +274,18 @@ class NavigatorParams:
     """Predict the next pose by repeating the last estimated movement (path integration from the
     model's own estimates; interpretation, "Tracking is predictive"). Off: predict no movement."""
 
+    smoothing: tuple[float, float] = (1.0, 1.0)
+    """(alpha, beta) of an alpha-beta filter of the pose around the prediction: alpha = 1 takes
+    each step's measurement as it is (Eq. 2); beta = 1 takes the last movement as the velocity."""
     max_cue_distance: float | None = None
     """Cues farther than this (BU) are not used (None: all). Depth precision falls with distance
     (tanh depth, Sec. 5.1), so the farthest cues carry the largest errors."""
 
     def __post_init__(self) -> None:
+        if len(self.smoothing) != 2 or not all(0.0 < v <= 1.0 for v in self.smoothing):
+            raise ParameterError(
+                f"NavigatorParams.smoothing must be (alpha, beta) in (0, 1], got {self.smoothing!r}"
+            )
         if self.max_cue_distance is not None:
             _positive("NavigatorParams", "max_cue_distance", self.max_cue_distance)
         if not isinstance(self.grid_modules, tuple) or not self.grid_modules:

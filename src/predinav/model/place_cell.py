@@ -39,6 +39,8 @@ class PlaceCell:
         if self._types.shape[0] > self.params.max_cues:
             self._types = self._types[: self.params.max_cues]
             self._xy = self._xy[: self.params.max_cues]
+        self._counts = np.ones(self._types.shape[0])
+        """How many observations each stored cue's position averages."""
 
     # the stored context -------------------------------------------------------------------------
     @property
@@ -109,22 +111,38 @@ class PlaceCell:
     # context update (end of Sec. 4.4) ------------------------------------------------------------
     def add_cues(self, types: np.ndarray, xy: np.ndarray) -> int:
         """Add cues already moved into this place cell's frame, except those with a stored cue of
-        the same type within the merge radius, up to the size cap. Returns how many were added."""
+        the same type within the merge radius, up to the size cap. Returns how many were added.
+
+        With ``average_cues``, a cue seen again (the nearest stored cue of its type within the
+        merge radius) moves that stored cue to the running mean of its observations.
+        """
         types = np.asarray(types, np.int8).reshape(-1)
         xy = np.asarray(xy, float).reshape(-1, 2)
-        room = self.params.max_cues - len(self)
-        if room <= 0 or types.size == 0:
+        if types.size == 0:
             return 0
         r2 = self.params.merge_radius**2
         keep = np.ones(types.shape[0], bool)
+        changed = False
         if len(self):
             d2 = np.sum((xy[:, None, :] - self._xy[None, :, :]) ** 2, axis=-1)  # (n, M)
-            same = types[:, None] == self._types[None, :]
-            keep &= ~np.any(same & (d2 < r2), axis=1)
+            d2 = np.where(types[:, None] == self._types[None, :], d2, np.inf)
+            seen_again = np.min(d2, axis=1) < r2
+            keep &= ~seen_again
+            if self.params.average_cues and np.any(seen_again):
+                rows = np.flatnonzero(seen_again)
+                nearest = np.argmin(d2[rows], axis=1)
+                # one observation per stored cue: the nearest of those matched to it
+                order = np.argsort(d2[rows, nearest], kind="stable")
+                cues, first = np.unique(nearest[order], return_index=True)
+                obs = rows[order[first]]
+                n = np.minimum(self._counts[cues], self.params.average_cap - 1)
+                self._xy[cues] += (xy[obs] - self._xy[cues]) / (n + 1.0)[:, None]
+                self._counts[cues] = n + 1.0
+                changed = True
+        room = self.params.max_cues - len(self)
         # cues of one observation that are too close to each other are added once
-        idx = np.flatnonzero(keep)
         chosen: list[int] = []
-        for i in idx:
+        for i in np.flatnonzero(keep):
             if len(chosen) >= room:
                 break
             if chosen:
@@ -133,13 +151,15 @@ class PlaceCell:
                 if np.any(close):
                     continue
             chosen.append(int(i))
-        if not chosen:
-            return 0
-        sel = np.asarray(chosen)
-        self._types = np.concatenate([self._types, types[sel]])
-        self._xy = np.concatenate([self._xy, xy[sel]])
-        self._self_sim = None
-        self.version += 1
+        if chosen:
+            sel = np.asarray(chosen)
+            self._types = np.concatenate([self._types, types[sel]])
+            self._xy = np.concatenate([self._xy, xy[sel]])
+            self._counts = np.concatenate([self._counts, np.ones(sel.size)])
+            changed = True
+        if changed:
+            self._self_sim = None
+            self.version += 1
         return len(chosen)
 
     def __repr__(self) -> str:

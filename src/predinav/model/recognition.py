@@ -49,7 +49,7 @@ class RecognitionParams:
     normalisation: as ``PlaceCellParams.normalisation``: divide Eq. 4 by the larger of the two
       self-similarities ("max_self") or by their geometric mean ("geometric"); clipped to [-1, 1].
     n_headings: head direction cells searched by Eq. 1 (360, one per degree, Sec. 4.2).
-    n_candidates: how many places the candidate stage hands to the exact stage.
+    n_candidates: how many places the candidate stage hands to the exact stage (32).
     window_deg: half-width of the heading window searched around a given heading (20 degrees,
       as ``HeadDirectionParams.recognition_window_deg``).
     proxy_step_deg: heading step of the candidate stage (5 degrees: at 10 the exhaustive winner
@@ -57,18 +57,20 @@ class RecognitionParams:
     proxy_resolution: cell side of the candidate stage's fields, BU.
     proxy_extent: half-width of those fields, BU (cues farther from the place are not used by
       the candidate stage; the exact stage uses every cue).
-    proxy_cues: stored cues per place used by the candidate stage (the nearest ones).
+    proxy_cues: stored cues per place used by the candidate stage (the nearest ones; 400, all
+      of a full context: with the 48 nearest, recall@1 at N = 10,000 fell from 0.85 to 0.6, for
+      a query about twice as fast).
     """
 
     alpha: float = 1.5
     normalisation: Literal["max_self", "geometric"] = "max_self"
     n_headings: int = 360
-    n_candidates: int = 16
+    n_candidates: int = 32
     window_deg: float = 20.0
     proxy_step_deg: float = 5.0
     proxy_resolution: float = 0.5
-    proxy_extent: float = 20.0
-    proxy_cues: int = 48
+    proxy_extent: float = 30.0
+    proxy_cues: int = 400
 
     def __post_init__(self) -> None:
         for name in ("alpha", "window_deg", "proxy_step_deg", "proxy_resolution", "proxy_extent"):
@@ -81,11 +83,15 @@ class RecognitionParams:
                 f"got {self.normalisation!r}"
             )
         if self.window_deg > 180:
-            raise RecognitionError(f"RecognitionParams.window_deg must be <= 180, got {self.window_deg}")
+            raise RecognitionError(
+                f"RecognitionParams.window_deg must be <= 180, got {self.window_deg}"
+            )
         for name, low in (("n_headings", 4), ("n_candidates", 1), ("proxy_cues", 1)):
             v = getattr(self, name)
             if not isinstance(v, int) or v < low:
-                raise RecognitionError(f"RecognitionParams.{name} must be an int >= {low}, got {v!r}")
+                raise RecognitionError(
+                    f"RecognitionParams.{name} must be an int >= {low}, got {v!r}"
+                )
 
     @property
     def headings(self) -> np.ndarray:
@@ -221,32 +227,13 @@ def _best_of(ot, ox, oy, orho, oth, s_obs, cand, starts, ends, types, xs, ys, rh
 
 
 @nb.njit(cache=True)
-def _bounds_all(ot, orho, s_obs, rows, starts, ends, types, rhos, selfs, alpha, geometric):  # pragma: no cover
-    out = np.empty(rows.shape[0])
-    for c in range(rows.shape[0]):
-        row = rows[c]
-        a = starts[row]
-        b = ends[row]
-        if geometric:
-            norm = math.sqrt(max(s_obs, 0.0) * max(selfs[row], 0.0))
-        else:
-            norm = max(s_obs, selfs[row])
-        if norm <= 0.0:
-            out[c] = 0.0
-        else:
-            out[c] = min(1.0, _radial_bound(ot, orho, types[a:b], rhos[a:b], alpha) / norm)
-    return out
-
-
-@nb.njit(cache=True)
-def _proxy_fields(ot, ox, oy, cos_k, sin_k, alpha, r, half, tmap, n_q):  # pragma: no cover
-    # on nodes of step r over [-half, half]^2, for each proxy heading k: S[cy, cx, q, k] = sum of
-    # f1(|R_k p_i - node|) over observed cues of the q-th observed type, and in the last slot
-    # (q = n_q) the sum over all observed cues. Eq. 4 at a stored cue of type t is then
-    # 2 S[t] - S[all] when t was observed, -S[all] otherwise.
+def _proxy_fields(ot, ox, oy, cos_k, sin_k, alpha, r, half, tmap, n_q, n_types):  # pragma: no cover
+    # G[node, t, k]: Eq. 4's field at a node (step r over [-half, half]^2) for a stored cue of
+    # type t, the observed cues rotated by proxy heading k: sum of id(t_i, t) f1(|R_k p_i - node|),
+    # i.e. 2 S_t - S_all where S_t sums the cues of type t (S_t = 0 for unobserved types)
     n = int(2.0 * half / r) + 1
     n_k = cos_k.shape[0]
-    f = np.zeros((n, n, n_q + 1, n_k), np.float32)
+    f = np.zeros((n * n, n_q + 1, n_k), np.float32)
     span = int(alpha / r) + 1
     inv_a = 1.0 / alpha
     for k in range(n_k):
@@ -265,44 +252,39 @@ def _proxy_fields(ot, ox, oy, cos_k, sin_k, alpha, r, half, tmap, n_q):  # pragm
                     d = math.sqrt((xc - qx) ** 2 + (yc - qy) ** 2)
                     if d < alpha:
                         v = 1.0 - d * inv_a
-                        f[cy, cx, q, k] += v
-                        f[cy, cx, n_q, k] += v
-    return f
+                        node = cy * n + cx
+                        f[node, q, k] += v
+                        f[node, n_q, k] += v
+    g = np.empty((n * n, n_types, n_k), np.float32)
+    for node in range(n * n):
+        for t in range(n_types):
+            q = tmap[t]
+            for k in range(n_k):
+                v = -f[node, n_q, k]
+                if q >= 0:
+                    v += 2.0 * f[node, q, k]
+                g[node, t, k] = v
+    return g
 
 
 @nb.njit(cache=True)
-def _proxy_scores(field, r, half, px, py, pt, owner, n_rows, tmap):  # pragma: no cover
-    # for every row, the best over proxy headings of the bilinear Eq. 4 field at its proxy cues
-    n = field.shape[0]
-    n_q = field.shape[2] - 1
-    n_k = field.shape[3]
-    acc = np.zeros((n_rows, n_k), np.float32)
-    for j in range(px.shape[0]):
-        ux = (px[j] + half) / r
-        uy = (py[j] + half) / r
-        cx = int(math.floor(ux))
-        cy = int(math.floor(uy))
-        if cx < 0 or cy < 0 or cx + 1 >= n or cy + 1 >= n:
+def _proxy_gather(g, cells, pt, owner, acc):  # pragma: no cover
+    # add the field at each proxy cue's node to its row's accumulator (one per proxy heading)
+    n_k = g.shape[2]
+    for j in range(cells.shape[0]):
+        cell = cells[j]
+        if cell < 0:
             continue
-        fx = np.float32(ux - cx)
-        fy = np.float32(uy - cy)
-        w00 = (1 - fx) * (1 - fy)
-        w10 = fx * (1 - fy)
-        w01 = (1 - fx) * fy
-        w11 = fx * fy
         row = owner[j]
-        q = tmap[pt[j]]
+        t = pt[j]
         for k in range(n_k):
-            v = -(
-                w00 * field[cy, cx, n_q, k] + w10 * field[cy, cx + 1, n_q, k]
-                + w01 * field[cy + 1, cx, n_q, k] + w11 * field[cy + 1, cx + 1, n_q, k]
-            )
-            if q >= 0:
-                v += 2 * (
-                    w00 * field[cy, cx, q, k] + w10 * field[cy, cx + 1, q, k]
-                    + w01 * field[cy + 1, cx, q, k] + w11 * field[cy + 1, cx + 1, q, k]
-                )
-            acc[row, k] += v
+            acc[row, k] += g[cell, t, k]
+
+
+@nb.njit(cache=True)
+def _row_best(acc):  # pragma: no cover
+    n_rows = acc.shape[0]
+    n_k = acc.shape[1]
     best = np.empty(n_rows)
     for row in range(n_rows):
         m = acc[row, 0]
@@ -359,7 +341,7 @@ class _Buffer:
 
 
 _CUE_FIELDS = ("types", "x", "y", "rho", "th", "owner")
-_PROXY_FIELDS = ("types", "x", "y", "owner")
+_PROXY_FIELDS = ("types", "cell", "owner")
 _ROW_FIELDS = ("starts", "ends", "selfs", "alive")
 
 
@@ -384,10 +366,11 @@ class PlaceRecognizer:
         row_dtypes = {"starts": np.int64, "ends": np.int64, "selfs": np.float64, "alive": np.bool_}
         self._row = {f: _Buffer(row_dtypes[f], 64) for f in _ROW_FIELDS}
         self._proxy = {
-            f: _Buffer(np.int64 if f in ("types", "owner") else np.float64) for f in _PROXY_FIELDS
+            f: _Buffer(np.int32 if f == "cell" else np.int64) for f in _PROXY_FIELDS
         }
         self._ids: list[int] = []
         self._row_of: dict[int, int] = {}
+        self._proxy_sorted: tuple | None = None
 
     # storage ------------------------------------------------------------------------------
     def __len__(self) -> int:
@@ -417,8 +400,7 @@ class PlaceRecognizer:
         near = np.argsort(rho, kind="stable")[: self.params.proxy_cues]
         near = near[rho[near] < self.params.proxy_extent]
         self._proxy["types"].extend(types[near])
-        self._proxy["x"].extend(x[near])
-        self._proxy["y"].extend(y[near])
+        self._proxy["cell"].extend(self._node_of(x[near], y[near]))
         self._proxy["owner"].extend(np.full(near.shape[0], row, np.int64))
         if self_sim is None:
             self_sim = _rotation_activities(
@@ -430,6 +412,15 @@ class PlaceRecognizer:
         self._row["alive"].extend(np.array([True]))
         self._ids.append(pid)
         self._row_of[pid] = row
+
+    def _node_of(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """The candidate stage's node nearest to each position (-1 outside its fields)."""
+        p = self.params
+        n = int(2.0 * p.proxy_extent / p.proxy_resolution) + 1
+        cx = np.rint((x + p.proxy_extent) / p.proxy_resolution).astype(np.int64)
+        cy = np.rint((y + p.proxy_extent) / p.proxy_resolution).astype(np.int64)
+        ok = (cx >= 0) & (cx < n) & (cy >= 0) & (cy < n)
+        return np.where(ok, cy * n + cx, -1).astype(np.int32)
 
     def remove(self, place_id: int) -> None:
         """Forget a place cell (storage is reclaimed once half the rows are forgotten)."""
@@ -463,7 +454,8 @@ class PlaceRecognizer:
     def nbytes(self) -> int:
         """Bytes held for the stored place cells (contexts, polar copies, per-place rows)."""
         bufs = list(self._cue.values()) + list(self._row.values()) + list(self._proxy.values())
-        return int(sum(b.data.nbytes for b in bufs))
+        extra = sum(a.nbytes for a in (self._proxy_sorted or ())[:3])
+        return int(sum(b.data.nbytes for b in bufs) + extra)
 
     # queries ------------------------------------------------------------------------------
     def _prepare(self, context: Context):
@@ -499,6 +491,22 @@ class PlaceRecognizer:
         count = min(2 * half + 1, n_h)
         return (k0 - half) % n_h, count
 
+    def _sorted_proxy(self):
+        """The proxy cues sorted by node (so that the gather walks the fields in order), up to
+        ``n_sorted``; cues added since are gathered from the tail. Re-sorted when the tail
+        passes a quarter of the sorted part."""
+        q = self._proxy
+        size = q["cell"].size
+        cached = self._proxy_sorted
+        if cached is None or size - cached[3] > max(4096, cached[3] // 4) or cached[3] > size:
+            order = np.argsort(q["cell"].view, kind="stable")
+            cached = (
+                q["cell"].view[order].copy(), q["types"].view[order].copy(),
+                q["owner"].view[order].copy(), size,
+            )  # fmt: skip
+            self._proxy_sorted = cached
+        return cached
+
     def _proxy_headings(self, k_lo: int, k_count: int) -> np.ndarray:
         step = 2.0 * math.pi / self.params.n_headings
         span = k_count * step
@@ -520,15 +528,17 @@ class PlaceRecognizer:
         present = np.unique(ot)
         tmap = np.full(N_CUE_TYPES, -1, np.int64)
         tmap[present] = np.arange(present.shape[0])
-        field = _proxy_fields(
+        g = _proxy_fields(
             ot, ox, oy, np.cos(hs), np.sin(hs), p.alpha, p.proxy_resolution, p.proxy_extent,
-            tmap, present.shape[0],
+            tmap, present.shape[0], N_CUE_TYPES,
         )  # fmt: skip
+        acc = np.zeros((len(self._ids), hs.shape[0]), np.float32)
+        cells, types, owner, n_sorted = self._sorted_proxy()
+        _proxy_gather(g, cells, types, owner, acc)
         q = self._proxy
-        raw = _proxy_scores(
-            field, p.proxy_resolution, p.proxy_extent, q["x"].view, q["y"].view, q["types"].view,
-            q["owner"].view, len(self._ids), tmap,
-        )  # fmt: skip
+        tail = slice(n_sorted, q["cell"].size)
+        _proxy_gather(g, q["cell"].view[tail], q["types"].view[tail], q["owner"].view[tail], acc)
+        raw = _row_best(acc)
         norms = self._norms(s_obs)
         with np.errstate(divide="ignore", invalid="ignore"):
             out = np.where(norms > 0, raw / norms, 0.0)

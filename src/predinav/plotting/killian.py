@@ -20,7 +20,7 @@ if TYPE_CHECKING:
 REFERENCE_COLOUR = "#222222"
 ODOMETRY_COLOUR = "#e07b00"
 ESTIMATE_COLOUR = "#00a0c8"
-PLACE_CELL_COLOUR = "#1f3fff"
+PLACE_CELL_COLOUR = "#7b3fbf"
 CLOSURE_TRUE_COLOUR = "#2ca02c"
 CLOSURE_FALSE_COLOUR = "#d62728"
 
@@ -44,7 +44,7 @@ def plot_killian(
     ax: Axes | None = None,
     show_online: bool = False,
 ) -> tuple[Figure, Axes]:
-    """Reference (black), odometry (orange), the model (cyan), its place cells (blue dots) and its
+    """Reference (black), odometry (orange), the model (cyan), its place cells (purple) and its
     loop closures (green true, red false) over the floor plan (grey)."""
     import matplotlib.pyplot as plt
 

@@ -12,8 +12,9 @@ points are close); each surface gives
   OUTER_CORNER cues at the near end of a depth jump (an occluding edge: door frames, pillars);
 - HIT cues, one every ``hit_spacing`` of arc length (the no-colour cue type of real scanners).
 
-The ranges are metric (the real sensor's depth model, :class:`~predinav.sensors.scan.RangeSensorModel`),
-not the simulated eye's tanh. Lengths are in the unit of the data.
+The ranges are metric (the real sensor's depth model,
+:class:`~predinav.sensors.scan.RangeSensorModel`), not the simulated eye's tanh. Lengths are in
+the unit of the data.
 """
 
 from __future__ import annotations

@@ -182,8 +182,10 @@ class ScanContextParams:
     (neighbouring hits farther apart are on different surfaces), ``corner_window`` (surface
     length on each side to measure a turn), ``corner_min_separation`` (of two corners closer
     than this the sharper is kept), ``anchored_hits`` (sample HITs from corners and occluding
-    edges, and only on pieces of surface that have one; False: from each surface's first beam,
-    which makes them slide with the sensor), ``grazing_angle_deg`` (the near end of a depth jump
+    edges, and only on pieces of surface that have one; False, the default: from each
+    surface's first beam, which makes them slide with the sensor, but on Killian Court the
+    anchored samples are too few: scan-to-scan matching errors, 90th percentile, 0.8 m anchored
+    against 0.25 m not), ``grazing_angle_deg`` (the near end of a depth jump
     is an occluding edge only when its surface meets the beam at more than this angle and the far
     point does not continue that surface: corridor walls seen at grazing incidence break into
     sparse points whose ends move with the sensor).
@@ -202,7 +204,7 @@ class ScanContextParams:
     break_distance: float = 0.5
     corner_window: float = 0.4
     corner_min_separation: float = 0.4
-    anchored_hits: bool = True
+    anchored_hits: bool = False
     grazing_angle_deg: float = 20.0
 
     def __post_init__(self) -> None:

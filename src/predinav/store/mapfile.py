@@ -4,6 +4,7 @@ What is in it (schema 1, see ``SCHEMA_SQL``): ``meta`` (magic, schema, the predi
 created and last wrote it, created/updated UTC times, the NavigatorParams as JSON and the
 navigator's pose state), ``grid_modules`` (one row per module), ``place_cells`` (id, stored
 context as little-endian blobs: types int8 (M,), xy float64 (M, 2), in the place cell's own frame),
+``counts`` float64 (M,) the observations each cue's position averages, when the model keeps them),
 ``grid_cells`` (the grid cell each place cell is associated with in each module) and ``edges``
 (a < b, position of b relative to a, BU). ``PRAGMA application_id`` is ``APPLICATION_ID`` and
 ``PRAGMA user_version`` the schema number.
@@ -74,6 +75,7 @@ CREATE TABLE place_cells (
     n_cues  INTEGER NOT NULL,
     types   BLOB NOT NULL,
     xy      BLOB NOT NULL,
+    counts  BLOB,
     created TEXT NOT NULL,
     updated TEXT NOT NULL
 );
@@ -218,10 +220,10 @@ def _check_contents(con: sqlite3.Connection, path: Path, header: _Header) -> dic
             f"{path}: corrupt map file (meta schema {meta['schema']} but user_version {uv})"
         )
     # every row must decode: a map that opens must also load
-    for cid, n, tb, xb in con.execute("SELECT id, n_cues, types, xy FROM place_cells"):
+    for cid, n, tb, xb, cb in con.execute("SELECT id, n_cues, types, xy, counts FROM place_cells"):
         if not (isinstance(tb, bytes) and isinstance(xb, bytes)):
             raise MapFileError(f"{path}: corrupt map file (place cell {cid} context not a blob)")
-        if len(tb) != n or len(xb) != 16 * n:
+        if len(tb) != n or len(xb) != 16 * n or (cb is not None and len(cb) != 8 * n):
             raise MapFileError(f"{path}: corrupt map file (place cell {cid} context size)")
     return meta
 
@@ -264,6 +266,8 @@ class StoredCell:
     types: np.ndarray
     xy: np.ndarray
     grid_cells: tuple[tuple[int, int], ...]
+    counts: np.ndarray | None = None
+    """Observations averaged into each cue's position (context update by averaging)."""
 
 
 @dataclass(frozen=True)
@@ -397,13 +401,14 @@ class MapStore:
         for pc, m, i, j in self.con.execute("SELECT place_cell, module, i, j FROM grid_cells"):
             grid.setdefault(pc, {})[m] = (int(i), int(j))
         out = []
-        for cid, n, tb, xb in self.con.execute(
-            "SELECT id, n_cues, types, xy FROM place_cells ORDER BY id"
+        for cid, n, tb, xb, cb in self.con.execute(
+            "SELECT id, n_cues, types, xy, counts FROM place_cells ORDER BY id"
         ):
             types = np.frombuffer(tb, dtype="<i1").astype(np.int8)
             xy = np.frombuffer(xb, dtype="<f8").astype(np.float64).reshape(n, 2)
+            counts = None if cb is None else np.frombuffer(cb, dtype="<f8").astype(np.float64)
             g = grid.get(cid, {})
-            out.append(StoredCell(int(cid), types, xy, tuple(g[m] for m in sorted(g))))
+            out.append(StoredCell(int(cid), types, xy, tuple(g[m] for m in sorted(g)), counts))
         return out
 
     def edges(self) -> list[tuple[int, int, np.ndarray]]:
@@ -455,6 +460,8 @@ class MapStore:
                     f"{self.path}: place cell ids are not 0..N-1 in order (stored {cell.id}, "
                     f"rebuilt {pc.id}); this predinav cannot restore such a map"
                 )
+            if cell.counts is not None:
+                _set_counts(pc, cell.counts)
         for a, b, off in self.edges():
             graph.link(a, b, off)
         return graph
@@ -728,9 +735,9 @@ class MapWriter:
             for cid in new:
                 pc = graph[cid]
                 con.execute(
-                    "INSERT INTO place_cells (id, n_cues, types, xy, created, updated) "
-                    "VALUES (?, ?, ?, ?, ?, ?)",
-                    (cid, len(pc), *_blobs(pc.types, pc.xy), now, now),
+                    "INSERT INTO place_cells (id, n_cues, types, xy, counts, created, updated) "
+                    "VALUES (?, ?, ?, ?, ?, ?, ?)",
+                    (cid, len(pc), *_blobs(pc.types, pc.xy), _counts_blob(pc), now, now),
                 )
                 con.executemany(
                     "INSERT INTO grid_cells (place_cell, module, i, j) VALUES (?, ?, ?, ?)",
@@ -739,9 +746,9 @@ class MapWriter:
             for cid in upd:
                 pc = graph[cid]
                 con.execute(
-                    "UPDATE place_cells SET n_cues = ?, types = ?, xy = ?, updated = ? "
-                    "WHERE id = ?",
-                    (len(pc), *_blobs(pc.types, pc.xy), now, cid),
+                    "UPDATE place_cells SET n_cues = ?, types = ?, xy = ?, counts = ?, "
+                    "updated = ? WHERE id = ?",
+                    (len(pc), *_blobs(pc.types, pc.xy), _counts_blob(pc), now, cid),
                 )
             con.executemany("DELETE FROM edges WHERE a = ? AND b = ?", del_e)
             con.executemany(
@@ -781,9 +788,31 @@ class MapWriter:
 
     def _same_as_stored(self, pc: Any) -> bool:
         row = self.store.con.execute(
-            "SELECT types, xy FROM place_cells WHERE id = ?", (pc.id,)
+            "SELECT types, xy, counts FROM place_cells WHERE id = ?", (pc.id,)
         ).fetchone()
-        return row is not None and _blobs(pc.types, pc.xy) == (row[0], row[1])
+        return row is not None and (*_blobs(pc.types, pc.xy), _counts_blob(pc)) == tuple(row)
+
+
+def _cell_counts(pc: Any) -> np.ndarray | None:
+    """The observation count of each stored cue, if the model keeps them (``PlaceCell.counts``,
+    or until it is public the private ``_counts``), else None."""
+    counts = getattr(pc, "counts", None)
+    if counts is None:
+        counts = getattr(pc, "_counts", None)
+    return None if counts is None else np.asarray(counts, float).reshape(-1)
+
+
+def _counts_blob(pc: Any) -> bytes | None:
+    counts = _cell_counts(pc)
+    return None if counts is None else np.ascontiguousarray(counts, dtype="<f8").tobytes()
+
+
+def _set_counts(pc: Any, counts: np.ndarray) -> None:
+    """Restore the observation counts of a rebuilt place cell (no public setter yet)."""
+    if len(counts) != len(pc):
+        raise MapFileError(f"place cell {pc.id}: {len(counts)} counts for {len(pc)} cues")
+    if hasattr(pc, "_counts"):
+        pc._counts = np.asarray(counts, float).copy()  # noqa: SLF001 - see the store's report
 
 
 def _blobs(types: np.ndarray, xy: np.ndarray) -> tuple[bytes, bytes]:

@@ -16,7 +16,9 @@ from predinav.tasks.base import (
     route_sequence,
     run_task,
     set_context_update,
+    set_recognition,
     steer,
+    view_points,
 )
 from predinav.tasks.repeat import GoalController, HomingController, RepeatController
 from predinav.tasks.shortcut import ShortcutController
@@ -39,5 +41,7 @@ __all__ = [
     "route_sequence",
     "run_task",
     "set_context_update",
+    "set_recognition",
     "steer",
+    "view_points",
 ]

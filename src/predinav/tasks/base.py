@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from enum import StrEnum
 from typing import TYPE_CHECKING, Literal, Protocol
@@ -21,7 +22,6 @@ import numpy as np
 from predinav.errors import PredinavError
 
 if TYPE_CHECKING:
-    from predinav.context import Context
     from predinav.model.navigator import Estimate, Navigator
 
 Command = tuple[Literal["turn", "forward"], float]
@@ -61,23 +61,36 @@ class TaskParams:
     """The agent turns in place until the target's bearing is within this, then moves forward
     (Sec. 5.1: "aligns itself towards the next place cell, then moves forward")."""
     speed: float = 0.05
-    """Forward step (BU per step); the run helpers take the scenario's value."""
+    """Forward step (BU per step), at most the scenario's (``for_scenario``)."""
     turn_rate_deg: float = 5.0
-    """Largest turn per step (degrees); the run helpers take the scenario's value."""
+    """Largest turn per step (degrees), at most the scenario's (``for_scenario``)."""
     fov_deg: float = 180.0
     """The eye's field of view (Sec. 5.1): a place cell is visible only within it (shortcuts)."""
     fov_margin_deg: float = 5.0
     """A place cell counts as visible only this far inside the field of view."""
     clearance: float = 0.5
     """Shortcut reachability (Sec. 4.8, 4.10): the straight segment to a place cell must pass no
-    observed cue nearer than this. Face cues sit at the centres of 1 BU block faces, so a segment
-    crossing a seen wall passes within 0.5 BU of one of its cues."""
+    observed cue and no point of the polar view nearer than this (the agent's radius, 0.2 BU,
+    plus a margin for the depth and drift errors)."""
+    keep_clearance: float = 0.3
+    """Shortcut: the current target is dropped when the current view shows an obstacle nearer
+    than this to the way (the agent's radius, 0.2 BU, plus a margin); smaller than
+    ``clearance`` so that a chosen target does not flicker."""
     improvement: float = 1.0
     """Shortcut: a reachable place cell replaces the current target only when its graph distance
     to the goal is shorter by at least this much (BU), so that the target does not flicker."""
     max_target_distance: float = 25.0
     """Shortcut: place cells estimated farther than this are not considered (far cues are seen
     with the least depth precision, Sec. 5.1)."""
+    memory_steps: int = 60
+    """Shortcut: the near view of this many past steps is kept (moved by the model's estimates)
+    so that walls beside or behind the agent, outside the field of view, still block a way."""
+    memory_every: int = 3
+    """Shortcut: one view in this many enters the short memory."""
+    memory_radius: float = 3.0
+    """Shortcut: only view points within this distance enter the short memory."""
+    tabu_steps: int = 40
+    """Shortcut: a target found blocked on the way is not chosen again for this many steps."""
     max_steps: int = 8000
     """The step budget of a run."""
     stuck_window: int = 200
@@ -88,7 +101,7 @@ class TaskParams:
     def __post_init__(self) -> None:
         for name in (
             "goal_radius", "waypoint_radius", "heading_tolerance_deg", "speed", "turn_rate_deg",
-            "fov_deg", "clearance", "max_target_distance", "stuck_distance",
+            "fov_deg", "clearance", "keep_clearance", "max_target_distance", "stuck_distance",
         ):  # fmt: skip
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
@@ -97,7 +110,7 @@ class TaskParams:
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
                 raise TaskError(f"TaskParams.{name} must be a finite number >= 0, got {v!r}")
-        for name in ("max_steps", "stuck_window"):
+        for name in ("max_steps", "stuck_window", "memory_steps", "memory_every", "tabu_steps"):
             v = getattr(self, name)
             if not isinstance(v, int) or v < 1:
                 raise TaskError(f"TaskParams.{name} must be an int >= 1, got {v!r}")
@@ -111,9 +124,12 @@ class TaskParams:
         return math.radians(self.heading_tolerance_deg)
 
     def for_scenario(self, scenario) -> TaskParams:
-        """The same parameters with the scenario's speed and turn rate (``Scenario``)."""
+        """The same parameters with the scenario's speed and turn rate (``Scenario``) where
+        they are lower than these (the agent cannot go faster than the scenario allows)."""
         return replace(
-            self, speed=float(scenario.speed), turn_rate_deg=math.degrees(scenario.turn_rate)
+            self,
+            speed=min(self.speed, float(scenario.speed)),
+            turn_rate_deg=min(self.turn_rate_deg, math.degrees(scenario.turn_rate)),
         )
 
 
@@ -142,27 +158,34 @@ def egocentric_positions(nav: Navigator) -> dict[int, np.ndarray]:
     return dict(zip(ids, ego, strict=True))
 
 
-def reachable(
-    targets: np.ndarray, context: Context, params: TaskParams, radius: float = 0.0
-) -> np.ndarray:
+def reachable(targets: np.ndarray, obstacles: np.ndarray, params: TaskParams) -> np.ndarray:
     """Which egocentric points (K, 2) can be reached in a straight line (Sec. 4.8, 4.10): inside
-    the field of view, and no observed cue within ``clearance + radius`` of the segment from the
-    agent to the point. Returns a boolean array (K,)."""
+    the field of view, not too far, and no obstacle point (M, 2), egocentric (the context's cues
+    and the polar view's hits), within ``clearance`` of the segment from the agent to the point.
+    Returns a boolean array (K,)."""
     pts = np.asarray(targets, float).reshape(-1, 2)
     bearing = np.degrees(np.arctan2(pts[:, 1], pts[:, 0]))
     visible = np.abs(bearing) <= params.fov_deg / 2 - params.fov_margin_deg
-    dist = np.hypot(pts[:, 0], pts[:, 1])
-    visible &= dist <= params.max_target_distance
-    if len(context) == 0 or not np.any(visible):
+    visible &= np.hypot(pts[:, 0], pts[:, 1]) <= params.max_target_distance
+    obs = np.asarray(obstacles, float).reshape(-1, 2)
+    if len(obs) == 0 or not np.any(visible):
         return visible
-    cues = context.xy  # (M, 2)
     seg = pts[:, None, :]  # (K, 1, 2)
     denom = np.maximum(np.sum(pts**2, axis=1), 1e-12)[:, None]  # (K, 1)
-    t = np.clip(np.sum(seg * cues[None, :, :], axis=-1) / denom, 0.0, 1.0)  # (K, M)
-    closest = t[..., None] * seg  # (K, M, 2)
-    d = np.hypot(closest[..., 0] - cues[None, :, 0], closest[..., 1] - cues[None, :, 1])
-    blocked = np.any(d < params.clearance + radius, axis=1)
-    return visible & ~blocked
+    t = np.clip(np.sum(seg * obs[None, :, :], axis=-1) / denom, 0.0, 1.0)  # (K, M)
+    d = np.hypot(t * pts[:, None, 0] - obs[None, :, 0], t * pts[:, None, 1] - obs[None, :, 1])
+    return visible & ~np.any(d < params.clearance, axis=1)
+
+
+def view_points(polar_depth: np.ndarray, angles: np.ndarray, depth_scale: float) -> np.ndarray:
+    """The polar view (Sec. 5.1, Fig. 8b) as egocentric points (N, 2): each ray's perceived
+    depth d' = tanh(d / depth_scale) turned back into a distance; rays that saw nothing (d' = 1)
+    are left out. This is perception (noisy, quantised), not ground truth."""
+    dp = np.asarray(polar_depth, float)
+    seen = dp < 1.0 - 1e-9
+    d = depth_scale * np.arctanh(np.clip(dp[seen], 0.0, 1.0 - 1e-9))
+    a = np.asarray(angles, float)[seen]
+    return np.stack([d * np.cos(a), d * np.sin(a)], axis=1)
 
 
 def steer(target: np.ndarray, params: TaskParams) -> Command:
@@ -181,6 +204,12 @@ def set_context_update(nav: Navigator, enabled: bool) -> None:
     (frozen) parameters is enough; no internal state is touched."""
     pc = replace(nav.params.place_cell, context_update=bool(enabled))
     nav.params = replace(nav.params, place_cell=pc)
+
+
+def set_recognition(nav: Navigator, enabled: bool) -> None:
+    """Switch the recognition of known place cells at border cells (Sec. 4.6) on or off, the same
+    way as ``set_context_update``."""
+    nav.params = replace(nav.params, graph=replace(nav.params.graph, recognition=bool(enabled)))
 
 
 def place_agent(nav: Navigator, cell_id: int, position: np.ndarray, heading: float) -> None:
@@ -204,6 +233,35 @@ def place_agent(nav: Navigator, cell_id: int, position: np.ndarray, heading: flo
     nav._omega = 0.0  # noqa: SLF001
 
 
+@contextmanager
+def inhibit_switching(nav: Navigator, allowed: Callable[[int], set[int] | None] | None):
+    """While active, the Navigator's tracking (Sec. 4.7) may switch only to the neighbours that
+    ``allowed(active place cell)`` returns (None: all of them). Sec. 4.8: in repeat mode "the
+    system will only consider the next place cell of the sequence, inhibiting other neighbors";
+    Sec. 4.9: homing tracks on its new, parallel sequence.
+
+    Workaround: the Navigator has no inhibition hook yet (requested in the tasks report), so this
+    shadows ``nav.graph.neighbours`` on the instance, which only the tracking step calls, for the
+    duration of the block; Eq. 3 (``reach_from``) and recognition still see the whole graph.
+    """
+    if allowed is None:
+        yield
+        return
+    graph = nav.graph
+    original = graph.neighbours
+
+    def neighbours(a: int) -> dict[int, np.ndarray]:
+        nb = original(a)
+        keep = allowed(a)
+        return nb if keep is None else {k: v for k, v in nb.items() if k in keep}
+
+    graph.neighbours = neighbours
+    try:
+        yield
+    finally:
+        del graph.neighbours
+
+
 def route_sequence(place_cells: np.ndarray) -> list[int]:
     """The sequence of place cells an exploration went through: the active place cell per step,
     without repeats, with back-and-forth switches (A, B, A) collapsed."""
@@ -218,7 +276,7 @@ def route_sequence(place_cells: np.ndarray) -> list[int]:
     return seq
 
 
-# the run loop ----------------------------------------------------------------------------------------
+# the run loop ------------------------------------------------------------------------------
 @dataclass
 class TaskRun:
     """What one task run did, per step (T steps). Ground truth is for the evaluation only."""
@@ -296,46 +354,50 @@ def run_task(
     probed: dict | None = None
     outcome = Outcome.BUDGET
     t = 0
-    while True:
-        obs = sim.observe()
-        est = nav.step(obs.context)
-        pose = sim.true_pose
-        gts[t] = (pose.x, pose.y, pose.heading)
-        locs[t] = (est.position[0], est.position[1], est.heading)
-        cells[t] = -1 if est.place_cell is None else est.place_cell
-        events.append(tuple(str(e) for e in est.events))
-        if Event.CREATED in est.events and est.place_cell is not None:
-            origins[est.place_cell] = true_origin(gts[t], locs[t])
-        if Event.RECOGNISED in est.events and est.linked is not None:
-            prev = -1 if est.previous_place_cell is None else int(est.previous_place_cell)
-            recognitions.append((t, prev, int(est.linked)))
-        if probe is not None and probed is None:
-            probed = probe(nav, gts[t].copy(), t)
-        # stuck detection on the model's own estimate, relative to a fixed place cell
-        rel = None if anchor is None else nav.place_cell_position(anchor)
-        if rel is None:
-            anchor = nav.active_id
-            rel = np.zeros(2) if anchor is None else nav.place_cell_position(anchor)
-            travel[: t + 1] = np.nan  # the anchor changed: restart the window
-        travel[t] = -rel
-        command = controller.command(nav, est)
-        targets[t] = -1 if controller.target is None else controller.target
-        t += 1
-        if command is None:
-            outcome = controller.outcome or Outcome.REACHED
-            break
-        if t > params.max_steps:
-            outcome = Outcome.BUDGET
-            break
-        if t > params.stuck_window:
-            window = travel[t - params.stuck_window : t]
-            ok = window[np.all(np.isfinite(window), axis=1)]
-            if len(ok) == params.stuck_window:
-                span = float(np.max(np.hypot(*(ok - ok[-1]).T)))
-                if span < params.stuck_distance:
-                    outcome = Outcome.STUCK
-                    break
-        sim.apply(command)
+    with inhibit_switching(nav, getattr(controller, "allowed_switches", None)):
+        while True:
+            obs = sim.observe()
+            est = nav.step(obs.context)
+            see = getattr(controller, "see", None)
+            if see is not None:  # controllers that look at the polar view (shortcuts)
+                see(view_points(obs.polar_depth, obs.scan.angles, sim.vision.depth_scale))
+            pose = sim.true_pose
+            gts[t] = (pose.x, pose.y, pose.heading)
+            locs[t] = (est.position[0], est.position[1], est.heading)
+            cells[t] = -1 if est.place_cell is None else est.place_cell
+            events.append(tuple(str(e) for e in est.events))
+            if Event.CREATED in est.events and est.place_cell is not None:
+                origins[est.place_cell] = true_origin(gts[t], locs[t])
+            if Event.RECOGNISED in est.events and est.linked is not None:
+                prev = -1 if est.previous_place_cell is None else int(est.previous_place_cell)
+                recognitions.append((t, prev, int(est.linked)))
+            if probe is not None and probed is None:
+                probed = probe(nav, gts[t].copy(), t)
+            # stuck detection on the model's own estimate, relative to a fixed place cell
+            rel = None if anchor is None else nav.place_cell_position(anchor)
+            if rel is None:
+                anchor = nav.active_id
+                rel = np.zeros(2) if anchor is None else nav.place_cell_position(anchor)
+                travel[: t + 1] = np.nan  # the anchor changed: restart the window
+            travel[t] = -rel
+            command = controller.command(nav, est)
+            targets[t] = -1 if controller.target is None else controller.target
+            t += 1
+            if command is None:
+                outcome = controller.outcome or Outcome.REACHED
+                break
+            if t > params.max_steps:
+                outcome = Outcome.BUDGET
+                break
+            if t > params.stuck_window:
+                window = travel[t - params.stuck_window : t]
+                ok = window[np.all(np.isfinite(window), axis=1)]
+                if len(ok) == params.stuck_window:
+                    span = float(np.max(np.hypot(*(ok - ok[-1]).T)))
+                    if span < params.stuck_distance:
+                        outcome = Outcome.STUCK
+                        break
+            sim.apply(command)
     return TaskRun(
         task=controller.name,
         outcome=outcome,

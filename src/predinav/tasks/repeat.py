@@ -51,6 +51,10 @@ class RepeatController:
     def target(self) -> int | None:
         return self.sequence[self.index] if self.index < len(self.sequence) else None
 
+    def allowed_switches(self, active: int) -> set[int] | None:
+        """Sec. 4.8: only the next place cell of the sequence may become the reference."""
+        return {self.target} if self.target is not None else set()
+
     def command(self, nav: Navigator, estimate: Estimate) -> Command | None:
         if nav.active_id is None:
             return ("turn", 0.0)  # nothing seen yet: wait for a view
@@ -84,6 +88,28 @@ class HomingController(RepeatController):
     def __init__(self, sequence: Sequence[int], params: TaskParams | None = None) -> None:
         back = [int(c) for c in sequence][::-1]
         super().__init__(back, params, start_index=1 if len(back) > 1 else 0)
+        self._first_new: int | None = None
+
+    def allowed_switches(self, active: int) -> _NewCells:
+        """Sec. 4.9: the agent tracks on the new sequence it creates on the way back (place cells
+        created during homing); the old place cells, recorded facing the other way, come back
+        only through recognition (Sec. 4.6), which checks that their context matches."""
+        return _NewCells(self._first_new if self._first_new is not None else 1 << 62)
+
+    def command(self, nav: Navigator, estimate: Estimate) -> Command | None:
+        if self._first_new is None:
+            self._first_new = len(nav.graph)
+        return super().command(nav, estimate)
+
+
+class _NewCells:
+    """The set of place cell ids >= ``first`` (the cells created since a task started)."""
+
+    def __init__(self, first: int) -> None:
+        self.first = first
+
+    def __contains__(self, cell: object) -> bool:
+        return isinstance(cell, int) and cell >= self.first
 
 
 class GoalController:
@@ -103,6 +129,9 @@ class GoalController:
     @property
     def target(self) -> int | None:
         return None if self._repeat is None else self._repeat.target
+
+    def allowed_switches(self, active: int) -> set[int] | None:
+        return None if self._repeat is None else self._repeat.allowed_switches(active)
 
     def _plan(self, nav: Navigator) -> bool:
         if self.goal not in nav.graph:

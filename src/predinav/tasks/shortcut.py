@@ -16,6 +16,7 @@ the new link.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -51,6 +52,34 @@ class ShortcutController:
         self._version = -1
         self._to_goal: dict[int, float] = {}
         self._t = -1
+        self._view = np.zeros((0, 2))
+        self._memory: list[np.ndarray] = []
+        self._anchor: int | None = None
+        self._tabu: dict[int, int] = {}
+
+    def see(self, points: np.ndarray) -> None:
+        """The current polar view as egocentric points (``view_points``), from the run loop."""
+        self._view = np.asarray(points, float).reshape(-1, 2)
+
+    def _obstacles(self, nav: Navigator) -> np.ndarray:
+        """The cues and polar view of now, plus a short memory of the near view of the last
+        ``memory_steps`` steps, moved by the model's own pose estimates: the 180 degree field of
+        view does not show the wall the agent is walking along, which a turn would hit."""
+        p = self.params
+        now = np.vstack([nav.context.xy, self._view])
+        if self._anchor is None or nav.graph.relative_position(nav.active_id, self._anchor) is None:
+            self._anchor, self._memory = nav.active_id, []
+        rel = nav.graph.relative_position(nav.active_id, self._anchor)
+        here = nav.position - rel  # the agent in the anchor's frame
+        c, s = np.cos(nav.heading), np.sin(nav.heading)
+        near = now[np.hypot(now[:, 0], now[:, 1]) <= p.memory_radius]
+        if self._t % p.memory_every == 0 and len(near):
+            self._memory.append(near @ np.array([[c, s], [-s, c]]) + here)
+            self._memory = self._memory[-(p.memory_steps // p.memory_every) :]
+        if not self._memory:
+            return now
+        old = np.vstack(self._memory) - here
+        return np.vstack([now, old @ np.array([[c, -s], [s, c]])])
 
     def _distances(self, nav: Navigator) -> dict[int, float]:
         """Graph distance (sum of edge lengths, BU) of every place cell to the goal."""
@@ -84,13 +113,24 @@ class ShortcutController:
             elif float(np.hypot(*ego[self.target])) <= p.waypoint_radius:
                 self.best = min(self.best, to_goal.get(self.target, np.inf))
                 self.target = None
+        obstacles = self._obstacles(nav)
+        keep = replace(p, clearance=p.keep_clearance, fov_margin_deg=0.0, max_target_distance=1e9)
+        now = np.vstack([nav.context.xy, self._view])
+        if self.target is not None and not reachable(ego[self.target][None], now, keep)[0]:
+            # the way to the target turned out blocked (a turn showed a wall): drop it for a while
+            self._tabu[self.target] = self._t + p.tabu_steps
+            self.target = None
         current = self.best if self.target is None else to_goal.get(self.target, np.inf)
-        ids = [k for k in ego if k in to_goal and to_goal[k] < current - p.improvement]
+        ids = [
+            k for k in ego
+            if k in to_goal and to_goal[k] < current - p.improvement
+            and self._tabu.get(k, -1) < self._t
+        ]  # fmt: skip
         if self.goal in ego and self.goal not in ids and current > 0:
             ids.append(self.goal)
         if ids:
             pts = np.array([ego[k] for k in ids])
-            ok = reachable(pts, nav.context, p)
+            ok = reachable(pts, obstacles, p)
             if np.any(ok):
                 cand = [k for k, good in zip(ids, ok, strict=True) if good]
                 best = min(cand, key=lambda k: (to_goal[k], float(np.hypot(*ego[k]))))
@@ -103,8 +143,6 @@ class ShortcutController:
             if path is None:
                 self.outcome = Outcome.STUCK
                 return None
-            nxt = next(
-                (k for k in path if float(np.hypot(*ego[k])) > p.waypoint_radius), self.goal
-            )
+            nxt = next((k for k in path if float(np.hypot(*ego[k])) > p.waypoint_radius), self.goal)
             return steer(ego[nxt], p)
         return steer(ego[self.target], p)

@@ -18,6 +18,9 @@ Rect = tuple[int, int, int, int]
 TITLE_H = 24
 """Height of a panel's title bar."""
 
+LEGEND_H = 44
+"""Height of the top view's legend (two lines)."""
+
 
 @dataclass(frozen=True)
 class Layout:
@@ -33,16 +36,19 @@ class Layout:
     places: Rect
     status: Rect
     map_area: Rect
-    """The part of the top view where the world is drawn (inside its title and legend)."""
+    """The part of the top view where the world and its legend are drawn (inside its title)."""
     world_size: tuple[int, int]
     """The world's width and height in BU."""
 
     @classmethod
-    def for_world(cls, world_width: int, world_height: int, width: int = 1280,
-                  height: int = 768) -> Layout:  # fmt: skip
+    def for_world(
+        cls, world_width: int, world_height: int, width: int = 1280, height: int = 768
+    ) -> Layout:
         """The layout of a ``width`` x ``height`` window for a world of the given size (BU)."""
         if width < 960 or height < 600:
-            raise PredinavError(f"the viewer window must be at least 960 x 600, got {width}x{height}")
+            raise PredinavError(
+                f"the viewer window must be at least 960 x 600, got {width}x{height}"
+            )
         if world_width < 1 or world_height < 1:
             raise PredinavError(f"world size must be positive, got {world_width}x{world_height}")
         m = 8
@@ -60,39 +66,57 @@ class Layout:
         py = grid[1] + mid_h + m
         places = (rx, py, right_w, m + body_h - py)
         status = (m, m + body_h + m, width - 2 * m, status_h)
-        legend_h = 46
-        map_area = (top[0] + 6, top[1] + TITLE_H + 4, top[2] - 12, top[3] - TITLE_H - legend_h - 8)
-        return cls(width, height, top, polar, grid, hd, places, status, map_area,
-                   (int(world_width), int(world_height)))  # fmt: skip
+        map_area = (top[0] + 6, top[1] + TITLE_H + 6, top[2] - 12, top[3] - TITLE_H - 12)
+        return cls(
+            width,
+            height,
+            top,
+            polar,
+            grid,
+            hd,
+            places,
+            status,
+            map_area,
+            (int(world_width), int(world_height)),
+        )
 
-    # the top view's transform ---------------------------------------------------------------------
+    # the top view's transform ---
     @property
     def scale(self) -> float:
         """Pixels per BU in the top view."""
         _, _, w, h = self.map_area
-        return min(w / self.world_size[0], h / self.world_size[1])
+        return min(w / self.world_size[0], (h - LEGEND_H) / self.world_size[1])
 
     @property
     def map_rect(self) -> Rect:
-        """The pixels the world occupies (centred in ``map_area``)."""
+        """The pixels the world occupies: centred in ``map_area`` with the legend below it."""
         x, y, w, h = self.map_area
         s = self.scale
         ww, wh = self.world_size[0] * s, self.world_size[1] * s
-        return (int(round(x + (w - ww) / 2)), int(round(y + (h - wh) / 2)), int(ww), int(wh))
+        y0 = y + (h - wh - LEGEND_H) / 2
+        return (int(round(x + (w - ww) / 2)), int(round(y0)), int(ww), int(wh))
+
+    @property
+    def legend_y(self) -> int:
+        """Top of the top view's legend (just below the map)."""
+        _, y, _, h = self.map_rect
+        return int(y + self.world_size[1] * self.scale + 8)
 
     def to_screen(self, xy: np.ndarray) -> np.ndarray:
         """World points (..., 2) in BU -> screen pixels (..., 2) (y down)."""
-        x0, y0, _, h = self.map_rect
+        x0, y0, _, _ = self.map_rect
         xy = np.asarray(xy, float)
         s = self.scale
+        h = self.world_size[1] * s
         return np.stack([x0 + xy[..., 0] * s, y0 + h - xy[..., 1] * s], axis=-1)
 
     def to_world(self, px: tuple[float, float]) -> np.ndarray | None:
         """A screen pixel -> the world point (BU) under it, or None outside the map."""
-        x0, y0, w, h = self.map_rect
+        x0, y0, _, _ = self.map_rect
+        s = self.scale
+        w, h = self.world_size[0] * s, self.world_size[1] * s
         if not (x0 <= px[0] <= x0 + w and y0 <= px[1] <= y0 + h):
             return None
-        s = self.scale
         return np.array([(px[0] - x0) / s, (y0 + h - px[1]) / s])
 
     def panels(self) -> dict[str, Rect]:

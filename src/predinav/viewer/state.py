@@ -11,9 +11,10 @@ so the logic is tested without a window and the Gymnasium environment reuses it.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from enum import StrEnum
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -26,6 +27,9 @@ from predinav.sim.scenario import Scenario
 from predinav.sim.simulation import Simulation
 from predinav.sim.vision import Observation, VisionParams
 from predinav.sim.world import World
+
+if TYPE_CHECKING:
+    from predinav.store import MapWriter
 
 
 class Mode(StrEnum):
@@ -85,12 +89,16 @@ class ViewerParams:
       heading over which each place cell's Eq. 1 activity is shown. All place cells share the
       head direction cells' frame (interpretation, "Place cells"), so the relevant rotation is
       the estimated heading; the window keeps the panel cheap with hundreds of place cells.
+    - ``place_activity_budget``: at most this many place cells' activities are recomputed per
+      drawn step (the active one and its neighbours first, the others in turn; the rest keep
+      their last value), so that the panel stays cheap with hundreds of place cells.
     - ``pick_radius``: BU; a click selects the nearest place cell within it.
     """
 
     steps_per_frame: int = 1
     max_steps_per_frame: int = 64
     place_activity_window_deg: float = 10.0
+    place_activity_budget: int = 60
     pick_radius: float = 1.0
 
     def __post_init__(self) -> None:
@@ -111,6 +119,11 @@ class ViewerParams:
             raise PredinavError(
                 "ViewerParams.place_activity_window_deg must be in [0, 180], "
                 f"got {self.place_activity_window_deg}"
+            )
+        if not isinstance(self.place_activity_budget, int) or self.place_activity_budget < 1:
+            raise PredinavError(
+                "ViewerParams.place_activity_budget must be an int >= 1, "
+                f"got {self.place_activity_budget!r}"
             )
         if not self.pick_radius > 0:
             raise PredinavError(f"ViewerParams.pick_radius must be > 0, got {self.pick_radius}")
@@ -186,16 +199,19 @@ class DisplayData:
 
 @dataclass
 class _Trail:
-    """Growing (T, 2) buffers of positions, doubled when full (preallocated, not appended)."""
+    """Per-step records, doubled when full (preallocated, not appended): true x, y; estimated
+    x, y; active place cell (-1: none); 1 when the user or the route drove (not a task)."""
 
-    data: np.ndarray = field(default_factory=lambda: np.full((1024, 4), np.nan))
+    data: np.ndarray = field(default_factory=lambda: np.full((1024, 6), np.nan))
     n: int = 0
 
-    def add(self, true_xy: np.ndarray, est_xy: np.ndarray) -> None:
+    def add(self, true_xy: np.ndarray, est_xy: np.ndarray, cell: int, driven: bool) -> None:
         if self.n == self.data.shape[0]:
             self.data = np.concatenate([self.data, np.full_like(self.data, np.nan)])
         self.data[self.n, :2] = true_xy
-        self.data[self.n, 2:] = est_xy
+        self.data[self.n, 2:4] = est_xy
+        self.data[self.n, 4] = cell
+        self.data[self.n, 5] = float(driven)
         self.n += 1
 
     @property
@@ -204,7 +220,13 @@ class _Trail:
 
     @property
     def estimate(self) -> np.ndarray:
-        return self.data[: self.n, 2:]
+        return self.data[: self.n, 2:4]
+
+    @property
+    def driven_cells(self) -> np.ndarray:
+        """Active place cell of the steps driven by the user or the route (K,) int."""
+        rows = self.data[: self.n]
+        return rows[rows[:, 5] == 1.0, 4].astype(int)
 
 
 class ViewerState:
@@ -223,11 +245,14 @@ class ViewerState:
         params: NavigatorParams | None = None,
         viewer: ViewerParams | None = None,
         mode: Mode = Mode.MANUAL,
+        navigator: Navigator | None = None,
     ) -> None:
         self.scenario = scenario
         self.viewer = viewer or ViewerParams()
         self.sim = Simulation(scenario, vision, seed)
-        self.navigator = Navigator(params)
+        if navigator is not None and params is not None:
+            raise PredinavError("give ViewerState either a navigator or its params, not both")
+        self.navigator = navigator if navigator is not None else Navigator(params)
         start = self.sim.true_pose
         self.start_pose = np.array([start.x, start.y, start.heading])
         self.global_estimator = GlobalEstimator(self.start_pose)
@@ -246,16 +271,19 @@ class ViewerState:
         self._display_step = -1
         self._display_key: tuple | None = None
         self._model_part: dict = {}
+        self._place_cache: dict[int, float] = {}
+        self._place_cursor = 0
         self.observation: Observation
         self.estimate: Estimate
         self.global_pose = np.full(3, np.nan)
         self.step_count = 0
         """Steps processed by the model (the first context is step 0)."""
+        self.map_writer: MapWriter | None = None
         self._perceive()
         if self.mode is Mode.ROUTE:
             self.follow_route()
 
-    # what is known -------------------------------------------------------------------------------
+    # what is known ---
     @property
     def true_pose(self) -> Pose:
         return self.sim.true_pose
@@ -271,7 +299,7 @@ class ViewerState:
         err = pose_errors(np.array([[p.x, p.y, p.heading]]), self.global_pose[None])
         return float(err.position_bu[0]), float(err.heading_deg[0])
 
-    # controls ------------------------------------------------------------------------------------
+    # controls ---
     def press(self, drive: Drive) -> None:
         """An arrow key went down: manual control takes over from the route or a task."""
         self.held.add(Drive(drive))
@@ -292,9 +320,9 @@ class ViewerState:
 
     def set_context_update(self, on: bool) -> None:
         """Switch the place cells' context update (Sec. 5.5 runs with it off)."""
-        nav = self.navigator
-        pcp = replace(nav.params.place_cell, context_update=bool(on))
-        nav.params = replace(nav.params, place_cell=pcp)
+        from predinav.tasks.base import set_context_update
+
+        set_context_update(self.navigator, bool(on))
         self.message = f"context update {'on' if on else 'off'}"
 
     def toggle_context_update(self) -> None:
@@ -336,6 +364,13 @@ class ViewerState:
         self.message = "no place cell there" if best is None else f"goal: place cell {best}"
         return best
 
+    def select_cell(self, cell_id: int | None) -> None:
+        """Select a place cell by id (the goal of S), or none."""
+        if cell_id is not None and cell_id not in self.navigator.graph:
+            raise PredinavError(f"no place cell {cell_id} in the graph")
+        self.selected_cell = cell_id
+        self.message = "no goal" if cell_id is None else f"goal: place cell {cell_id}"
+
     def _set_mode(self, mode: Mode, message: str) -> None:
         self.mode = mode
         self.finished = False
@@ -345,7 +380,7 @@ class ViewerState:
         if mode not in TASK_MODES:
             self._task = None
 
-    # stepping ------------------------------------------------------------------------------------
+    # stepping ---
     def commands(self) -> list[Command]:
         """The commands of the next step, from the current driver (empty: nothing to do)."""
         if self.mode is Mode.MANUAL:
@@ -395,33 +430,88 @@ class ViewerState:
             done += 1
         return done
 
+    def refresh(self) -> None:
+        """Observe and step the model once, after the agent was moved from outside (as the
+        Gymnasium environment does with ``sim.apply``)."""
+        self._perceive()
+
+    def route_sequence(self) -> list[int]:
+        """The place cells the agent went through while the arrow keys or the route drove it,
+        in order, without repeats and with back-and-forth switches collapsed (what R and H
+        follow)."""
+        seq: list[int] = []
+        for c in self._trail.driven_cells:
+            if c < 0 or (seq and seq[-1] == c):
+                continue
+            if len(seq) >= 2 and seq[-2] == c:
+                seq.pop()
+                continue
+            seq.append(int(c))
+        return seq
+
     def _perceive(self) -> None:
         self.observation = self.sim.observe()
-        self.estimate = self.navigator.step(self.observation.context)
+        if self._task is not None:
+            with self._task.stepping():
+                self.estimate = self.navigator.step(self.observation.context)
+        else:
+            self.estimate = self.navigator.step(self.observation.context)
         est = self.estimate
         self.global_pose = self.global_estimator(
             self.navigator.graph, est.place_cell, est.position, est.heading
         )
         self.step_count = est.step
+        if self.map_writer is not None:
+            self.map_writer.after_step(self.navigator, est)
         p = self.sim.true_pose
-        self._trail.add(np.array([p.x, p.y]), self.global_pose[:2])
+        cell = -1 if est.place_cell is None else int(est.place_cell)
+        self._trail.add(np.array([p.x, p.y]), self.global_pose[:2], cell, self._task is None)
 
-    # the map file ----------------------------------------------------------------------------------
-    def save_map(self, path: str | Path) -> Path:
-        """Write the navigation graph to a map file (the store of issue 6)."""
-        from predinav.viewer.tasks import save_map
+    # the map file (issue 6, predinav.store) ---
+    def attach_map(self, writer: MapWriter) -> None:
+        """Commit every later step to a map (``--map``): new place cells, edges, contexts."""
+        self.map_writer = writer
+        writer.after_step(self.navigator, self.estimate)
 
-        out = save_map(self.navigator, Path(path))
-        self.message = f"map saved to {out}"
-        return out
+    def save_map(self, path: str | Path | None = None) -> Path:
+        """Ctrl+S: commit the whole graph and the pose state now.
 
-    # what is shown ---------------------------------------------------------------------------------
+        With no map attached yet, a new map file is created at ``path`` and attached, so that
+        later steps are committed to it as well.
+        """
+        from predinav.store import MapStore, navigator_state
+
+        if self.map_writer is None:
+            if path is None:
+                raise PredinavError("no map file to save to: give one (--map FILE)")
+            store = MapStore.create(Path(path), self.navigator.params)
+            writer = store.writer()
+            writer.owns_store = True
+            self.map_writer = writer
+        writer = self.map_writer
+        writer.sync(self.navigator.graph, navigator_state(self.navigator))
+        out = writer.store.path
+        self.message = f"map saved: {out} ({len(self.navigator.graph)} place cells)"
+        return Path(out)
+
+    def close(self) -> None:
+        """Commit and close the map, if one is attached."""
+        if self.map_writer is not None:
+            writer, self.map_writer = self.map_writer, None
+            writer.close(self.navigator)
+
+    # what is shown ---
     def display(self) -> DisplayData:
         """The snapshot the panels draw (recomputed only after a step or a control change)."""
         key = (
-            self.step_count, self.mode, self.paused, self.steps_per_frame, self.context_update,
-            self.message, self.selected_cell,
-        )  # fmt: skip
+            self.step_count,
+            self.mode,
+            self.paused,
+            self.steps_per_frame,
+            self.context_update,
+            self.message,
+            self.selected_cell,
+        )
         if self._display is not None and self._display_key == key:
             return self._display
         if self._display is None or self._display_step != self.step_count:
@@ -469,6 +559,31 @@ class ViewerState:
         )
         return self._display
 
+    def _place_activities(self, ids: np.ndarray) -> np.ndarray:
+        """Eq. 1 activity of the place cells (K,) for the last context, over the heading window.
+
+        At most ``place_activity_budget`` are recomputed per call: the active place cell, its
+        neighbours, then the others in turn; the rest keep their last value.
+        """
+        nav = self.navigator
+        ctx = nav.context
+        cache = self._place_cache
+        if ctx.is_empty or not ids.size:
+            return np.array([cache.get(int(c), 0.0) for c in ids])
+        _, headings = nav.head_direction.window(nav.heading, self.viewer.place_activity_window_deg)
+        budget = self.viewer.place_activity_budget
+        first: list[int] = []
+        if nav.active_id is not None:
+            first = [nav.active_id, *nav.graph.neighbours(nav.active_id)]
+        order = [int(c) for c in ids]
+        start = self._place_cursor % len(order)
+        rest = [c for c in order[start:] + order[:start] if c not in first]
+        todo = (first + rest)[:budget]
+        for cid in todo:
+            cache[cid] = float(np.max(nav.graph[cid].activities(ctx, headings)))
+        self._place_cursor = start + max(0, len(todo) - len(first))
+        return np.array([cache.get(c, 0.0) for c in order])
+
     def _model_display(self) -> dict:
         """The model's part of the display: graph, activities (public state only)."""
         nav = self.navigator
@@ -486,14 +601,7 @@ class ViewerState:
         ]
         edges = np.array(segments, dtype=float).reshape(-1, 2, 2)
         active = nav.active_id
-        place_activity = np.zeros(ids.size)
-        ctx = nav.context
-        if ids.size and not ctx.is_empty:
-            _, headings = nav.head_direction.window(
-                nav.heading, self.viewer.place_activity_window_deg
-            )
-            for k, cid in enumerate(ids):
-                place_activity[k] = float(np.max(graph[int(cid)].activities(ctx, headings)))
+        place_activity = self._place_activities(ids)
         grid = np.asarray(nav.grid_activity, float)
         best = None
         if grid.size and np.max(grid) > 0:
@@ -502,8 +610,8 @@ class ViewerState:
         lattice = np.full((grid.size, 2), np.nan)
         if active is not None and active in positions:
             offsets = nav.primary.offsets  # (N*N, 2) BU in the place cell's frame
-            lattice = anchor(self.start_pose, self.global_estimator.cell_positions(graph)[active]
-                             + offsets, 0.0)[:, :2]  # fmt: skip
+            here = self.global_estimator.cell_positions(graph)[active] + offsets
+            lattice = anchor(self.start_pose, here, np.zeros(here.shape[0]))[:, :2]
         return {
             "cell_ids": ids,
             "cell_xy": cell_xy,

@@ -1,0 +1,511 @@
+"""``predinav bench``: every performance figure of issue 5, measured side by side in one process.
+
+Sections (the JSON keys):
+
+- ``kernel``: the reference and the fast grid search (Eq. 2 and 5) on the same inputs: 360 head
+  directions x 121 grid cells, contexts rendered by the simulator in ``loop``; ms each, their
+  ratio, the largest score difference, whether the argmax agrees.
+- ``step``: the full step (render, cues, localisation, graph upkeep) over 2,000 exploration steps
+  on ``loop`` with the fast kernel: steps per second and the model's share of the time.
+- ``recognition``: query time and recall@1 against the exhaustive search for N = 100, 1,000 and
+  10,000 stored place cells of a large random block world rendered by the simulator.
+- ``memory``: bytes per stored place cell, and the traced peak of the 10,000-cell case.
+- ``cache``: the first fast call in a fresh process, twice, with an empty Numba cache directory
+  (the first process compiles, the second loads what the first wrote).
+- ``machine``: CPU, cores, load, versions.
+
+Timings are medians of repeated calls, in CPU time of the one thread that runs them (the machine
+may be shared); nothing here asserts a time.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+import tracemalloc
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from predinav.context import Context
+
+RECOGNITION_SIZES: tuple[int, ...] = (100, 1000, 10000)
+
+
+@dataclass(frozen=True)
+class BenchConfig:
+    """How much to measure. ``quick`` is for CI-sized runs (fewer repetitions and queries; the
+    same sizes, so that every key is filled).
+
+    kernel_pairs: (stored, observed) context pairs of the kernel section.
+    kernel_repeats: timed repetitions of the fast search per pair (the reference runs once).
+    steps: exploration steps of the step section.
+    queries: recognition queries per size.
+    seed: seeds the generated world, the poses and the perception noise.
+    """
+
+    kernel_pairs: int = 3
+    kernel_repeats: int = 20
+    steps: int = 2000
+    queries: int = 20
+    seed: int = 0
+
+    fresh_cache: bool = True
+    """Measure the cache with an empty Numba cache directory (the first process compiles
+    everything: tens of seconds); quick runs use the project's own cache, already warm."""
+
+    @classmethod
+    def quick(cls) -> BenchConfig:
+        return cls(kernel_pairs=1, kernel_repeats=3, steps=100, queries=2, fresh_cache=False)
+
+
+_clock = time.thread_time
+"""Every figure is timed in CPU time of the calling thread: on a machine shared with other jobs
+the wall clock measures the others too (all kernels here run in the calling thread)."""
+
+
+def _median_ms(fn: Callable[[], object], repeats: int) -> float:
+    times = []
+    for _ in range(max(1, repeats)):
+        t0 = _clock()
+        fn()
+        times.append(_clock() - t0)
+    return 1e3 * float(np.median(times))
+
+
+# --------------------------------------------------------------------------------------------
+# machine
+# --------------------------------------------------------------------------------------------
+
+
+def machine_info() -> dict:
+    """CPU model, cores, load and the versions that matter for these figures."""
+    import numba
+    import scipy
+
+    cpu = platform.processor() or "unknown"
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    try:
+        usable = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        usable = os.cpu_count()
+    try:
+        load = [round(v, 2) for v in os.getloadavg()]
+    except OSError:  # pragma: no cover
+        load = []
+    return {
+        "cpu": cpu,
+        "cores": os.cpu_count(),
+        "usable_cores": usable,
+        "load_average": load,
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "numba": numba.__version__,
+        "scipy": scipy.__version__,
+    }
+
+
+# --------------------------------------------------------------------------------------------
+# kernel
+# --------------------------------------------------------------------------------------------
+
+
+def _module_offsets(size: int = 11, spacing: float = 0.3) -> np.ndarray:
+    """The grid cells' movements m_g of an N x N module (Sec. 4.4), (N*N, 2) BU."""
+    half = size // 2
+    ii, jj = np.meshgrid(np.arange(size) - half, np.arange(size) - half, indexing="ij")
+    return spacing * np.stack([ii.ravel(), jj.ravel()], axis=1).astype(float)
+
+
+def kernel_contexts(n_pairs: int, seed: int) -> list[tuple[Context, Context]]:
+    """(stored, observed) pairs from ``loop``: the stored context is the view at one step of the
+    route, turned into the place frame (rotated by the true heading, as a place cell stores it),
+    the observed one the egocentric view 12 steps later (a small movement and turn away)."""
+    from predinav.sim import Simulation, load_scenario
+
+    sim = Simulation(load_scenario("loop"), seed=seed)
+    follower = sim.route_follower()
+    views: list[tuple[Context, float]] = []
+    step = 0
+    while True:
+        views.append((sim.observe().context, sim.true_pose.heading))
+        command = follower.next_command(sim.true_pose)
+        if command is None:
+            break
+        sim.apply(command)
+        step += 1
+    n = len(views)
+    picks = np.linspace(0.1 * n, 0.8 * n, n_pairs).astype(int)
+    pairs = []
+    for k in picks:
+        stored, heading = views[k]
+        observed, _ = views[min(k + 12, n - 1)]
+        pairs.append((stored.rotated(heading), observed))
+    return pairs
+
+
+def bench_kernel(cfg: BenchConfig) -> dict:
+    """Reference vs fast grid search, 360 x 121, on the same contexts."""
+    from predinav.model.fast_kernels import FastGridScorer, FieldCache
+    from predinav.model.kernels import ReferenceGridScorer
+
+    headings = np.deg2rad(np.arange(360.0))
+    offsets = _module_offsets()
+    alpha_prime = 0.4
+    ref_ms, fast_ms, full_ms, cold_ms, diffs, agree, cues, field_bytes, blocks = (
+        [], [], [], [], [], [], [], [], []
+    )
+    for stored, observed in kernel_contexts(cfg.kernel_pairs, cfg.seed):
+        ref = ReferenceGridScorer(stored.types, stored.xy, alpha_prime)
+        t0 = _clock()
+        a_ref = ref(observed.types, observed.xy, headings, offsets)
+        ref_ms.append(1e3 * (_clock() - t0))
+        cache = FieldCache(2)
+        # the full (H, G) matrix through the score fields
+        full = FastGridScorer(stored.types, stored.xy, alpha_prime, cache=cache)
+        t0 = _clock()
+        a_full = full(observed.types, observed.xy, headings, offsets)
+        cold_ms.append(1e3 * (_clock() - t0))
+        full_ms.append(
+            _median_ms(
+                lambda f=full, o=observed: f(o.types, o.xy, headings, offsets), cfg.kernel_repeats
+            )
+        )
+        # the search: branch and bound over head directions (same fields)
+        search = FastGridScorer(stored.types, stored.xy, alpha_prime, cache=cache, prune=True,
+                                key=full._key)  # fmt: skip
+        a_search = search(observed.types, observed.xy, headings, offsets)
+        fast_ms.append(
+            _median_ms(
+                lambda f=search, o=observed: f(o.types, o.xy, headings, offsets),
+                cfg.kernel_repeats,
+            )
+        )
+        blocks.append(search.last_evaluated_blocks)
+        diffs.append(float(np.max(np.abs(a_full - a_ref))))
+        best = int(np.argmax(a_ref))
+        agree.append(bool(np.argmax(a_full) == best and np.argmax(a_search) == best))
+        cues.append((len(stored), len(observed)))
+        field_bytes.append(cache.nbytes)
+    ref_mean, fast_mean = float(np.mean(ref_ms)), float(np.mean(fast_ms))
+    return {
+        "reference_ms": ref_mean,
+        "fast_ms": fast_mean,
+        "speedup": ref_mean / fast_mean if fast_mean > 0 else math.inf,
+        "max_score_diff": float(np.max(diffs)),
+        "argmax_agrees": bool(all(agree)),
+        "fast_full_ms": float(np.mean(full_ms)),
+        "fast_full_speedup": ref_mean / float(np.mean(full_ms)),
+        "fast_first_call_ms": float(np.mean(cold_ms)),
+        "blocks_evaluated": f"{np.mean(blocks):.1f} of {math.ceil(headings.size / 8)}",
+        "pairs": len(cues),
+        "cues_stored_observed": cues,
+        "field_bytes_per_cell": int(np.mean(field_bytes)),
+        "search": "360 x 121",
+        "note": "fast_ms: the search (branch and bound over heading blocks, exact at the argmax); "
+        "fast_full_ms: every (H, G) entry through the fields; max_score_diff: of the full "
+        "matrix; argmax_agrees: both against the reference",
+    }
+
+
+# --------------------------------------------------------------------------------------------
+# step
+# --------------------------------------------------------------------------------------------
+
+
+def bench_step(cfg: BenchConfig) -> dict:
+    """The full step over ``cfg.steps`` exploration steps on ``loop`` (the route is followed
+    again from the start when it ends)."""
+    from predinav.model.navigator import Navigator
+    from predinav.model.params import GridModuleParams, NavigatorParams
+    from predinav.sim import Simulation, load_scenario
+
+    params = NavigatorParams(grid_modules=(GridModuleParams(kernel="fast"),))
+    sim = Simulation(load_scenario("loop"), seed=cfg.seed)
+    follower = sim.route_follower()
+    nav = Navigator(params)
+    # one warm-up step so that loading compiled kernels is not counted as stepping
+    nav.step(sim.observe().context)
+    t_model = 0.0
+    t0 = _clock()
+    for _ in range(cfg.steps):
+        obs = sim.observe()
+        t1 = _clock()
+        nav.step(obs.context)
+        t_model += _clock() - t1
+        command = follower.next_command(sim.true_pose)
+        if command is None:
+            follower = sim.route_follower()
+            command = follower.next_command(sim.true_pose)
+        if command is not None:
+            sim.apply(command)
+    total = _clock() - t0
+    return {
+        "steps": cfg.steps,
+        "steps_per_s": cfg.steps / total,
+        "ms_per_step": 1e3 * total / cfg.steps,
+        "model_share": t_model / total,
+        "place_cells": len(nav.graph),
+        "kernel": "fast",
+    }
+
+
+# --------------------------------------------------------------------------------------------
+# recognition and memory
+# --------------------------------------------------------------------------------------------
+
+
+def random_block_world(rng: np.random.Generator, size: int = 160, density: float = 0.12):
+    """A large random block world: a walled square of ``size`` BU, blocks scattered with
+    ``density``, 70 % green and 10 % of each other colour."""
+    from predinav.sim.world import World
+
+    grid = np.zeros((size, size), np.int8)
+    placed = rng.random((size, size)) < density
+    colours = rng.choice([1, 2, 3, 4], size=(size, size), p=[0.7, 0.1, 0.1, 0.1])
+    grid[placed] = colours[placed]
+    grid[0, :] = grid[-1, :] = grid[:, 0] = grid[:, -1] = 1
+    return World(grid)
+
+
+class PlaceSet:
+    """Stored places of a generated world: poses (N, 3) and their contexts in the place frame."""
+
+    def __init__(self, n: int, seed: int) -> None:
+        from predinav.sim.agent import Pose
+        from predinav.sim.vision import Eye
+
+        self.rng = np.random.default_rng(seed)
+        self.world = random_block_world(self.rng)
+        self.eye = Eye()
+        self.poses = np.zeros((n, 3))
+        self.contexts: list[Context] = []
+        for i in range(n):
+            x, y = self._free_point()
+            h = float(self.rng.uniform(0, 2 * math.pi))
+            self.poses[i] = (x, y, h)
+            ego = self.eye.observe(self.world, Pose(x, y, h), self.rng).context
+            self.contexts.append(ego.rotated(h))
+
+    def _free_point(self) -> tuple[float, float]:
+        size = self.world.width
+        while True:
+            x, y = self.rng.uniform(1.0, size - 1.0, 2)
+            if self.world.is_free(float(x), float(y), 0.3):
+                return float(x), float(y)
+
+    def revisit(self, n: int) -> tuple[Context, float]:
+        """A view from near a stored place (within 0.5 BU, heading within 0.5 rad of its
+        stored one), and the heading prior a navigator would have (the true heading, with a
+        3 degree drift)."""
+        from predinav.sim.agent import Pose
+
+        i = int(self.rng.integers(n))
+        x, y, h = self.poses[i]
+        r, a = self.rng.uniform(0, 0.5), self.rng.uniform(0, 2 * math.pi)
+        qx, qy = x + r * math.cos(a), y + r * math.sin(a)
+        if not self.world.is_free(qx, qy, 0.05):
+            qx, qy = x, y
+        qh = h + float(self.rng.uniform(-0.5, 0.5))
+        ctx = self.eye.observe(self.world, Pose(qx, qy, qh), self.rng).context
+        return ctx, qh + math.radians(float(self.rng.normal(0.0, 3.0)))
+
+
+def bench_recognition(cfg: BenchConfig) -> tuple[dict, dict]:
+    """Query time and recall@1 for each size, and the memory figures of the largest."""
+    from predinav.model.recognition import PlaceRecognizer
+
+    places = PlaceSet(max(RECOGNITION_SIZES), cfg.seed)
+    out: dict = {}
+    memory: dict = {}
+    for n in RECOGNITION_SIZES:
+        tracing = n == max(RECOGNITION_SIZES)
+        if tracing:
+            tracemalloc.start()
+        rec = PlaceRecognizer()
+        for i in range(n):
+            rec.add(i, places.contexts[i])
+        q_ms, hits, truth, ex_ms, evaluated = [], 0, 0, [], []
+        for _ in range(cfg.queries):
+            ctx, prior = places.revisit(n)
+            if len(ctx) == 0:
+                continue
+            rec.query(ctx, 1, heading=prior)  # warm (compiled code, caches)
+            t0 = _clock()
+            got = rec.query(ctx, 1, heading=prior)
+            q_ms.append(1e3 * (_clock() - t0))
+            evaluated.append(rec.last_evaluated)
+            t0 = _clock()
+            best = rec.query_exhaustive(ctx, 1, heading=prior)
+            ex_ms.append(1e3 * (_clock() - t0))
+            hits += bool(got and best and got[0][0] == best[0][0])
+            truth += bool(best) and best[0][1] > 0
+        count = max(1, len(q_ms))
+        out[str(n)] = {
+            "query_ms": float(np.median(q_ms)) if q_ms else math.nan,
+            "recall_at_1": hits / count,
+            "exhaustive_ms": float(np.median(ex_ms)) if ex_ms else math.nan,
+            "queries": len(q_ms),
+            "exact_scored": float(np.mean(evaluated)) if evaluated else 0.0,
+            "heading_window_deg": rec.params.window_deg,
+        }
+        if tracing:
+            _, peak = tracemalloc.get_traced_memory()
+            tracemalloc.stop()
+            model_bytes = sum(c.types.nbytes + c.xy.nbytes for c in places.contexts[:n])
+            memory = {
+                "bytes_per_place_cell": (rec.nbytes + model_bytes) / n,
+                "recognizer_bytes_per_place_cell": rec.nbytes / n,
+                "context_bytes_per_place_cell": model_bytes / n,
+                "cues_per_place_cell": float(np.mean([len(c) for c in places.contexts[:n]])),
+                "peak_traced_bytes_10000": int(peak),
+                "note": "tracemalloc sees NumPy's allocations, not Numba's temporaries",
+            }
+    return out, memory
+
+
+# --------------------------------------------------------------------------------------------
+# numba's on-disk cache
+# --------------------------------------------------------------------------------------------
+
+_FIRST_CALL = """
+import time
+t0 = time.process_time()
+import numpy as np
+from predinav.model.fast_kernels import FastGridScorer
+rng = np.random.default_rng(0)
+s = FastGridScorer(rng.integers(0, 3, 60), rng.uniform(-4, 4, (60, 2)), 0.4)
+h = np.deg2rad(np.arange(360.0))
+g = 0.3 * np.stack(np.meshgrid(np.arange(-5, 6), np.arange(-5, 6)), -1).reshape(-1, 2)
+s(rng.integers(0, 3, 40), rng.uniform(-4, 4, (40, 2)), h, g)
+s(rng.integers(0, 3, 40), rng.uniform(-4, 4, (40, 2)), h[:20], g[:9])
+print(1e3 * (time.process_time() - t0))
+"""
+
+
+def bench_cache(fresh: bool = True) -> dict:
+    """Import plus the first full and small searches in a fresh process, twice. With ``fresh``
+    the Numba cache directory starts empty: the first process compiles, the second reads what
+    the first wrote; otherwise both use the project's cache."""
+    out: dict = {"fresh_cache_dir": bool(fresh)}
+    with tempfile.TemporaryDirectory(prefix="predinav-numba-") as cache_dir:
+        env = dict(os.environ)
+        if fresh:
+            env["NUMBA_CACHE_DIR"] = cache_dir
+        for name in ("first_process_ms", "second_process_ms"):
+            res = subprocess.run(
+                [sys.executable, "-c", _FIRST_CALL],
+                env=env,
+                capture_output=True,
+                text=True,
+                check=False,
+                timeout=600,
+            )
+            try:
+                out[name] = float(res.stdout.strip().splitlines()[-1])
+            except (IndexError, ValueError):
+                out[name] = math.nan
+                out["error"] = res.stderr.strip()[-500:]
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# the whole bench
+# --------------------------------------------------------------------------------------------
+
+
+def run_bench(
+    cfg: BenchConfig | None = None, progress: Callable[[str], None] | None = None
+) -> dict:
+    """Run every section and return the nested result (the JSON of ``predinav bench``)."""
+    cfg = cfg or BenchConfig()
+    say = progress or (lambda _msg: None)
+    result: dict = {
+        "machine": machine_info(),
+        "config": cfg.__dict__.copy(),
+        "clock": "CPU time of the measuring thread (time.thread_time)",
+    }
+    say("kernel: reference and fast grid search, 360 x 121")
+    result["kernel"] = bench_kernel(cfg)
+    say(f"step: {cfg.steps} exploration steps on loop")
+    result["step"] = bench_step(cfg)
+    say(f"recognition: N = {', '.join(map(str, RECOGNITION_SIZES))}")
+    result["recognition"], result["memory"] = bench_recognition(cfg)
+    say("cache: first call in two fresh processes")
+    result["cache"] = bench_cache(cfg.fresh_cache)
+    return result
+
+
+def format_table(result: dict) -> str:
+    """The result as a table for people."""
+    k, s, m, c = result["kernel"], result["step"], result["memory"], result["cache"]
+    mach = result["machine"]
+    lines = [
+        f"machine   {mach['cpu']}, {mach['cores']} cores, load {mach['load_average']}, "
+        f"python {mach['python']}, numpy {mach['numpy']}, numba {mach['numba']}",
+        "",
+        f"{'kernel (360 x 121)':<28}{'value':>14}",
+        f"{'  reference ms':<28}{k['reference_ms']:>14.1f}",
+        f"{'  fast ms (search, B&B)':<28}{k['fast_ms']:>14.3f}",
+        f"{'  fast ms (full matrix)':<28}{k['fast_full_ms']:>14.3f}",
+        f"{'  fast ms (first, builds)':<28}{k['fast_first_call_ms']:>14.3f}",
+        f"{'  speedup':<28}{k['speedup']:>14.0f}",
+        f"{'  max score difference':<28}{k['max_score_diff']:>14.2e}",
+        f"{'  argmax agrees':<28}{k['argmax_agrees']!s:>14}",
+        "",
+        f"{'step (loop, fast kernel)':<28}{'value':>14}",
+        f"{'  steps per s':<28}{s['steps_per_s']:>14.0f}",
+        f"{'  model share':<28}{s['model_share']:>14.2f}",
+        "",
+        f"{'recognition':<12}{'N':>8}{'query ms':>12}{'recall@1':>10}{'exhaustive ms':>15}",
+    ]
+    for n, r in result["recognition"].items():
+        lines.append(
+            f"{'':<12}{n:>8}{r['query_ms']:>12.2f}{r['recall_at_1']:>10.2f}"
+            f"{r['exhaustive_ms']:>15.1f}"
+        )
+    lines += [
+        "",
+        f"{'memory':<28}{'value':>14}",
+        f"{'  bytes per place cell':<28}{m['bytes_per_place_cell']:>14.0f}",
+        f"{'  traced peak, N=10000':<28}{m['peak_traced_bytes_10000'] / 1e6:>11.1f} MB",
+        "",
+        f"{'numba cache':<28}{'value':>14}",
+        f"{'  first process ms':<28}{c.get('first_process_ms', math.nan):>14.0f}",
+        f"{'  second process ms':<28}{c.get('second_process_ms', math.nan):>14.0f}",
+    ]
+    return "\n".join(lines)
+
+
+def write_json(result: dict, path: str) -> None:
+    """Write the result as JSON (NaN becomes null)."""
+
+    def clean(v):
+        if isinstance(v, dict):
+            return {str(k): clean(x) for k, x in v.items()}
+        if isinstance(v, list | tuple):
+            return [clean(x) for x in v]
+        if isinstance(v, float) and not math.isfinite(v):
+            return None
+        if isinstance(v, np.generic):
+            return clean(v.item())
+        return v
+
+    with open(path, "w", encoding="utf-8") as fh:
+        json.dump(clean(result), fh, indent=2)
+        fh.write("\n")

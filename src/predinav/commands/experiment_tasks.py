@@ -1,0 +1,176 @@
+"""``predinav experiment repeat|homing|robustness|shortcut``: the tasks of Sec. 5.4-5.6.
+
+Hooked into ``predinav experiment`` by ``add_task_experiments(sub)`` (called from
+``predinav.commands.experiment.register``). Each writes NAME.json (parameters, runs, summary)
+and the paper's figure (NAME.png), and prints a short table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+_EXPERIMENTS = {
+    "repeat": ("Sec. 5.4 / Fig. 12: build the graph on the route, then repeat it forward", "loop"),
+    "homing": ("Sec. 5.4 / Fig. 13: build the graph, then home backward to the start", "loop"),
+    "robustness": (
+        "Sec. 5.5 / Fig. 14: build in SCENARIO, repeat in SCENARIO:modified, context update off",
+        "loop",
+    ),
+    "shortcut": (
+        "Sec. 5.6 / Fig. 15: build in SCENARIO, cut first-last link, shortcut in SCENARIO:shortcut",
+        "loop",
+    ),
+}
+
+
+def _arguments(p: argparse.ArgumentParser, default_scenario: str) -> None:
+    p.add_argument(
+        "--scenario",
+        default=default_scenario,
+        help=f"bundled name or path to a .toml (default {default_scenario})",
+    )
+    p.add_argument("--runs", type=int, default=5, help="runs, one per seed (default 5)")
+    p.add_argument("--seed", type=int, default=0, help="first seed; run k uses seed + k")
+    p.add_argument(
+        "--angle-noise",
+        type=float,
+        default=0.5,
+        metavar="DEG",
+        help="bearing noise standard deviation in degrees (default 0.5)",
+    )
+    p.add_argument(
+        "--depth-noise",
+        type=float,
+        default=0.01,
+        metavar="FRACTION",
+        help="multiplicative depth noise standard deviation (default 0.01)",
+    )
+    p.add_argument(
+        "--out",
+        default="predinav-out",
+        metavar="DIR",
+        help="folder for the JSON and the figure (default predinav-out)",
+    )
+    p.add_argument("--jobs", type=int, default=1, metavar="N", help="parallel processes")
+    p.add_argument("--max-steps", type=int, default=None, metavar="N",
+                   help="step budget of each task run (default 8000)")  # fmt: skip
+
+
+def add_task_experiments(sub: argparse._SubParsersAction) -> None:
+    """Add the four task experiments to ``predinav experiment``'s sub-commands."""
+    for name, (text, scenario) in _EXPERIMENTS.items():
+        p = sub.add_parser(name, help=text, description=text + f"; writes {name}.json and "
+                           f"{name}.png.")  # fmt: skip
+        _arguments(p, scenario)
+        if name == "robustness":
+            p.add_argument("--variant", default="modified", help="the changed world's variant")
+            p.add_argument("--context-update", action="store_true",
+                           help="keep the context update on (Sec. 5.5 turns it off)")  # fmt: skip
+        if name == "homing":
+            p.add_argument(
+                "--recognition",
+                action="store_true",
+                help="keep the recognition of known place cells on while homing (default off)",
+            )
+        if name == "shortcut":
+            p.add_argument("--variant", default="shortcut", help="the opened world's variant")
+            p.add_argument(
+                "--start-cell",
+                type=int,
+                default=2,
+                help="index of the start place cell in the route (default 2: third)",
+            )
+        p.set_defaults(func=run_task_experiment, experiment_name=name)
+
+
+def config_from_args(args: argparse.Namespace):
+    """The TaskConfig of a parsed command line."""
+    from dataclasses import replace
+
+    from predinav.errors import PredinavError
+    from predinav.experiments.repeat import TaskConfig
+    from predinav.tasks import TaskParams
+
+    if args.runs < 1 or args.jobs < 1:
+        raise PredinavError("--runs and --jobs must be >= 1")
+    task = TaskParams()
+    if args.max_steps is not None:
+        task = replace(task, max_steps=args.max_steps)
+    kw = {
+        "scenario": args.scenario, "runs": args.runs, "seed": args.seed,
+        "angle_noise_deg": args.angle_noise, "depth_noise": args.depth_noise, "task": task,
+    }  # fmt: skip
+    name = args.experiment_name
+    if name == "robustness":
+        kw.update(variant=args.variant, context_update=bool(args.context_update))
+    if name == "shortcut":
+        kw.update(variant=args.variant, start_cell=args.start_cell)
+    if name == "homing":
+        kw.update(recognition=bool(args.recognition))
+    return TaskConfig(**kw)
+
+
+def run_experiment(name: str, config, jobs: int = 1):
+    """Run one of the four experiments and return its TaskExperimentResult."""
+    if name == "repeat":
+        from predinav.experiments.repeat import run_repeat as fn
+    elif name == "homing":
+        from predinav.experiments.homing import run_homing as fn
+    elif name == "robustness":
+        from predinav.experiments.robustness import run_robustness as fn
+    else:
+        from predinav.experiments.shortcut import run_shortcut as fn
+    return fn(config, jobs=jobs)
+
+
+def write_outputs(result, out_dir) -> list:
+    """NAME.json and NAME.png (the figure of the median run); returns the paths."""
+    import json
+    from pathlib import Path
+
+    import matplotlib.pyplot as plt
+
+    from predinav.experiments.common import resolve_scenario
+    from predinav.plotting import tasks as plots
+
+    name = result.experiment
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / f"{name}.json"
+    path.write_text(json.dumps(result.to_json(), indent=2) + "\n", encoding="utf-8")
+    key = {"repeat": "mean_deviation_bu", "homing": "final_error_bu",
+           "robustness": "mean_deviation_bu", "shortcut": "path_length_bu"}[name]  # fmt: skip
+    order = sorted(range(len(result.runs)), key=lambda i: result.runs[i].figures[key])
+    typical = result.runs[order[len(order) // 2]]
+    world = resolve_scenario(result.config.task_scenario).world
+    draw = {"repeat": plots.plot_repeat, "homing": plots.plot_homing,
+            "robustness": plots.plot_robustness, "shortcut": plots.plot_shortcut}[name]  # fmt: skip
+    fig = draw(typical, world)[0]
+    fig.savefig(out / f"{name}.png", dpi=110)
+    plt.close(fig)
+    return [path, out / f"{name}.png"]
+
+
+def print_table(result, file=sys.stdout) -> None:
+    runs = [r.to_json() for r in result.runs]
+    keys = list(runs[0])
+    print(" ".join(f"{k[:14]:>14}" for k in keys), file=file)
+    for r in runs:
+        cells = []
+        for k in keys:
+            v = r[k]
+            cells.append(f"{v:>14.3f}" if isinstance(v, float) else f"{v!s:>14}")
+        print(" ".join(cells), file=file)
+    print(f"summary: {result.summary}", file=file)
+
+
+def run_task_experiment(args: argparse.Namespace) -> int:
+    config = config_from_args(args)
+    name = args.experiment_name
+    print(f"{name}: {config.runs} runs on {config.scenario} ...", file=sys.stderr, flush=True)
+    result = run_experiment(name, config, jobs=args.jobs)
+    paths = write_outputs(result, args.out)
+    print_table(result)
+    print(f"wrote {', '.join(str(p) for p in paths)}")
+    return 0

@@ -1,0 +1,71 @@
+"""``predinav map info FILE``: what a saved map holds (issue 6)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``map`` command and its ``info`` subcommand."""
+    p = subparsers.add_parser(
+        "map",
+        help="inspect a saved map file",
+        description="Saved maps are SQLite files written by --map FILE: the navigation graph "
+        "(place cells with their contexts, edges), the grid modules, the parameters and the "
+        "predinav version. The file is opened read-only and never changed.",
+    )
+    sub = p.add_subparsers(dest="map_command", metavar="SUBCOMMAND")
+    info = sub.add_parser("info", help="print what a map file holds")
+    info.add_argument("file", metavar="FILE", help="the map file")
+    info.add_argument("--json", action="store_true", help="print it as JSON")
+    info.set_defaults(func=run_info)
+    p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
+
+
+def run_info(args: argparse.Namespace) -> int:
+    from predinav.store import MapStore
+
+    with MapStore.open(args.file, readonly=True) as store:
+        info = store.info()
+    if args.json:
+        print(json.dumps(info.to_dict(), indent=2, sort_keys=True))
+        return 0
+    print(f"map file      {info.path} ({info.file_bytes} bytes)")
+    print(f"schema        {info.schema}")
+    print(f"predinav      created with {info.created_with}, last written with {info.written_with}")
+    print(f"created       {info.created}")
+    print(f"updated       {info.updated}")
+    mean = info.cues / info.place_cells if info.place_cells else 0.0
+    print(f"place cells   {info.place_cells} ({info.cues} cues, {mean:.1f} per place cell)")
+    print(f"edges         {info.edges}")
+    for m in info.grid_modules:
+        print(
+            f"grid module   {m['index']}: {m['size']} x {m['size']} cells, spacing "
+            f"{m['spacing']:g} BU, orientation {m['orientation_deg']:g} deg"
+        )
+    if info.state is not None and info.state.get("active") is not None:
+        s = info.state
+        x, y = s["position"]
+        print(
+            f"last pose     place cell {s['active']}, ({x:.3f}, {y:.3f}) BU, "
+            f"heading {s['heading'] * 57.29577951308232:.1f} deg, step {s['step']}"
+        )
+    print("parameters")
+    for line in _flatten(info.params):
+        print(f"  {line}")
+    return 0
+
+
+def _flatten(d: object, prefix: str = "") -> list[str]:
+    if isinstance(d, dict):
+        out: list[str] = []
+        for k in sorted(d):
+            out += _flatten(d[k], f"{prefix}.{k}" if prefix else k)
+        return out
+    if isinstance(d, list) and d and all(isinstance(v, dict) for v in d):
+        out = []
+        for i, v in enumerate(d):
+            out += _flatten(v, f"{prefix}[{i}]")
+        return out
+    return [f"{prefix} = {json.dumps(d)}"]

@@ -1,0 +1,130 @@
+"""``predinav run SCENARIO --task explore|repeat|homing|shortcut|goal``: one run and its figure.
+
+Every task first explores the scenario's route (the experimenter's manual control, Sec. 5.3) to
+build the graph, then runs the task from the model's state alone. Writes run-TASK.json (the
+run's figures) and run-TASK.png in ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+TASKS = ("explore", "repeat", "homing", "shortcut", "goal")
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "run",
+        help="one run of a task (explore, repeat, homing, shortcut, goal) with its figure",
+        description="Explore SCENARIO's route to build the graph, then run one task on it.",
+    )
+    p.add_argument("scenario", help="bundled name, path to a .toml, or NAME:VARIANT")
+    p.add_argument("--task", choices=TASKS, default="repeat", help="the task (default repeat)")
+    p.add_argument("--seed", type=int, default=0, help="perception noise seed (default 0)")
+    p.add_argument("--angle-noise", type=float, default=0.5, metavar="DEG")
+    p.add_argument("--depth-noise", type=float, default=0.01, metavar="FRACTION")
+    p.add_argument(
+        "--variant",
+        default=None,
+        help="run the task in this variant of the scenario (e.g. modified, shortcut)",
+    )
+    p.add_argument(
+        "--start-cell",
+        type=int,
+        default=None,
+        metavar="K",
+        help="index in the route's sequence of the start place cell "
+        "(default: 2 for shortcut, else 0)",
+    )
+    p.add_argument(
+        "--goal-cell",
+        type=int,
+        default=-1,
+        metavar="K",
+        help="index in the route's sequence of the goal (goal task; default -1: last)",
+    )
+    p.add_argument(
+        "--no-context-update",
+        action="store_true",
+        help="turn the place cells' context update off during the task (Sec. 5.5)",
+    )
+    p.add_argument(
+        "--recognition",
+        choices=("on", "off"),
+        default=None,
+        help="recognition of known place cells during the task (default: off for homing, "
+        "on otherwise)",
+    )
+    p.add_argument("--max-steps", type=int, default=None, metavar="N", help="step budget")
+    p.add_argument("--out", default="predinav-out", metavar="DIR")  # fmt: skip
+    p.set_defaults(func=run_command)
+
+
+def run_command(args: argparse.Namespace) -> int:
+    import json
+    from dataclasses import replace
+    from pathlib import Path
+
+    import matplotlib.pyplot as plt
+
+    from predinav.experiments.common import resolve_scenario
+    from predinav.experiments.repeat import TaskConfig
+    from predinav.plotting import tasks as plots
+    from predinav.tasks import TaskParams
+
+    task = TaskParams()
+    if args.max_steps is not None:
+        task = replace(task, max_steps=args.max_steps)
+    start = args.start_cell
+    if start is None:
+        start = 2 if args.task == "shortcut" else 0
+    recognition = args.task != "homing" if args.recognition is None else args.recognition == "on"
+    config = TaskConfig(
+        scenario=args.scenario, runs=1, seed=args.seed, angle_noise_deg=args.angle_noise,
+        depth_noise=args.depth_noise, task=task, variant=args.variant, start_cell=start,
+        context_update=not args.no_context_update,
+        recognition=recognition,
+    )  # fmt: skip
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    world = resolve_scenario(config.task_scenario).world
+    if args.task == "explore":
+        from predinav.experiments.repeat import build_graph
+
+        built = build_graph(config, args.seed)
+        ex = built.exploration
+        figures = {"seed": args.seed, "steps": ex.steps, "place_cells": len(built.nav.graph),
+                   "recognitions": len(ex.recognitions), "sequence": built.sequence}  # fmt: skip
+        fig, _ = plots.plot_task_map(world, ex, [], f"exploration of {args.scenario}")
+    else:
+        if args.task == "repeat":
+            from predinav.experiments.repeat import repeat_run
+
+            run = repeat_run(config, args.seed)
+            fig, _ = plots.plot_repeat(run, world)
+        elif args.task == "homing":
+            from predinav.experiments.homing import homing_run
+
+            run = homing_run(config, args.seed)
+            fig, _ = plots.plot_homing(run, world)
+        elif args.task == "shortcut":
+            from predinav.experiments.shortcut import shortcut_run
+
+            run = shortcut_run(config, args.seed)
+            fig, _ = plots.plot_shortcut(run, world)
+        else:
+            from predinav.experiments.repeat import goal_run
+
+            run = goal_run(config, args.seed, args.goal_cell)
+            fig, _ = plots.plot_task_map(world, run.exploration,
+                                         [(run.task, plots.REPEAT_COLOUR, "goal")],
+                                         f"go to place cell, seed {args.seed}")  # fmt: skip
+        figures = dict(run.figures, outcome=str(run.task.outcome))
+    (out / f"run-{args.task}.json").write_text(json.dumps(figures, indent=2) + "\n", "utf-8")
+    fig.savefig(out / f"run-{args.task}.png", dpi=110)
+    plt.close(fig)
+    for k, v in figures.items():
+        if k != "sequence":
+            print(f"{k}: {v}")
+    print(f"wrote {out / f'run-{args.task}.json'} and {out / f'run-{args.task}.png'}")
+    return 0

@@ -1,0 +1,225 @@
+"""The fast kernels against the references of ``model/kernels.py`` (the specification)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from predinav.model import kernels
+from predinav.model.fast_kernels import (
+    FastGridScorer,
+    FieldCache,
+    KernelError,
+    grid_activity_fast,
+    grid_activity_pairs,
+    make_grid_scorer,
+    place_cell_activity_fast,
+    self_similarity_fast,
+)
+
+ALPHA_P = 0.4
+
+
+def _module(size=11, spacing=0.3):
+    half = size // 2
+    ii, jj = np.meshgrid(np.arange(size) - half, np.arange(size) - half, indexing="ij")
+    return spacing * np.stack([ii.ravel(), jj.ravel()], axis=1).astype(float)
+
+
+def _random_context(rng, n, n_types=3, extent=4.0):
+    return rng.integers(0, n_types, n), rng.uniform(-extent, extent, (n, 2))
+
+
+def _structured_pair(rng, n_stored=40, keep=30, turn_deg=25.0, shift=(0.45, -0.3), noise=0.02):
+    """A stored context and a view of it from a moved, turned pose (noisy, some cues missing):
+    the grid search must find the movement back."""
+    pt, pxy = _random_context(rng, n_stored, 4, 4.0)
+    pick = rng.permutation(n_stored)[:keep]
+    a = math.radians(turn_deg)
+    rot = np.array([[math.cos(a), math.sin(a)], [-math.sin(a), math.cos(a)]])  # R(-a)
+    oxy = (pxy[pick] - np.asarray(shift)) @ rot.T + rng.normal(0.0, noise, (keep, 2))
+    return pt, pxy, pt[pick], oxy
+
+
+def _loop_pair():
+    """Two views of the bundled 'loop' through the simulator: one stored (place frame), one 10
+    steps later (egocentric)."""
+    from predinav.sim import Simulation, load_scenario
+
+    sim = Simulation(load_scenario("loop"), seed=3)
+    follower = sim.route_follower()
+    views = []
+    for _ in range(40):
+        views.append((sim.observe().context, sim.true_pose.heading))
+        sim.apply(follower.next_command(sim.true_pose))
+    stored, heading = views[20]
+    return stored.rotated(heading), views[30][0]
+
+
+# --- exact kernels ---------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_place_cell_activity_fast_equals_reference(seed):
+    rng = np.random.default_rng(seed)
+    ot, oxy = _random_context(rng, int(rng.integers(1, 60)), 5, 5.0)
+    pt, pxy = _random_context(rng, int(rng.integers(1, 60)), 5, 5.0)
+    if seed == 0:  # cues at the origin and at exactly alpha from each other
+        oxy[0] = 0.0
+        pxy[0] = (1.5, 0.0)
+    headings = rng.uniform(-4, 8, 37)
+    ref = kernels.place_cell_activity_reference(ot, oxy, pt, pxy, headings, 1.5)
+    fast = place_cell_activity_fast(ot, oxy, pt, pxy, headings, 1.5)
+    np.testing.assert_allclose(fast, ref, rtol=0, atol=1e-9)
+
+
+def test_self_similarity_counts_each_cue_once_and_neighbours():
+    # two same-type cues 0.75 apart: 1 + 1 + 2 * f1(0.75) = 2 + 2 * 0.5 = 3
+    assert self_similarity_fast(np.array([0, 0]), np.array([[0.0, 0], [0.75, 0]]), 1.5) == (
+        pytest.approx(3.0, abs=1e-12)
+    )
+    # of different types they subtract: 2 - 1 = 1
+    assert self_similarity_fast(np.array([0, 1]), np.array([[0.0, 0], [0.75, 0]]), 1.5) == (
+        pytest.approx(1.0, abs=1e-12)
+    )
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_grid_activity_fast_equals_reference(seed):
+    rng = np.random.default_rng(10 + seed)
+    ot, oxy = _random_context(rng, 25)
+    pt, pxy = _random_context(rng, 35)
+    headings = np.deg2rad(np.arange(0.0, 360.0, 15.0))
+    offsets = _module(7)
+    ref = kernels.grid_activity_reference(ot, oxy, pt, pxy, headings, offsets, ALPHA_P)
+    np.testing.assert_allclose(
+        grid_activity_fast(ot, oxy, pt, pxy, headings, offsets, ALPHA_P), ref, atol=1e-9, rtol=0
+    )
+    hh = rng.integers(0, headings.size, 50)
+    gg = rng.integers(0, offsets.shape[0], 50)
+    np.testing.assert_allclose(
+        grid_activity_pairs(ot, oxy, pt, pxy, headings, offsets, hh, gg, ALPHA_P),
+        ref[hh, gg],
+        atol=1e-9,
+        rtol=0,
+    )
+
+
+def test_exact_search_of_close_offsets_equals_reference():
+    # a refinement: headings 0.25 degree apart, offsets 0.05 BU apart (the grouped exact path)
+    rng = np.random.default_rng(5)
+    pt, pxy, ot, oxy = _structured_pair(rng)
+    headings = math.radians(-25.0) + np.deg2rad(np.arange(-1.0, 1.01, 0.25))
+    xs = np.arange(-0.15, 0.151, 0.05)
+    gx, gy = np.meshgrid(xs, xs, indexing="ij")
+    offsets = np.array([0.45, -0.3]) + np.stack([gx.ravel(), gy.ravel()], axis=1)
+    scorer = FastGridScorer(pt, pxy, ALPHA_P)
+    ref = kernels.grid_activity_reference(ot, oxy, pt, pxy, headings, offsets, ALPHA_P)
+    np.testing.assert_allclose(scorer(ot, oxy, headings, offsets), ref, atol=1e-9, rtol=0)
+
+
+# --- score fields ----------------------------------------------------------------------------
+
+
+def _check_field_scorer(pt, pxy, ot, oxy, headings, offsets, resolution=0.02):
+    ref = kernels.grid_activity_reference(ot, oxy, pt, pxy, headings, offsets, ALPHA_P)
+    scorer = FastGridScorer(pt, pxy, ALPHA_P, resolution=resolution, cache=FieldCache(2),
+                            exact_max_entries=0)  # fmt: skip
+    field, bound = scorer.field_scores(ot, oxy, headings, offsets)
+    # the stated, derived bound holds at every entry (float32 fields: 1e-4 of slack)
+    assert np.all(np.abs(field - ref) <= bound + 1e-4)
+    # and it is tight enough to be useful: at most r / (sqrt(2) alpha') per overlapping pair
+    pairs_bound = resolution / (math.sqrt(2) * ALPHA_P) * len(ot) * len(pt)
+    assert bound.max() <= pairs_bound
+    got = scorer(ot, oxy, headings, offsets)
+    assert np.all(np.abs(got - ref) <= scorer.last_bound + 1e-4)
+    best = np.unravel_index(np.argmax(got), got.shape)
+    # the argmax is the reference's (or ties with it), and is scored exactly there
+    assert ref[best] >= ref.max() - 1e-9
+    assert got[best] == pytest.approx(ref.max(), abs=1e-9)
+    return ref, got
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_field_scorer_structured_finds_the_movement(seed):
+    rng = np.random.default_rng(20 + seed)
+    pt, pxy, ot, oxy = _structured_pair(rng)
+    headings = np.deg2rad(np.arange(0.0, 360.0, 5.0))
+    offsets = _module()
+    ref, got = _check_field_scorer(pt, pxy, ot, oxy, headings, offsets)
+    h, g = np.unravel_index(np.argmax(got), got.shape)
+    # the view was taken from (0.45, -0.3), turned 25 degrees: R(25) p + m brings it back
+    assert np.rad2deg(headings[h]) == pytest.approx(25.0, abs=5.0)
+    np.testing.assert_allclose(offsets[g], [0.45, -0.3], atol=0.16)
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_field_scorer_random_contexts(seed):
+    rng = np.random.default_rng(30 + seed)
+    ot, oxy = _random_context(rng, 30)
+    pt, pxy = _random_context(rng, 40)
+    _check_field_scorer(pt, pxy, ot, oxy, np.deg2rad(np.arange(0.0, 360.0, 7.5)), _module())
+
+
+def test_field_scorer_on_simulated_loop_views():
+    stored, observed = _loop_pair()
+    headings = np.deg2rad(np.arange(0.0, 360.0, 4.0))
+    _check_field_scorer(stored.types, stored.xy, observed.types, observed.xy, headings, _module())
+
+
+def test_general_offsets_agree_with_the_lattice_path():
+    rng = np.random.default_rng(7)
+    pt, pxy, ot, oxy = _structured_pair(rng)
+    headings = np.deg2rad(np.arange(0.0, 360.0, 10.0))
+    offsets = _module()
+    scorer = FastGridScorer(pt, pxy, ALPHA_P, cache=FieldCache(2), exact_max_entries=0)
+    lattice, b1 = scorer.field_scores(ot, oxy, headings, offsets)
+    shuffled = np.random.default_rng(1).permutation(offsets.shape[0])
+    # a permuted lattice is still a lattice; a shift by 1e-4 BU is not (the general path)
+    lat2, _ = scorer.field_scores(ot, oxy, headings, offsets[shuffled])
+    np.testing.assert_allclose(lat2, lattice[:, shuffled], atol=1e-5)
+    general, b2 = scorer.field_scores(ot, oxy, headings, offsets + 1e-4)
+    ref = kernels.grid_activity_reference(ot, oxy, pt, pxy, headings, offsets + 1e-4, ALPHA_P)
+    assert np.all(np.abs(general - ref) <= b2 + 1e-4)
+
+
+def test_scorer_without_common_types_scores_zero():
+    scorer = FastGridScorer(np.array([0, 0]), np.array([[1.0, 0.0], [0.0, 1.0]]), ALPHA_P)
+    out = scorer(np.array([1, 2]), np.array([[1.0, 0.0], [0.0, 1.0]]), np.zeros(3), _module())
+    assert out.shape == (3, 121) and not np.any(out)
+    assert scorer(np.zeros(0, int), np.zeros((0, 2)), np.zeros(3), _module()).shape == (3, 121)
+
+
+def test_field_cache_is_bounded_and_reused():
+    rng = np.random.default_rng(2)
+    cache = FieldCache(2)
+    headings = np.deg2rad(np.arange(0.0, 360.0, 30.0))
+    scorers = [
+        FastGridScorer(*_random_context(rng, 20), ALPHA_P, cache=cache, exact_max_entries=0)
+        for _ in range(3)
+    ]
+    ot, oxy = _random_context(rng, 10)
+    for s in scorers:
+        s(ot, oxy, headings, _module())
+    assert len(cache) == 2 and cache.misses == 3
+    hits = cache.hits
+    scorers[2](ot, oxy, headings, _module())
+    assert cache.hits > hits and cache.misses == 3
+    scorers[0](ot, oxy, headings, _module())  # evicted: built again
+    assert cache.misses == 4
+
+
+def test_factory_and_errors():
+    t, xy = np.array([0, 1]), np.array([[0.0, 0.0], [1.0, 1.0]])
+    assert isinstance(make_grid_scorer(t, xy, ALPHA_P), FastGridScorer)
+    assert isinstance(make_grid_scorer(t, xy, ALPHA_P, "reference"), kernels.ReferenceGridScorer)
+    with pytest.raises(KernelError, match="kernel"):
+        make_grid_scorer(t, xy, ALPHA_P, "magic")
+    with pytest.raises(KernelError, match="options"):
+        make_grid_scorer(t, xy, ALPHA_P, "reference", resolution=0.1)
+    with pytest.raises(KernelError, match="resolution"):
+        FastGridScorer(t, xy, ALPHA_P, resolution=1.0)
+    with pytest.raises(KernelError, match="must match"):
+        FastGridScorer(t, xy[:1], ALPHA_P)
+    with pytest.raises(KernelError, match="max_entries"):
+        FieldCache(0)
