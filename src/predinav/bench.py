@@ -54,7 +54,7 @@ class BenchConfig:
     kernel_pairs: int = 3
     kernel_repeats: int = 20
     steps: int = 2000
-    queries: int = 20
+    queries: int = 40
     seed: int = 0
 
     fresh_cache: bool = True

@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
-
 from model_synth import observe, scattered_cues
+
 from predinav.model.grid_module import GridModule
 from predinav.model.head_direction import HeadDirectionCells
 from predinav.model.params import GridModuleParams, ParameterError
@@ -42,7 +42,9 @@ def test_tracking_window_ignores_far_cells():
     # window around the predicted position does not
     xs = np.arange(-6, 7, dtype=float)
     types = np.zeros(xs.size * 2, int)
-    xy = np.concatenate([np.stack([xs, np.full(xs.size, 2.0)], 1), np.stack([xs, np.full(xs.size, -2.0)], 1)])
+    xy = np.concatenate(
+        [np.stack([xs, np.full(xs.size, 2.0)], 1), np.stack([xs, np.full(xs.size, -2.0)], 1)]
+    )
     stored = observe(types, xy, (0.0, 0.0, 0.0))
     module = GridModule()
     module.load(PlaceCell(0, stored.types, stored.xy))
@@ -55,7 +57,9 @@ def test_tracking_window_ignores_far_cells():
 def test_torus_geometry_and_border_cells():
     module = GridModule(GridModuleParams(size=11, spacing=0.3))
     assert module.cells.shape == (121, 2)
-    assert module.offsets.min() == pytest.approx(-1.5) and module.offsets.max() == pytest.approx(1.5)
+    assert module.offsets.min() == pytest.approx(-1.5) and module.offsets.max() == pytest.approx(
+        1.5
+    )
     assert module.cell_of(np.array([0.31, -0.29])) == (1, -1)
     # wrapping: offset 6 is the cell -5 of the torus
     assert tuple(module.wrap(np.array([6, -6]))) == (-5, 5)

@@ -60,7 +60,9 @@ def test_grid_numpy_empty_and_disjoint_types():
     off = _lattice(1)
     assert np.all(kernels.grid_activity_numpy(ot[:0], ox[:0], pt, px, h, off, 0.4) == 0)
     # no type in common: nothing matches
-    out = kernels.grid_activity_numpy(np.zeros(5, int), ox[:5], np.ones(5, int), px[:5], h, off, 0.4)
+    out = kernels.grid_activity_numpy(
+        np.zeros(5, int), ox[:5], np.ones(5, int), px[:5], h, off, 0.4
+    )
     assert np.all(out == 0)
 
 
@@ -84,3 +86,13 @@ def test_grid_single_pair_analytic():
     )  # fmt: skip
     d = np.hypot(*(np.array([1.0, 0.0]) + offsets - [1.1, 0.2]).T)
     np.testing.assert_allclose(out[0], np.maximum(0, 1 - d / 0.4))
+
+
+def test_fast_scorer_through_the_factory_has_the_reference_argmax():
+    ot, ox, pt, px = _contexts(7, n=40, m=80)
+    headings = np.deg2rad(np.arange(-20, 21, 1.0))
+    offsets = _lattice(5)
+    ref = kernels.make_grid_scorer("reference", pt, px, 0.4)(ot, ox, headings, offsets)
+    fast = kernels.make_grid_scorer("fast", pt, px, 0.4)(ot, ox, headings, offsets)
+    assert np.argmax(fast) == np.argmax(ref)
+    assert fast.max() == pytest.approx(ref.max(), abs=1e-9)

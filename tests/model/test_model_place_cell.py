@@ -3,8 +3,8 @@
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
 from model_synth import observe, scattered_cues
+
 from predinav.context import Context
 from predinav.model.head_direction import HeadDirectionCells
 from predinav.model.params import PlaceCellParams
@@ -17,7 +17,9 @@ def _wall_context() -> Context:
     # a green wall ahead with a red marker and two corners: a small block-world-like view
     xs = np.arange(-3, 4, dtype=float)
     types = [0] * xs.size + [1, 4, 5]
-    xy = np.concatenate([np.stack([np.full(xs.size, 3.0), xs], 1), [[3.0, 0.5], [3, 3.5], [3, -3.5]]])
+    xy = np.concatenate(
+        [np.stack([np.full(xs.size, 3.0), xs], 1), [[3.0, 0.5], [3, 3.5], [3, -3.5]]]
+    )
     return Context(np.array(types), xy)
 
 

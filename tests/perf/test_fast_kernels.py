@@ -223,3 +223,22 @@ def test_factory_and_errors():
         FastGridScorer(t, xy[:1], ALPHA_P)
     with pytest.raises(KernelError, match="max_entries"):
         FieldCache(0)
+
+
+@pytest.mark.parametrize("source", ["structured", "loop"])
+def test_branch_and_bound_keeps_the_argmax_and_bounds_every_entry(source):
+    if source == "loop":
+        stored, observed = _loop_pair()
+        pt, pxy, ot, oxy = stored.types, stored.xy, observed.types, observed.xy
+    else:
+        pt, pxy, ot, oxy = _structured_pair(np.random.default_rng(40))
+    headings = np.deg2rad(np.arange(0.0, 360.0, 2.0))
+    offsets = _module()
+    ref = kernels.grid_activity_reference(ot, oxy, pt, pxy, headings, offsets, ALPHA_P)
+    scorer = FastGridScorer(pt, pxy, ALPHA_P, cache=FieldCache(2), prune=True)
+    got = scorer(ot, oxy, headings, offsets)
+    assert 0 < scorer.last_evaluated_blocks < math.ceil(headings.size / scorer.block)
+    best = np.unravel_index(np.argmax(got), got.shape)
+    assert ref[best] >= ref.max() - 1e-9
+    assert got[best] == pytest.approx(ref.max(), abs=1e-9)
+    assert np.all(np.abs(got - ref) <= scorer.last_bound + 1e-4)

@@ -432,3 +432,16 @@ def test_averaged_contexts_continue_exactly(tmp_path):
     pc.add_cues(pc.types[:2], obs)
     loaded[0].add_cues(loaded[0].types[:2], obs)
     np.testing.assert_array_equal(pc.xy, loaded[0].xy)
+
+
+def test_a_map_with_a_dangling_edge_is_reported_not_crashed(tmp_path):
+    path = tmp_path / "dangling.map"
+    _saved(path, 3)
+    con = sqlite3.connect(path)
+    con.execute("INSERT INTO edges (a, b, dx, dy) VALUES (1, 99, 0.0, 0.0)")  # no cell 99
+    con.commit()
+    con.close()
+    before = _digest(path)
+    with pytest.raises(MapFileError, match="corrupt map file .1 row.s. of edges"):
+        MapStore.open(path)
+    assert _digest(path) == before

@@ -96,7 +96,9 @@ def test_shortcut_takes_the_opening(u_shape) -> None:
     f = run.figures
     assert run.task.outcome is Outcome.REACHED
     assert f["path_length_bu"] <= 0.7 * f["graph_route_length_bu"]
-    assert f["final_error_bu"] <= 1.0
+    # the short way crosses new ground by visual odometry (about 10 BU, no recognition needed on
+    # the way): the agent stops where the model believes the goal is, within its drift
+    assert f["final_error_bu"] <= 1.5
     # the way went through the opening (3 <= y <= 7 at the wall between the arms, 4 <= x <= 7)
     gt = run.task.ground_truth
     inside = (gt[:, 0] > 4.5) & (gt[:, 0] < 6.5)
@@ -118,3 +120,29 @@ def test_goal_follows_the_shortest_sequence(u_shape) -> None:
     assert run.task.outcome is Outcome.REACHED
     assert run.extra["path"] == built.sequence
     assert run.figures["final_error_bu"] <= 0.6
+
+
+class _Spinner:
+    """A controller that only turns in place: the estimate never moves."""
+
+    name = "spin"
+    outcome = None
+    target = None
+
+    def command(self, nav, estimate):
+        return ("turn", 0.05)
+
+
+def test_run_ends_stuck_or_on_budget() -> None:
+    from predinav.experiments.common import resolve_scenario, vision_params
+    from predinav.model.navigator import Navigator
+    from predinav.sim import Simulation
+    from predinav.tasks import TaskParams, run_task
+
+    scenario = resolve_scenario(CORRIDOR)
+    params = TaskParams(stuck_window=60, max_steps=200)
+    run = run_task(Simulation(scenario, vision_params(), 1), Navigator(), _Spinner(), params)
+    assert run.outcome is Outcome.STUCK and run.steps == 61
+    short = TaskParams(stuck_window=60, max_steps=30)
+    run = run_task(Simulation(scenario, vision_params(), 1), Navigator(), _Spinner(), short)
+    assert run.outcome is Outcome.BUDGET and run.steps == 31

@@ -170,8 +170,9 @@ def write_tum_files(result, out) -> list:
     return paths
 
 
-def print_drift_table(result, file=sys.stdout) -> None:
-    """A short table of the runs and the summary."""
+def print_drift_table(result, file=None) -> None:
+    """A short table of the runs and the summary (on stdout by default)."""
+    file = file if file is not None else sys.stdout
 
     def f(v, fmt=".3f"):
         return "-" if v is None else format(v, fmt)
@@ -214,7 +215,9 @@ def run_drift_command(args: argparse.Namespace) -> int:
     )
 
     def progress(seed: int, step: int) -> None:
-        if step % 250 == 0:
+        if args.jobs > 1:
+            print(f"drift: seed {seed} done ({step} steps)", file=sys.stderr, flush=True)
+        elif step % 250 == 0:
             print(f"drift: seed {seed}, step {step}", file=sys.stderr, flush=True)
 
     if args.jobs > 1:
@@ -255,7 +258,8 @@ def run_spacing_command(args: argparse.Namespace) -> int:
     )
 
     def progress(spacing: float) -> None:
-        print(f"spacing: {spacing:g} BU ...", file=sys.stderr, flush=True)
+        state = "done" if args.jobs > 1 else "..."
+        print(f"spacing: {spacing:g} BU {state}", file=sys.stderr, flush=True)
 
     result = run_spacing(config, jobs=args.jobs, progress=progress)
     out = Path(args.out)

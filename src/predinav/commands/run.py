@@ -39,9 +39,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--goal-cell",
         type=int,
-        default=-1,
+        default=None,
         metavar="K",
-        help="index in the route's sequence of the goal (goal task; default -1: last)",
+        help="index in the route's sequence of the goal of the goal task (default: a third of "
+        "the way along the route, reached forward; place cells are recognised only in the "
+        "direction they were recorded, so a goal behind the agent's back is hard to track)",
     )
     p.add_argument(
         "--no-context-update",
@@ -113,9 +115,13 @@ def run_command(args: argparse.Namespace) -> int:
             run = shortcut_run(config, args.seed)
             fig, _ = plots.plot_shortcut(run, world)
         else:
-            from predinav.experiments.repeat import goal_run
+            from predinav.experiments.repeat import build_graph, goal_run, open_sequence
 
-            run = goal_run(config, args.seed, args.goal_cell)
+            built = build_graph(config, args.seed)
+            goal = args.goal_cell
+            if goal is None:
+                goal = max(start + 1, len(open_sequence(built.sequence)) // 3)
+            run = goal_run(config, args.seed, goal, built)
             fig, _ = plots.plot_task_map(world, run.exploration,
                                          [(run.task, plots.REPEAT_COLOUR, "goal")],
                                          f"go to place cell, seed {args.seed}")  # fmt: skip

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -177,7 +177,8 @@ def run_drift(
 ) -> DriftResult:
     """Every run of the experiment; ``jobs`` > 1 runs the seeds in parallel processes.
 
-    ``progress(seed, step)`` is called during runs in this process (not from workers).
+    ``progress(seed, step)`` is called during runs in this process, and once per finished run
+    (with its number of steps) when the runs are in worker processes.
     """
     config = config or DriftConfig()
     seeds = config.seeds
@@ -185,7 +186,14 @@ def run_drift(
         runs = [run_one(config, s, None if progress is None else _bind(progress, s)) for s in seeds]
     else:
         with ProcessPoolExecutor(max_workers=min(jobs, len(seeds))) as pool:
-            runs = list(pool.map(run_one, [config] * len(seeds), seeds))
+            futures = {pool.submit(run_one, config, s): s for s in seeds}
+            done: dict[int, DriftRun] = {}
+            for fut in as_completed(futures):
+                run = fut.result()
+                done[futures[fut]] = run
+                if progress is not None:
+                    progress(run.seed, run.steps)  # a worker's run has finished
+            runs = [done[s] for s in seeds]
     return DriftResult(config, runs)
 
 

@@ -15,6 +15,7 @@ from predinav.experiments.repeat import (
     TaskExperimentResult,
     TaskRunResult,
     build_graph,
+    open_sequence,
     run_seeds,
 )
 from predinav.tasks import HomingController, run_task, set_context_update, set_recognition
@@ -31,12 +32,8 @@ def homing_config(**kw) -> TaskConfig:
 
 
 def homing_sequence(sequence: list[int]) -> list[int]:
-    """The route's sequence without its closing repeat (a loop route ends where it started: the
-    last place cell of the sequence is then the one before the recognised first one)."""
-    seq = list(sequence)
-    while len(seq) > 1 and seq[-1] in seq[:-1]:
-        seq.pop()
-    return seq
+    """The sequence homing goes back along: the route's, without its closing repeat."""
+    return open_sequence(sequence)
 
 
 def homing_run(config: TaskConfig, seed: int, built: Built | None = None) -> TaskRunResult:

@@ -63,9 +63,7 @@ class KillianConfig:
     scans: int | None = None
     """Use the first N scans only (None: the whole log, 3,873 scans)."""
     params: NavigatorParams = field(default_factory=building_params)
-    scan: ScanContextParams = field(
-        default_factory=lambda: ScanContextParams(detector="segments")
-    )
+    scan: ScanContextParams = field(default_factory=lambda: ScanContextParams(detector="segments"))
     """How scans become contexts. The "segments" detector, not the simulator's: on these scans
     the perception path's HIT cues (every 5th beam of a run) move with the sensor, and matching
     a scan against the previous one then finds no motion (median error 0.43 m for 0.5 m steps,
@@ -142,8 +140,9 @@ class KillianResult:
             "odometry": odo,
             "model_online": online,
             "cpu_seconds": self.cpu_seconds,
-            "realtime_factor_cpu": (self.log.duration / self.cpu_seconds
-                                    if self.cpu_seconds > 0 else None),
+            "realtime_factor_cpu": (
+                self.log.duration / self.cpu_seconds if self.cpu_seconds > 0 else None
+            ),
             "no_estimate_scans": self.no_estimate,
             "estimated_scans": len(self.estimate),
             "log": {
@@ -166,8 +165,12 @@ def _errors(ref: Trajectory, est: Trajectory, delta: float) -> dict:
         r, e = associate(ref, est, max_dt=1e-3)
         return trajectory_errors(r, e, delta)
     except TrajectoryError as exc:
-        return {"rpe_trans_pct": None, "rpe_rot_deg_per_m": None, "ate_rmse_m": None,
-                "error": str(exc)}
+        return {
+            "rpe_trans_pct": None,
+            "rpe_rot_deg_per_m": None,
+            "ate_rmse_m": None,
+            "error": str(exc),
+        }
 
 
 @dataclass(frozen=True, eq=False)
@@ -205,9 +208,13 @@ class Tracking:
         return out
 
 
-def track_scans(scans: Iterable[RangeScan], params: NavigatorParams | None = None,
-                scan_params: ScanContextParams | None = None,
-                progress: ProgressFn | None = None, total: int = 0) -> Tracking:
+def track_scans(
+    scans: Iterable[RangeScan],
+    params: NavigatorParams | None = None,
+    scan_params: ScanContextParams | None = None,
+    progress: ProgressFn | None = None,
+    total: int = 0,
+) -> Tracking:
     """Feed each scan's context to a fresh Navigator (nothing else: no odometry, no poses).
 
     ``seconds`` counts only the model's work: scans to contexts and Navigator steps.
@@ -267,13 +274,25 @@ def track_scans(scans: Iterable[RangeScan], params: NavigatorParams | None = Non
             final[k, :2] = positions[int(cell_a[k])] + local_a[k, :2]
             final[k, 2] = local_a[k, 2]
     edges = [(a, b) for a, b, _ in nav.graph.edges()]
-    return Tracking(local_a, cell_a, final, np.array(online, dtype=np.float64).reshape(-1, 3),
-                    recognised, no_estimate, model_time, cpu_time,
-                    {c: np.asarray(p, float) for c, p in positions.items()}, edges)
+    return Tracking(
+        local_a,
+        cell_a,
+        final,
+        np.array(online, dtype=np.float64).reshape(-1, 3),
+        recognised,
+        no_estimate,
+        model_time,
+        cpu_time,
+        {c: np.asarray(p, float) for c, p in positions.items()},
+        edges,
+    )
 
 
-def run(config: KillianConfig | None = None, log: KillianLog | None = None,
-        progress: ProgressFn | None = None) -> KillianResult:
+def run(
+    config: KillianConfig | None = None,
+    log: KillianLog | None = None,
+    progress: ProgressFn | None = None,
+) -> KillianResult:
     """Run the model on the log's scans (``log`` is loaded from rtb-data unless given)."""
     from predinav.evaluation.global_estimate import anchor
 
@@ -283,26 +302,41 @@ def run(config: KillianConfig | None = None, log: KillianLog | None = None,
     elif config.scans is not None and config.scans != len(log):
         raise DatasetError(f"config.scans = {config.scans} but the log given has {len(log)} scans")
     n = len(log)
-    tracking = track_scans((log.scan(k) for k in range(n)), config.params, config.scan,
-                           progress, n)
+    tracking = track_scans((log.scan(k) for k in range(n)), config.params, config.scan, progress, n)
     start = log.reference.poses[0]
 
     def traj(poses: np.ndarray) -> Trajectory:
         ok = np.isfinite(poses).all(axis=1)
         return Trajectory(log.timestamps[ok], poses[ok])
 
-    closures, truth = _closures(log, tracking.recognised, tracking.cell, tracking.local,
-                                config.closure_distance)
+    closures, truth = _closures(
+        log, tracking.recognised, tracking.cell, tracking.local, config.closure_distance
+    )
     recall = _recall(log, closures[truth], config.closure_distance)
     place_cells = {c: anchor(start, p, 0.0)[:2] for c, p in tracking.place_cells.items()}
-    return KillianResult(config, log, traj(tracking.world(start)),
-                         traj(tracking.world(start, online=True)), place_cells, tracking.edges,
-                         closures, truth, recall, tracking.no_estimate, tracking.seconds,
-                         tracking.cpu_seconds)
+    return KillianResult(
+        config,
+        log,
+        traj(tracking.world(start)),
+        traj(tracking.world(start, online=True)),
+        place_cells,
+        tracking.edges,
+        closures,
+        truth,
+        recall,
+        tracking.no_estimate,
+        tracking.seconds,
+        tracking.cpu_seconds,
+    )
 
 
-def _closures(log: KillianLog, recognised: list[tuple[int, int]], cell: np.ndarray,
-              local: np.ndarray, distance: float) -> tuple[np.ndarray, np.ndarray]:
+def _closures(
+    log: KillianLog,
+    recognised: list[tuple[int, int]],
+    cell: np.ndarray,
+    local: np.ndarray,
+    distance: float,
+) -> tuple[np.ndarray, np.ndarray]:
     """Scan pairs (F, 2) of the model's loop closures and whether each is true (F,)."""
     pairs = []
     valid = []
@@ -348,14 +382,24 @@ def write_outputs(result: KillianResult, out: str | PathLike[str]) -> dict[str, 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     files = {
-        "est": write_tum(out / "est.tum", result.estimate,
-                         header="predinav model on MIT Killian Court, scans only (final graph)"),
-        "est_online": write_tum(out / "est-online.tum", result.estimate_online,
-                                header="predinav model, online creation chain"),
-        "ref": write_tum(out / "ref.tum", result.log.reference,
-                         header="least-squares optimum of the log's own pose graph"),
-        "odometry": write_tum(out / "odometry.tum", result.log.odometry,
-                              header="the log's sequential edges chained"),
+        "est": write_tum(
+            out / "est.tum",
+            result.estimate,
+            header="predinav model on MIT Killian Court, scans only (final graph)",
+        ),
+        "est_online": write_tum(
+            out / "est-online.tum",
+            result.estimate_online,
+            header="predinav model, online creation chain",
+        ),
+        "ref": write_tum(
+            out / "ref.tum",
+            result.log.reference,
+            header="least-squares optimum of the log's own pose graph",
+        ),
+        "odometry": write_tum(
+            out / "odometry.tum", result.log.odometry, header="the log's sequential edges chained"
+        ),
     }
     summary = result.summary()
     files["json"] = out / "killian.json"
@@ -382,6 +426,11 @@ def _json_default(obj: object) -> object:
 
 
 __all__ = [
-    "KillianConfig", "KillianResult", "Tracking", "building_params", "run", "track_scans",
+    "KillianConfig",
+    "KillianResult",
+    "Tracking",
+    "building_params",
+    "run",
+    "track_scans",
     "write_outputs",
 ]

@@ -286,6 +286,15 @@ def copy_navigator(nav):
     return copy.deepcopy(nav)
 
 
+def open_sequence(sequence: list[int]) -> list[int]:
+    """The route's sequence without its closing repeat (a loop route ends where it started: the
+    last place cell of the sequence is then the one before the recognised first one)."""
+    seq = list(sequence)
+    while len(seq) > 1 and seq[-1] in seq[:-1]:
+        seq.pop()
+    return seq
+
+
 def goal_run(
     config: TaskConfig, seed: int, goal_index: int = -1, built: Built | None = None
 ) -> TaskRunResult:
@@ -295,7 +304,7 @@ def goal_run(
 
     built = build_graph(config, seed) if built is None else built.copy()
     nav = built.nav
-    seq = built.sequence
+    seq = open_sequence(built.sequence)
     start, goal = seq[config.start_cell], seq[goal_index]
     sim = task_simulation(config, built, seed, start)
     built.place_at(nav, start)

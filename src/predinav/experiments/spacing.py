@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -110,6 +110,9 @@ class SpacingPoint:
             "noise_sensitivity_bu": self.probe.noise_sensitivity_bu,
             "probe_error_bu": self.probe.error_bu,
             "barycenter_noise_sensitivity_bu": self.probe.barycenter_noise_sensitivity_bu,
+            "barycenter_noise_sensitivity_cells": (
+                self.probe.barycenter_noise_sensitivity_bu / self.spacing
+            ),
             "barycenter_probe_error_bu": self.probe.barycenter_error_bu,
             "probes": self.probe.n_probes,
         }
@@ -245,7 +248,7 @@ def run_spacing(
     progress: Callable[[float], None] | None = None,
 ) -> SpacingResult:
     """Every spacing; ``jobs`` > 1 runs spacings in parallel processes. ``progress(spacing)`` is
-    called before each spacing that runs in this process."""
+    called before each spacing that runs in this process, or when a worker has finished one."""
     config = config or SpacingConfig()
     spacings = list(dict.fromkeys([*config.spacings, *config.figure_spacings]))
     if jobs <= 1:
@@ -256,7 +259,13 @@ def run_spacing(
             out.append(_spacing_point(config, s))
     else:
         with ProcessPoolExecutor(max_workers=jobs) as pool:
-            out = list(pool.map(_spacing_point, [config] * len(spacings), spacings))
+            futures = {pool.submit(_spacing_point, config, s): s for s in spacings}
+            results = {}
+            for fut in as_completed(futures):
+                results[futures[fut]] = fut.result()
+                if progress is not None:
+                    progress(futures[fut])  # finished in a worker
+            out = [results[s] for s in spacings]
     by_spacing = dict(zip(spacings, out, strict=True))
     points = [by_spacing[s][0] for s in config.spacings]
     activities = {s: by_spacing[s][1] for s in config.figure_spacings}

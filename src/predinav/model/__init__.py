@@ -2,3 +2,36 @@
 
 It never imports the simulator: contexts are its only input.
 """
+
+from predinav.model.graph import GraphError, NavigationGraph, Reach
+from predinav.model.grid_module import GridModule, ModuleMatch
+from predinav.model.head_direction import HeadDirectionCells
+from predinav.model.navigator import Estimate, Event, Navigator
+from predinav.model.params import (
+    GraphParams,
+    GridModuleParams,
+    HeadDirectionParams,
+    NavigatorParams,
+    ParameterError,
+    PlaceCellParams,
+)
+from predinav.model.place_cell import PlaceCell
+
+__all__ = [
+    "Estimate",
+    "Event",
+    "GraphError",
+    "GraphParams",
+    "GridModule",
+    "GridModuleParams",
+    "HeadDirectionCells",
+    "HeadDirectionParams",
+    "ModuleMatch",
+    "NavigationGraph",
+    "Navigator",
+    "NavigatorParams",
+    "ParameterError",
+    "PlaceCell",
+    "PlaceCellParams",
+    "Reach",
+]

@@ -320,6 +320,19 @@ class _SortedCues:
             cache[cell] = _Buckets(self, cell)
         return cache[cell]
 
+    def prepare(self, obs_types, obs_xy) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(type indices, x, y) of an observation, memoised while the same read-only arrays (a
+        Context's) come back: a module scores one observation several times per step."""
+        last = self.__dict__.get("_last_obs")
+        if last is not None and last[0] is obs_types and last[1] is obs_xy:
+            return last[2]
+        prepared = (self.index_of(obs_types), *_split(obs_xy))
+        frozen = all(
+            isinstance(a, np.ndarray) and not a.flags.writeable for a in (obs_types, obs_xy)
+        )
+        self._last_obs = (obs_types, obs_xy, prepared) if frozen else None
+        return prepared
+
     def index_of(self, obs_types: np.ndarray) -> np.ndarray:
         """For each observed cue, the index of its type among the stored types, or -1."""
         t = np.asarray(obs_types, np.int64).reshape(-1)
@@ -348,8 +361,7 @@ def grid_activity_pairs(
 def _exact_pairs(cues, obs_types, obs_xy, headings, offsets, h_idx, g_idx, alpha_prime):
     headings = np.asarray(headings, np.float64).reshape(-1)
     offsets = np.asarray(offsets, np.float64).reshape(-1, 2)
-    ox, oy = _split(obs_xy)
-    ot = cues.index_of(obs_types)
+    ot, ox, oy = cues.prepare(obs_types, obs_xy)
     h_idx = np.asarray(h_idx, np.int64).reshape(-1)
     g_idx = np.asarray(g_idx, np.int64).reshape(-1)
     if cues.present.shape[0] == 0:
@@ -958,9 +970,9 @@ class FastGridScorer:
         if n_g >= 4 and spread <= self.group_spread:
             # offsets close together (a refinement): gather each cue's neighbours once
             b = cues.buckets(self.alpha_prime)
-            ox, oy = _split(obs_xy)
+            ot, ox, oy = cues.prepare(obs_types, obs_xy)
             return _grid_full_grouped(
-                cues.index_of(obs_types), ox, oy, np.cos(headings), np.sin(headings),
+                ot, ox, oy, np.cos(headings), np.sin(headings),
                 np.ascontiguousarray(offsets[:, 0] - centre[0]),
                 np.ascontiguousarray(offsets[:, 1] - centre[1]), float(centre[0]),
                 float(centre[1]), self.alpha_prime + spread + 1e-9, self.alpha_prime, b.bx0,
@@ -1081,7 +1093,7 @@ class FastGridScorer:
         headings = np.asarray(headings, np.float64).reshape(-1)
         offsets = np.asarray(offsets, np.float64).reshape(-1, 2)
         n_h, n_g = headings.shape[0], offsets.shape[0]
-        ot = self._cues.index_of(obs_types)
+        ot = self._cues.prepare(obs_types, obs_xy)[0]
         if n_h == 0 or n_g == 0 or not np.any(ot >= 0):
             self.last_bound = np.zeros((n_h, n_g))
             return np.zeros((n_h, n_g))

@@ -164,6 +164,19 @@ class Navigator:
         c, s = np.cos(-self._heading), np.sin(-self._heading)
         return np.array([c * rel[0] - s * rel[1], s * rel[0] + c * rel[1]])
 
+    def set_pose(self, place_cell: int, position: np.ndarray, heading: float) -> None:
+        """Make ``place_cell`` active with the agent at ``position`` (its frame) and ``heading``:
+        for starting from a known place of a loaded map. The motion prediction is reset."""
+        self.graph[place_cell]  # noqa: B018 - validates the id
+        pos = np.asarray(position, float).reshape(2)
+        if not (np.all(np.isfinite(pos)) and np.isfinite(heading)):
+            raise ContextError(f"set_pose needs a finite pose, got {pos.tolist()}, {heading!r}")
+        self._activate(place_cell)
+        self._pos = pos.copy()
+        self._heading = float(wrap_angle(heading))
+        self._vel = np.zeros(2)
+        self._omega = 0.0
+
     # the step ---------------------------------------------------------------------------------
     def step(self, context: Context | tuple[np.ndarray, np.ndarray]) -> Estimate:
         """Process one observed context and return the estimate (see the module docstring)."""
@@ -208,7 +221,9 @@ class Navigator:
         new_pos = pred_pos + a * r_pos
         new_head = pred_head + a * r_head
         vel = (new_pos - self._pos) if b >= 1.0 else self._vel + b * r_pos
-        omega = float(wrap_angle(new_head - self._heading)) if b >= 1.0 else self._omega + b * r_head
+        omega = (
+            float(wrap_angle(new_head - self._heading)) if b >= 1.0 else self._omega + b * r_head
+        )
         speed = float(np.hypot(*vel))
         if speed > spacing:  # a jump is not a movement to repeat
             vel *= spacing / speed
@@ -363,6 +378,10 @@ class Navigator:
                 continue
             overlap, quality = self._overlap_quality(ctx, self.graph[cid], m)
             if overlap < gp.min_overlap or quality < gp.confirm_min_quality:
+                continue
+            # a maximum on the edge of the heading window is no maximum: the true alignment may
+            # lie outside the window, and the best one inside is then an alias
+            if abs(m.coarse_heading - hs[0]) < 1e-9 or abs(m.coarse_heading - hs[-1]) < 1e-9:
                 continue
             ok = (
                 quality >= gp.confirm_ratio * current_quality

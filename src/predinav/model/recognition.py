@@ -12,13 +12,12 @@
    direction cells, so only the drift since the place was stored is unknown: ``heading`` and
    ``window_deg``), only that window is searched, by both stages.
 2. **Exact scores**: Eq. 1 (the best of Eq. 4 over the head directions), normalised as the place
-   cells are (``PlaceCellParams.normalisation``), on the candidates only. A rotation-invariant
-   upper bound skips a candidate that cannot beat the best so far: a pair of cues at radii rho and
-   sigma is never nearer than |rho - sigma| under any rotation, so Eq. 4 <= sum over same-type
-   pairs of f1(|rho - sigma|) (the negative terms dropped).
+   cells are (``PlaceCellParams.normalisation``), on the candidates only.
 
-The exhaustive search (:meth:`PlaceRecognizer.query_exhaustive`) scores every stored cell exactly
-(skipping, by the same bound, only cells that cannot win); recall@1 is measured against it.
+The exhaustive search (:meth:`PlaceRecognizer.query_exhaustive`) scores every stored cell exactly,
+skipping only cells that cannot win by a rotation-invariant upper bound: a pair of cues at radii
+rho and sigma is never nearer than |rho - sigma| under any rotation, so Eq. 4 <= the sum over
+same-type pairs of f1(|rho - sigma|) (negative terms dropped). Recall@1 is measured against it.
 """
 
 from __future__ import annotations
@@ -49,7 +48,7 @@ class RecognitionParams:
     normalisation: as ``PlaceCellParams.normalisation``: divide Eq. 4 by the larger of the two
       self-similarities ("max_self") or by their geometric mean ("geometric"); clipped to [-1, 1].
     n_headings: head direction cells searched by Eq. 1 (360, one per degree, Sec. 4.2).
-    n_candidates: how many places the candidate stage hands to the exact stage (32).
+    n_candidates: how many places the candidate stage hands to the exact stage (24).
     window_deg: half-width of the heading window searched around a given heading (20 degrees,
       as ``HeadDirectionParams.recognition_window_deg``).
     proxy_step_deg: heading step of the candidate stage (5 degrees: at 10 the exhaustive winner
@@ -57,6 +56,11 @@ class RecognitionParams:
     proxy_resolution: cell side of the candidate stage's fields, BU.
     proxy_extent: half-width of those fields, BU (cues farther from the place are not used by
       the candidate stage; the exact stage uses every cue).
+    proxy_sweep: sweep each observed cue over its proxy heading's interval (see _proxy_fields;
+      off: it cost recall on the bench's world).
+    proxy_axes: add the rotations by multiples of 90 degrees to the proxy headings (see
+      ``_proxy_headings``; off: no gain measured at a proxy resolution of 0.5 BU, whose nodes
+      blur such a sharp peak: at 0.1 BU the proxy there is within 0.01 of Eq. 1).
     proxy_cues: stored cues per place used by the candidate stage (the nearest ones; 400, all
       of a full context: with the 48 nearest, recall@1 at N = 10,000 fell from 0.85 to 0.6, for
       a query about twice as fast).
@@ -65,12 +69,14 @@ class RecognitionParams:
     alpha: float = 1.5
     normalisation: Literal["max_self", "geometric"] = "max_self"
     n_headings: int = 360
-    n_candidates: int = 32
+    n_candidates: int = 24
     window_deg: float = 20.0
     proxy_step_deg: float = 5.0
     proxy_resolution: float = 0.5
     proxy_extent: float = 30.0
     proxy_cues: int = 400
+    proxy_sweep: bool = False
+    proxy_axes: bool = False
 
     def __post_init__(self) -> None:
         for name in ("alpha", "window_deg", "proxy_step_deg", "proxy_resolution", "proxy_extent"):
@@ -227,31 +233,51 @@ def _best_of(ot, ox, oy, orho, oth, s_obs, cand, starts, ends, types, xs, ys, rh
 
 
 @nb.njit(cache=True)
-def _proxy_fields(ot, ox, oy, cos_k, sin_k, alpha, r, half, tmap, n_q, n_types):  # pragma: no cover
+def _proxy_fields(
+    ot, ox, oy, cos_k, sin_k, half_sweep, alpha, r, half, tmap, n_q, n_types
+):  # pragma: no cover
     # G[node, t, k]: Eq. 4's field at a node (step r over [-half, half]^2) for a stored cue of
-    # type t, the observed cues rotated by proxy heading k: sum of id(t_i, t) f1(|R_k p_i - node|),
-    # i.e. 2 S_t - S_all where S_t sums the cues of type t (S_t = 0 for unobserved types)
+    # type t, the observed cues rotated by proxy heading k, each swept over +-half_sweep rad
+    # (f1 of the distance to the chord of its arc, less the arc's bulge): the best of each
+    # term over the proxy heading's interval, so that a sharp peak of Eq. 1 between two proxy
+    # headings is not missed. G = 2 S_t - S_all (S_t = 0 for unobserved types)
     n = int(2.0 * half / r) + 1
     n_k = cos_k.shape[0]
     f = np.zeros((n * n, n_q + 1, n_k), np.float32)
-    span = int(alpha / r) + 1
     inv_a = 1.0 / alpha
+    cd = math.cos(half_sweep)
+    sd = math.sin(half_sweep)
     for k in range(n_k):
         c = cos_k[k]
         s = sin_k[k]
         for i in range(ot.shape[0]):
-            qx = c * ox[i] - s * oy[i]
-            qy = s * ox[i] + c * oy[i]
-            cx0 = int(math.floor((qx + half) / r))
-            cy0 = int(math.floor((qy + half) / r))
+            px = c * ox[i] - s * oy[i]
+            py = s * ox[i] + c * oy[i]
+            # the arc's end points and its bulge over the chord
+            ax = cd * px + sd * py
+            ay = -sd * px + cd * py
+            bx = cd * px - sd * py
+            by = sd * px + cd * py
+            bulge = math.hypot(px, py) * (1.0 - cd)
+            ux = bx - ax
+            uy = by - ay
+            uu = ux * ux + uy * uy
+            reach = alpha + bulge
+            x_lo = max(0, int(math.floor((min(ax, bx) - reach + half) / r)))
+            x_hi = min(n - 1, int(math.ceil((max(ax, bx) + reach + half) / r)))
+            y_lo = max(0, int(math.floor((min(ay, by) - reach + half) / r)))
+            y_hi = min(n - 1, int(math.ceil((max(ay, by) + reach + half) / r)))
             q = tmap[ot[i]]
-            for cy in range(max(0, cy0 - span), min(n, cy0 + span + 2)):
+            for cy in range(y_lo, y_hi + 1):
                 yc = -half + cy * r
-                for cx in range(max(0, cx0 - span), min(n, cx0 + span + 2)):
+                for cx in range(x_lo, x_hi + 1):
                     xc = -half + cx * r
-                    d = math.sqrt((xc - qx) ** 2 + (yc - qy) ** 2)
+                    tpar = 0.0
+                    if uu > 0.0:
+                        tpar = min(1.0, max(0.0, ((xc - ax) * ux + (yc - ay) * uy) / uu))
+                    d = math.hypot(xc - ax - tpar * ux, yc - ay - tpar * uy) - bulge
                     if d < alpha:
-                        v = 1.0 - d * inv_a
+                        v = 1.0 - max(d, 0.0) * inv_a
                         node = cy * n + cx
                         f[node, q, k] += v
                         f[node, n_q, k] += v
@@ -508,12 +534,26 @@ class PlaceRecognizer:
         return cached
 
     def _proxy_headings(self, k_lo: int, k_count: int) -> np.ndarray:
+        """The candidate stage's head directions: every ``proxy_step_deg`` across the window,
+        plus (``proxy_axes``) the rotations by multiples of 90 degrees inside it. They align a
+        block world's axis-parallel walls, and Eq. 1 can peak there within a degree or two (a
+        view facing along an axis matches the lattice of many places): a 5-degree grid would
+        step over it."""
         step = 2.0 * math.pi / self.params.n_headings
         span = k_count * step
         n = max(1, int(math.ceil(math.degrees(span) / self.params.proxy_step_deg)))
         if k_count >= self.params.n_headings:
-            return np.arange(n) * (2.0 * math.pi / n)
-        return (k_lo + 0.5 * (k_count - 1)) * step + (np.arange(n) - 0.5 * (n - 1)) * (span / n)
+            hs = np.arange(n) * (2.0 * math.pi / n)
+            return np.concatenate([hs, np.arange(4) * (0.5 * math.pi)])
+        centre = (k_lo + 0.5 * (k_count - 1)) * step
+        hs = centre + (np.arange(n) - 0.5 * (n - 1)) * (span / n)
+        lo = centre - 0.5 * (k_count - 1) * step
+        first = math.ceil(lo / (0.5 * math.pi) - 1e-12)
+        axes = np.arange(first, first + 5) * (0.5 * math.pi)
+        axes = axes[axes <= lo + (k_count - 1) * step + 1e-12]
+        if not self.params.proxy_axes:
+            return hs
+        return np.concatenate([hs, axes])
 
     def proxy_scores(
         self, context: Context, heading: float | None = None, window_deg: float | None = None
@@ -528,9 +568,12 @@ class PlaceRecognizer:
         present = np.unique(ot)
         tmap = np.full(N_CUE_TYPES, -1, np.int64)
         tmap[present] = np.arange(present.shape[0])
+        n_grid = max(1, int(math.ceil(math.degrees(k_count * 2 * math.pi / p.n_headings)
+                                      / p.proxy_step_deg)))  # fmt: skip
+        sweep = math.pi / (p.n_headings) * k_count / n_grid if p.proxy_sweep else 0.0
         g = _proxy_fields(
-            ot, ox, oy, np.cos(hs), np.sin(hs), p.alpha, p.proxy_resolution, p.proxy_extent,
-            tmap, present.shape[0], N_CUE_TYPES,
+            ot, ox, oy, np.cos(hs), np.sin(hs), abs(float(sweep)), p.alpha, p.proxy_resolution,
+            p.proxy_extent, tmap, present.shape[0], N_CUE_TYPES,
         )  # fmt: skip
         acc = np.zeros((len(self._ids), hs.shape[0]), np.float32)
         cells, types, owner, n_sorted = self._sorted_proxy()
@@ -582,7 +625,8 @@ class PlaceRecognizer:
         n = min(max(self.params.n_candidates, k), len(self))
         part = np.argpartition(-proxy, n - 1)[:n]
         rows = part[np.argsort(-proxy[part], kind="stable")]
-        scores, head, evaluated = self._score_rows(prepared, rows, k == 1, k_lo, k_count)
+        # (the rotation-invariant bound rarely skips a candidate: not worth its cost here)
+        scores, head, evaluated = self._score_rows(prepared, rows, False, k_lo, k_count)
         self.last_evaluated = int(evaluated)
         return self._ranked(rows, scores, head, k)
 

@@ -215,9 +215,22 @@ def _check_contents(con: sqlite3.Connection, path: Path, header: _Header) -> dic
     absent = [k for k in _REQUIRED_META if k not in meta]
     if absent:
         raise MapFileError(f"{path}: corrupt map file (meta lacks {absent})")
+    for key in ("params", "state"):
+        if key in meta:
+            try:
+                json.loads(meta[key])
+            except json.JSONDecodeError:
+                raise MapFileError(f"{path}: corrupt map file (meta {key} is not JSON)") from None
     if meta["schema"] != str(uv):
         raise MapFileError(
             f"{path}: corrupt map file (meta schema {meta['schema']} but user_version {uv})"
+        )
+    dangling = con.execute("PRAGMA foreign_key_check").fetchall()
+    if dangling:
+        table, rowid = dangling[0][0], dangling[0][1]
+        raise MapFileError(
+            f"{path}: corrupt map file ({len(dangling)} row(s) of {table} name a missing place "
+            f"cell or module, e.g. row {rowid})"
         )
     # every row must decode: a map that opens must also load
     for cid, n, tb, xb, cb in con.execute("SELECT id, n_cues, types, xy, counts FROM place_cells"):
@@ -452,7 +465,15 @@ class MapStore:
         """The stored navigation graph, rebuilt through NavigationGraph's public methods."""
         from predinav.model.graph import NavigationGraph
 
-        graph = NavigationGraph(self.params.place_cell)
+        params = self.params
+        try:
+            return self._rebuild(NavigationGraph(params.place_cell))
+        except MapFileError:
+            raise
+        except (PredinavError, ValueError, KeyError) as exc:
+            raise MapFileError(f"{self.path}: corrupt map file ({exc})") from None
+
+    def _rebuild(self, graph: NavigationGraph) -> NavigationGraph:
         for cell in self.cells():
             pc = graph.add_place_cell(cell.types, cell.xy, cell.grid_cells)
             if pc.id != cell.id:
@@ -487,17 +508,7 @@ class MapStore:
         graph = self.load_graph()
         _install_graph(nav, graph)
         if resume == "origin" and len(graph):
-            restore_navigator_state(
-                nav,
-                {
-                    "active": graph.ids[0],
-                    "position": [0.0, 0.0],
-                    "heading": 0.0,
-                    "velocity": [0.0, 0.0],
-                    "omega": 0.0,
-                    "step": -1,
-                },
-            )
+            nav.set_pose(graph.ids[0], np.zeros(2), 0.0)
         elif resume == "last":
             state = self.state()
             if state is not None and state.get("active") is not None:
@@ -573,9 +584,10 @@ def navigator_state(nav: Navigator) -> dict[str, Any]:
 def restore_navigator_state(nav: Navigator, state: dict[str, Any]) -> None:
     """Put ``nav`` at a stored pose state (see ``navigator_state``).
 
-    Uses ``Navigator.resume(...)`` when the model has it; until then it sets the navigator's
-    private pose attributes and loads the place cell into every module (the model has no public
-    hook for this yet: see the store's report).
+    The pose goes through the model's public ``Navigator.set_pose``; the last movement that the
+    prediction repeats and the step counter have no public setter yet, so they are set on the
+    navigator's private attributes (needed only to continue an interrupted run exactly,
+    ``resume="last"``; see the store's report for the hook asked of the model).
     """
     active = state.get("active")
     if active is None:
@@ -587,26 +599,22 @@ def restore_navigator_state(nav: Navigator, state: dict[str, Any]) -> None:
     heading = float(state.get("heading", 0.0))
     omega = float(state.get("omega", 0.0))
     step = int(state.get("step", -1))
-    if not (
-        np.all(np.isfinite(position))
-        and np.all(np.isfinite(velocity))
-        and math.isfinite(heading)
-        and math.isfinite(omega)
-    ):
+    finite = np.all(np.isfinite(position)) and np.all(np.isfinite(velocity))
+    if not (finite and math.isfinite(heading) and math.isfinite(omega)):
         raise MapFileError("stored navigator state is not finite")
-    resume = getattr(nav, "resume", None)
-    if callable(resume):
-        resume(active, position, heading, velocity=velocity, omega=omega, step=step)
-        return
-    nav._active = int(active)  # noqa: SLF001 - no public hook yet (see docstring)
-    pc = nav.graph[int(active)]
-    for module in nav.modules:
-        module.load(pc)
-    nav._pos = position.copy()
-    nav._heading = heading
-    nav._vel = velocity.copy()
-    nav._omega = omega
-    nav._t = step
+    set_pose = getattr(nav, "set_pose", None)
+    if callable(set_pose):
+        set_pose(int(active), position, heading)
+    else:  # a model without set_pose
+        nav._active = int(active)  # noqa: SLF001
+        for module in nav.modules:
+            module.load(nav.graph[int(active)])
+        nav._pos = position.copy()  # noqa: SLF001
+        nav._heading = heading  # noqa: SLF001
+    if hasattr(nav, "_vel"):
+        nav._vel = velocity.copy()  # noqa: SLF001 - no public setter yet
+        nav._omega = omega  # noqa: SLF001
+        nav._t = step  # noqa: SLF001
 
 
 def _install_graph(nav: Navigator, graph: NavigationGraph) -> None:

@@ -91,6 +91,12 @@ class TaskParams:
     """Shortcut: only view points within this distance enter the short memory."""
     tabu_steps: int = 40
     """Shortcut: a target found blocked on the way is not chosen again for this many steps."""
+    body_clearance: float = 0.3
+    """Local avoidance: the agent's radius (0.2 BU) plus a margin; see ``avoid``."""
+    lookahead: float = 0.5
+    """Local avoidance: how far ahead (BU) the way must be clear."""
+    avoid_step_deg: float = 10.0
+    """Local avoidance: the detour directions tried, every this many degrees."""
     max_steps: int = 8000
     """The step budget of a run."""
     stuck_window: int = 200
@@ -102,6 +108,7 @@ class TaskParams:
         for name in (
             "goal_radius", "waypoint_radius", "heading_tolerance_deg", "speed", "turn_rate_deg",
             "fov_deg", "clearance", "keep_clearance", "max_target_distance", "stuck_distance",
+            "body_clearance", "lookahead", "avoid_step_deg",
         ):  # fmt: skip
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
@@ -197,6 +204,36 @@ def steer(target: np.ndarray, params: TaskParams) -> Command:
     return ("forward", float(min(math.hypot(float(target[0]), float(target[1])), params.speed)))
 
 
+def avoid(target: np.ndarray, obstacles: np.ndarray | None, params: TaskParams) -> np.ndarray:
+    """Local obstacle avoidance (ours; the paper's agent moves in straight lines): when something
+    seen lies within ``body_clearance`` of the next ``lookahead`` BU toward the egocentric
+    ``target``, the direction turned by the smallest angle (``avoid_step_deg`` steps, up to 90
+    degrees either way) whose next ``lookahead`` BU are clear, as an egocentric point; otherwise
+    the target itself. Drift can put a place cell's estimate behind a corner: without this the
+    agent would press against the corner until it is stuck."""
+    tgt = np.asarray(target, float).reshape(2)
+    if obstacles is None or len(obstacles) == 0:
+        return tgt
+    dist = float(np.hypot(*tgt))
+    if dist < 1e-9:
+        return tgt
+    reach = min(dist, params.lookahead)
+    base = math.atan2(float(tgt[1]), float(tgt[0]))
+    probe = replace(
+        params, clearance=params.body_clearance, fov_deg=360.0, fov_margin_deg=0.0,
+        max_target_distance=1e9,
+    )  # fmt: skip
+    steps = np.arange(0.0, 90.0 + 1e-9, params.avoid_step_deg)
+    angles = np.radians(np.concatenate([[0.0], np.ravel(np.column_stack([steps[1:], -steps[1:]]))]))
+    dirs = base + angles
+    pts = reach * np.stack([np.cos(dirs), np.sin(dirs)], axis=1)
+    free = reachable(pts, obstacles, probe)
+    if free[0] or not np.any(free):
+        return tgt
+    k = int(np.argmax(free))
+    return pts[k] * (dist / reach)
+
+
 def set_context_update(nav: Navigator, enabled: bool) -> None:
     """Switch the place cells' context update (Sec. 4.4) on or off; Sec. 5.5 turns it off.
 
@@ -215,22 +252,10 @@ def set_recognition(nav: Navigator, enabled: bool) -> None:
 def place_agent(nav: Navigator, cell_id: int, position: np.ndarray, heading: float) -> None:
     """Tell the model where the experimenter has put the agent: in place cell ``cell_id``'s frame
     at ``position`` with ``heading`` (the model's own estimate recorded when it stood there).
-
-    Workaround: the Navigator has no public ``relocalise`` yet, so this sets its active place cell
-    and pose the way its ``_activate`` does (the request is in the tasks report). It is used only
-    to start a run where an earlier run's estimate was recorded, never during a run.
-    """
+    Used only to start a run, never during one (``Navigator.set_pose``)."""
     if cell_id not in nav.graph:
         raise TaskError(f"place_agent: the graph has no place cell {cell_id!r}")
-    relocalise = getattr(nav, "relocalise", None)
-    if callable(relocalise):
-        relocalise(cell_id, np.asarray(position, float), float(heading))
-        return
-    nav._activate(cell_id)  # noqa: SLF001 - documented workaround, see the docstring
-    nav._pos = np.asarray(position, float).reshape(2).copy()  # noqa: SLF001
-    nav._heading = float(heading)  # noqa: SLF001
-    nav._vel = np.zeros(2)  # noqa: SLF001
-    nav._omega = 0.0  # noqa: SLF001
+    nav.set_pose(cell_id, np.asarray(position, float), float(heading))
 
 
 @contextmanager

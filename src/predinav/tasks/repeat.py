@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from predinav.tasks.base import Command, Outcome, TaskError, TaskParams, steer
+from predinav.tasks.base import Command, Outcome, TaskError, TaskParams, avoid, steer
 
 if TYPE_CHECKING:
     from predinav.model.navigator import Estimate, Navigator
@@ -46,6 +46,11 @@ class RepeatController:
         self.params = params or TaskParams()
         self.index = start_index
         self.outcome: Outcome | None = None
+        self._view: np.ndarray | None = None
+
+    def see(self, points: np.ndarray) -> None:
+        """The current polar view as egocentric points (``view_points``), for ``avoid``."""
+        self._view = np.asarray(points, float).reshape(-1, 2)
 
     @property
     def target(self) -> int | None:
@@ -76,7 +81,8 @@ class RepeatController:
                     return None
                 self.index += 1
                 continue
-            return steer(ego, p)
+            obstacles = nav.context.xy if self._view is None else self._view
+            return steer(avoid(ego, obstacles, p), p)
 
 
 class HomingController(RepeatController):
@@ -124,11 +130,17 @@ class GoalController:
         self.params = params or TaskParams()
         self.outcome: Outcome | None = None
         self._repeat: RepeatController | None = None
+        self._view: np.ndarray | None = None
         self.path: list[int] | None = None
 
     @property
     def target(self) -> int | None:
         return None if self._repeat is None else self._repeat.target
+
+    def see(self, points: np.ndarray) -> None:
+        self._view = np.asarray(points, float).reshape(-1, 2)
+        if self._repeat is not None:
+            self._repeat.see(self._view)
 
     def allowed_switches(self, active: int) -> set[int] | None:
         return None if self._repeat is None else self._repeat.allowed_switches(active)
@@ -141,6 +153,8 @@ class GoalController:
             return False
         self.path = path
         self._repeat = RepeatController(path, self.params, start_index=0)
+        if self._view is not None:
+            self._repeat.see(self._view)
         return True
 
     def command(self, nav: Navigator, estimate: Estimate) -> Command | None:

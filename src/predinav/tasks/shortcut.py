@@ -2,7 +2,10 @@
 
 Every step, Eq. 3 gives the position of every place cell connected to the active one in the
 egocentric frame (``egocentric_positions``). A place cell is reachable when it is in the field of
-view and the current context shows no cue near the straight segment to it (``reachable``). Of
+view and nothing seen lies near the straight segment to it (``reachable``): no cue of the current
+context, no point of the polar view (Sec. 4.8: "no observable elements between the agent and
+p_Pi"), and no point of a short memory of the near view (the 180 degree field of view does not
+show the wall the agent walks along, which a turn toward a target would hit). Of
 the reachable place cells, the agent heads for the one closest to the goal, measured along the
 graph (the remaining route: the paper's agent first heads for "the most distant place cell that it
 can observe" along the sequence, Fig. 15). It keeps that target until it reaches it or sees a
@@ -26,6 +29,7 @@ from predinav.tasks.base import (
     Outcome,
     TaskError,
     TaskParams,
+    avoid,
     egocentric_positions,
     reachable,
     steer,
@@ -144,5 +148,5 @@ class ShortcutController:
                 self.outcome = Outcome.STUCK
                 return None
             nxt = next((k for k in path if float(np.hypot(*ego[k])) > p.waypoint_radius), self.goal)
-            return steer(ego[nxt], p)
-        return steer(ego[self.target], p)
+            return steer(avoid(ego[nxt], now, p), p)
+        return steer(avoid(ego[self.target], now, p), p)

@@ -1,0 +1,43 @@
+"""``predinav run`` and the task experiments' sub-commands write what they promise."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from predinav.cli import main
+from predinav.commands.experiment_tasks import add_task_experiments
+
+CORRIDOR = str(Path(__file__).parent / "corridor_tasks.toml")
+
+
+def test_run_repeat_writes_json_and_figure(tmp_path: Path, capsys) -> None:
+    assert main(["run", CORRIDOR, "--task", "repeat", "--out", str(tmp_path)]) == 0
+    data = json.loads((tmp_path / "run-repeat.json").read_text())
+    assert data["reached"] is True and data["outcome"] == "reached"
+    assert data["mean_deviation_bu"] < 0.2
+    assert (tmp_path / "run-repeat.png").stat().st_size > 10_000
+    assert "reached: True" in capsys.readouterr().out
+
+
+def test_homing_experiment_json_has_runs_and_summary(tmp_path: Path) -> None:
+    parser = argparse.ArgumentParser()
+    add_task_experiments(parser.add_subparsers(dest="experiment"))
+    args = parser.parse_args(
+        ["homing", "--scenario", CORRIDOR, "--runs", "1", "--seed", "3", "--out", str(tmp_path)]
+    )
+    assert args.func(args) == 0
+    data = json.loads((tmp_path / "homing.json").read_text())
+    assert data["experiment"] == "homing"
+    assert data["parameters"]["seed"] == 3 and data["parameters"]["recognition"] is False
+    (run,) = data["runs"]
+    assert set(run) >= {"seed", "reached", "final_error_bu", "steps"} and run["seed"] == 3
+    assert data["summary"]["reached_rate"] == float(run["reached"])
+    assert data["summary"]["mean_final_error_bu"] == run["final_error_bu"]
+    assert (tmp_path / "homing.png").exists()
+
+
+def test_bad_arguments_are_one_line_errors(tmp_path: Path, capsys) -> None:
+    assert main(["run", "no-such-scenario", "--task", "repeat", "--out", str(tmp_path)]) == 1
+    assert capsys.readouterr().err.startswith("predinav: error:")
