@@ -220,3 +220,23 @@ def test_reference_and_numpy_kernels_give_the_same_run():
         out = _straight(nav, WORLD, (-1.0, 0.0, 0.1), 8, seed=9)
         runs.append(np.array([[*e.position, e.heading] for e, _ in out]))
     np.testing.assert_allclose(runs[0], runs[1], atol=1e-9)
+
+
+def test_coming_back_the_other_way_starts_a_new_sequence():
+    # Sec. 5.3: with a 180 degree view, the place cells recorded on the way out cannot track the
+    # way back; the model keeps its active cell and grows a new sequence instead of switching
+    nav = Navigator()
+    out = _straight(nav, WORLD, (-2.0, 0.0, 0.0), 40)
+    assert out[-1][0].place_cell == 1
+    rng = np.random.default_rng(4)
+    x = -2.0 + 40 * 0.05
+    for k in range(1, 37):  # turn around in place
+        nav.step(observe(*WORLD, (x, 0.0, np.deg2rad(5.0 * k)), rng, 0.5, 0.01))
+    back = _straight(nav, WORLD, (x, 0.0, np.pi), 45, seed=6)
+    events = [e.events for e, _ in back]
+    assert not any(Event.SWITCHED in ev for ev in events)
+    assert any(Event.CREATED in ev for ev in events) and nav.active_id >= 2
+    glob = GlobalEstimator(np.array([-2.0, 0.0, 0.0]))
+    est, pose = back[-1]
+    g = glob(nav.graph, est.place_cell, est.position, est.heading)
+    assert np.hypot(g[0] - pose[0], g[1] - pose[1]) < 0.3

@@ -13,7 +13,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Open the viewer on a scenario: the top view (blocks, the agent and its field "
         "of view, the estimated pose, place cells and graph edges), the polar view, the grid "
         "module, the head direction cells and the place cells' activities. Keys: arrows drive, "
-        "F follows the scenario's route, R repeat, H homing, click a place cell then S shortcut, "
+        "F follows the scenario's route, R repeat, H homing, click a place cell (on the map or "
+        "its bar) then S shortcut, "
         "U context update on/off, space pause, +/- speed, Ctrl+S save the map, P screenshot, "
         "Esc quit. With --headless nothing is shown: the agent follows the scenario's route and "
         'the frames go to --record. Needs the viewer extra: pip install "predinav[viewer]".',

@@ -64,7 +64,6 @@ __all__ = [
 ]
 
 
-
 class KernelError(PredinavError, ValueError):
     """A fast kernel was given a bad parameter (the message names it)."""
 
@@ -147,8 +146,25 @@ def self_similarity_fast(types: np.ndarray, xy: np.ndarray, alpha: float) -> flo
 
 @nb.njit(cache=True)
 def _grid_pairs_bucketed(
-    ot, ox, oy, cos_h, sin_h, gx, gy, h_idx, g_idx, alpha_p, bx0, by0, bnx, bny, boff, cstart,
-    sx, sy, inv_c,
+    ot,
+    ox,
+    oy,
+    cos_h,
+    sin_h,
+    gx,
+    gy,
+    h_idx,
+    g_idx,
+    alpha_p,
+    bx0,
+    by0,
+    bnx,
+    bny,
+    boff,
+    cstart,
+    sx,
+    sy,
+    inv_c,
 ):  # pragma: no cover
     # Eq. 5 at listed (h, g) pairs, each observed cue meeting only the stored cues of its type in
     # the 3 x 3 buckets (of side >= alpha') around it: the others are farther than alpha'.  (P,)
@@ -192,8 +208,26 @@ def _grid_pairs_bucketed(
 
 @nb.njit(cache=True)
 def _grid_full_grouped(
-    ot, ox, oy, cos_h, sin_h, gx, gy, mcx, mcy, reach, alpha_p, bx0, by0, bnx, bny, boff,
-    cstart, sx, sy, inv_c,
+    ot,
+    ox,
+    oy,
+    cos_h,
+    sin_h,
+    gx,
+    gy,
+    mcx,
+    mcy,
+    reach,
+    alpha_p,
+    bx0,
+    by0,
+    bnx,
+    bny,
+    boff,
+    cstart,
+    sx,
+    sy,
+    inv_c,
 ):  # pragma: no cover
     # Eq. 5 on the full (H, G) grid when the offsets are close together (within ``reach`` -
     # alpha' of their centre (mcx, mcy)): for each heading and observed cue, the stored cues that
@@ -447,9 +481,7 @@ class ScoreField:
     x = step * X + phase_x. Node (0, 0) of type t lies at (ix0[t] * r, iy0[t] * r).
     """
 
-    def __init__(
-        self, cues: _SortedCues, alpha_prime: float, resolution: float, step: int
-    ) -> None:
+    def __init__(self, cues: _SortedCues, alpha_prime: float, resolution: float, step: int) -> None:
         r = float(resolution)
         self.resolution = r
         self.step = int(step)
@@ -587,7 +619,24 @@ class BoundPyramid:
 
 @nb.njit(cache=True)
 def _lattice_scores(
-    ot, ox, oy, cos_h, sin_h, planes, errs, start, ix0, iy0, n_x, n_y, k, inv_r, lx0, ly0, ni, nj,
+    ot,
+    ox,
+    oy,
+    cos_h,
+    sin_h,
+    planes,
+    errs,
+    start,
+    ix0,
+    iy0,
+    n_x,
+    n_y,
+    k,
+    inv_r,
+    lx0,
+    ly0,
+    ni,
+    nj,
     with_bound,
 ):  # pragma: no cover
     # field scores (and, with_bound, error bounds) on an (nj x ni) lattice of grid cells
@@ -670,8 +719,26 @@ def _lattice_scores(
 
 @nb.njit(cache=True)
 def _lattice_upper(
-    ot, lev, ox, oy, cos_h, sin_h, planes, start, ix0, iy0, n_x, n_y, k, inv_r, lx0, ly0, ni, nj,
-    n_t, umax,
+    ot,
+    lev,
+    ox,
+    oy,
+    cos_h,
+    sin_h,
+    planes,
+    start,
+    ix0,
+    iy0,
+    n_x,
+    n_y,
+    k,
+    inv_r,
+    lx0,
+    ly0,
+    ni,
+    nj,
+    n_t,
+    umax,
 ):  # pragma: no cover
     # upper bounds per heading block (cos_h, sin_h: the blocks' centre headings) and grid cell:
     # each cue looks up its level ``lev`` of the bound pyramid (-1: its type's largest bound)
@@ -715,7 +782,24 @@ def _lattice_upper(
 
 @nb.njit(cache=True)
 def _entry_bounds(
-    ot, ox, oy, cos_h, sin_h, errs, start, ix0, iy0, n_x, n_y, k, inv_r, lx0, ly0, gi, gj, h_idx,
+    ot,
+    ox,
+    oy,
+    cos_h,
+    sin_h,
+    errs,
+    start,
+    ix0,
+    iy0,
+    n_x,
+    n_y,
+    k,
+    inv_r,
+    lx0,
+    ly0,
+    gi,
+    gj,
+    h_idx,
     g_idx,
 ):  # pragma: no cover
     # the error bound of listed (h, g) entries of _lattice_scores, grid cell g at lattice (gi, gj)

@@ -11,6 +11,7 @@ with the heading (interpretation). Border cells are at toric Chebyshev distance 
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -25,6 +26,9 @@ ScorerFactory = Callable[[np.ndarray, np.ndarray, float], GridScorer]
 """(stored types (M,), stored xy (M, 2), alpha') -> GridScorer; called once per activation of a
 place cell (Sec. 3.3: "predicted contexts are computed only once, when the active place cell
 changes") and again only when its context has been updated."""
+
+
+_SCORER_CACHE = 8
 
 
 @dataclass(frozen=True)
@@ -72,8 +76,9 @@ class GridModule:
         self.cells = np.stack([ii.ravel(), jj.ravel()], axis=1)  # (N*N, 2) toric offsets, row-major
         self.offsets = self.cells_to_offsets(self.cells)  # (N*N, 2) m_g in BU
         self.place_cell: PlaceCell | None = None
-        self._scorer: GridScorer | None = None
-        self._scorer_version = -1
+        self._scorers: OrderedDict[tuple[int, int], GridScorer] = OrderedDict()
+        """Scorers of recently active place cells, by (id, context version): the active cell,
+        its neighbours and recognition candidates are scored without rebuilding them."""
         self.activity = np.zeros((p.size, p.size))
         """Activity of every cell at the last estimated heading (display; filled on request)."""
 
@@ -109,19 +114,23 @@ class GridModule:
     # the active place cell ----------------------------------------------------------------------
     def load(self, place_cell: PlaceCell) -> None:
         """Make ``place_cell`` the centre of the module (Sec. 3.3, 4.7)."""
-        if place_cell is not self.place_cell:
-            self.place_cell = place_cell
-            self._scorer = None
+        self.place_cell = place_cell
         self._ensure_scorer()
 
     def _ensure_scorer(self) -> GridScorer:
         pc = self.place_cell
         if pc is None:
             raise RuntimeError("GridModule.localise called before any place cell was loaded")
-        if self._scorer is None or self._scorer_version != pc.version:
-            self._scorer = self._factory(pc.types, pc.xy, self.params.alpha_prime)
-            self._scorer_version = pc.version
-        return self._scorer
+        key = (pc.id, pc.version)
+        scorer = self._scorers.get(key)
+        if scorer is None:
+            scorer = self._factory(pc.types, pc.xy, self.params.alpha_prime)
+            self._scorers[key] = scorer
+            while len(self._scorers) > _SCORER_CACHE:
+                self._scorers.popitem(last=False)
+        else:
+            self._scorers.move_to_end(key)
+        return scorer
 
     def score(
         self, obs_types: np.ndarray, obs_xy: np.ndarray, headings: np.ndarray, offsets: np.ndarray

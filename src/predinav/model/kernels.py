@@ -16,6 +16,7 @@ Shapes: observed cues (N,), (N, 2); stored cues (M,), (M, 2); headings (H,); off
 
 from __future__ import annotations
 
+import itertools
 from typing import Protocol
 
 import numpy as np
@@ -226,6 +227,9 @@ class NumpyGridScorer:
         return out.reshape(n_h, n_g)
 
 
+_SCORER_KEYS = itertools.count()
+
+
 def make_grid_scorer(
     kind: str, pc_types: np.ndarray, pc_xy: np.ndarray, alpha_prime: float
 ) -> GridScorer:
@@ -240,7 +244,10 @@ def make_grid_scorer(
     if kind == "fast":
         from predinav.model import fast_kernels  # noqa: PLC0415 - optional, compiled on first use
 
-        return fast_kernels.make_grid_scorer(pc_types, pc_xy, alpha_prime)
+        # a key never reused (an id() can be, once a scorer is freed), for the shared field cache
+        return fast_kernels.make_grid_scorer(
+            pc_types, pc_xy, alpha_prime, key=("make_grid_scorer", next(_SCORER_KEYS))
+        )
     from predinav.model.params import ParameterError
 
     raise ParameterError(f"unknown grid kernel {kind!r}: use 'reference', 'numpy' or 'fast'")

@@ -237,7 +237,7 @@ class Navigator:
         self._update_context(ctx, match.quality)
 
         # Sec. 4.7: a closer neighbour becomes active, or is disconnected
-        events += self._track_neighbours(ctx)
+        events += self._track_neighbours(ctx, match.quality)
 
         # Sec. 4.5-4.6: border cell -> recognise or create
         if self.primary.is_border(self._pos):
@@ -324,7 +324,9 @@ class Navigator:
         moved = ctx.subset(near).transformed(self._heading, self._pos)
         self.active_place_cell.add_cues(moved.types, moved.xy)
 
-    def _track_neighbours(self, ctx: Context) -> list[Event]:
+    def _track_neighbours(self, ctx: Context, current_quality: float) -> list[Event]:
+        """Sec. 4.7: the nearest neighbour nearer than the active place cell becomes active, if
+        its context sees what is seen now; one with a negative activity is disconnected."""
         gp = self.params.graph
         events: list[Event] = []
         neighbours = self.graph.neighbours(self._active)
@@ -336,17 +338,48 @@ class Navigator:
             dist = float(np.hypot(*(self._pos - neighbours[nb])))
             if dist >= here - gp.switch_hysteresis:
                 break
+            match = self._match_in(nb, ctx, self._pos - neighbours[nb])
+            if match is None:
+                # the neighbour never saw this view (coming back the other way with a 180 degree
+                # field of view): no evidence for or against it. Keep the active place cell; a
+                # new sequence grows from it (Sec. 5.3: "moving back the reverse way")
+                continue
             if gp.disconnect_negative:
                 act, _ = self.graph[nb].activity(ctx, self.head_direction.angles)
                 if act < 0.0:
                     self.graph.unlink(self._active, nb)
                     events.append(Event.LINK_REMOVED)
                     continue
-            self._pos = self._pos - neighbours[nb]
+            if match[1] < gp.switch_quality_ratio * current_quality:
+                continue
+            m = match[0]
             self._activate(nb)
+            self._pos = m.position.copy()
+            self._heading = float(wrap_angle(m.heading))
             events.append(Event.SWITCHED)
             break
         return events
+
+    def _match_in(
+        self, cell_id: int, ctx: Context, expected: np.ndarray
+    ) -> tuple[ModuleMatch, float] | None:
+        """Track the view in another place cell around an expected position (the tracking
+        windows), and the match quality on the cues its context covers."""
+        module = self.primary
+        active_pc = self.active_place_cell
+        pc = self.graph[cell_id]
+        module.load(pc)
+        idx, hs = self.head_direction.window(
+            self._heading, self.params.head_direction.tracking_window_deg
+        )
+        m = module.localise(ctx.types, ctx.xy, hs, idx, expected, module.params.tracking_radius)
+        module.load(active_pc)
+        if m is None:
+            return None
+        overlap, quality = self._overlap_quality(ctx, pc, m)
+        if overlap < self.params.graph.min_overlap:
+            return None
+        return m, quality
 
     def _recognise(self, ctx: Context, current_quality: float) -> int | None:
         """Sec. 4.6 with gating and confirmation (interpretation): returns the linked id or None."""

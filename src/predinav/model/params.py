@@ -232,6 +232,10 @@ class GraphParams:
     """Candidates nearer than this many edges are already tracked by switching (Sec. 4.7)."""
     switch_hysteresis: float = 0.1
     """A neighbour becomes active when it is nearer than the active place cell by this much (BU)."""
+    switch_quality_ratio: float = 0.5
+    """A closer neighbour becomes active only if its grid match quality (on the cues its context
+    covers) reaches this fraction of the active place cell's: a place cell recorded facing the
+    other way cannot track the agent (180 degree field of view)."""
     disconnect_negative: bool = True
     """Disconnect a neighbour whose activity is negative when approached (Sec. 4.7)."""
 
@@ -255,6 +259,7 @@ class GraphParams:
         _non_negative("GraphParams", "drift_per_bu", self.drift_per_bu)
         _non_negative("GraphParams", "switch_hysteresis", self.switch_hysteresis)
         _positive("GraphParams", "support_radius", self.support_radius)
+        _non_negative("GraphParams", "switch_quality_ratio", self.switch_quality_ratio)
         if not isinstance(self.max_candidates, int) or self.max_candidates < 1:
             raise ParameterError(
                 f"GraphParams.max_candidates must be an int >= 1, got {self.max_candidates!r}"

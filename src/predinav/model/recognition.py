@@ -188,8 +188,29 @@ def _radial_bound(ot, orho, pt, prho, alpha):  # pragma: no cover
 
 
 @nb.njit(cache=True)
-def _best_of(ot, ox, oy, orho, oth, s_obs, cand, starts, ends, types, xs, ys, rhos, ths,
-             selfs, n_h, alpha, geometric, use_bound, k_lo, k_count):  # pragma: no cover
+def _best_of(
+    ot,
+    ox,
+    oy,
+    orho,
+    oth,
+    s_obs,
+    cand,
+    starts,
+    ends,
+    types,
+    xs,
+    ys,
+    rhos,
+    ths,
+    selfs,
+    n_h,
+    alpha,
+    geometric,
+    use_bound,
+    k_lo,
+    k_count,
+):  # pragma: no cover
     # exact Eq. 1 (normalised) for each candidate row, skipping rows whose bound cannot beat the
     # best so far (their score is then -inf). Returns (scores, heading indices, exact evaluations)
     n_c = cand.shape[0]
@@ -215,8 +236,20 @@ def _best_of(ot, ox, oy, orho, oth, s_obs, cand, starts, ends, types, xs, ys, rh
             if ub < best:
                 continue
         acts = _rotation_activities(
-            ot, ox, oy, orho, oth, types[a:b], xs[a:b], ys[a:b], rhos[a:b], ths[a:b], n_h, alpha,
-            k_lo, k_count,
+            ot,
+            ox,
+            oy,
+            orho,
+            oth,
+            types[a:b],
+            xs[a:b],
+            ys[a:b],
+            rhos[a:b],
+            ths[a:b],
+            n_h,
+            alpha,
+            k_lo,
+            k_count,
         )
         evaluated += 1
         k = k_lo % n_h
@@ -391,9 +424,7 @@ class PlaceRecognizer:
         self._cue = {f: _Buffer(dtypes.get(f, np.float64)) for f in _CUE_FIELDS}
         row_dtypes = {"starts": np.int64, "ends": np.int64, "selfs": np.float64, "alive": np.bool_}
         self._row = {f: _Buffer(row_dtypes[f], 64) for f in _ROW_FIELDS}
-        self._proxy = {
-            f: _Buffer(np.int32 if f == "cell" else np.int64) for f in _PROXY_FIELDS
-        }
+        self._proxy = {f: _Buffer(np.int32 if f == "cell" else np.int64) for f in _PROXY_FIELDS}
         self._ids: list[int] = []
         self._row_of: dict[int, int] = {}
         self._proxy_sorted: tuple | None = None

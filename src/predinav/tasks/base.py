@@ -91,12 +91,17 @@ class TaskParams:
     """Shortcut: only view points within this distance enter the short memory."""
     tabu_steps: int = 40
     """Shortcut: a target found blocked on the way is not chosen again for this many steps."""
+    skip_radius: float = 1.0
+    """Repeat and homing: a place cell of the sequence (not the last) estimated within this
+    distance but behind something the agent sees is passed over (drift put it in a wall)."""
     body_clearance: float = 0.3
     """Local avoidance: the agent's radius (0.2 BU) plus a margin; see ``avoid``."""
     lookahead: float = 0.5
     """Local avoidance: how far ahead (BU) the way must be clear."""
     avoid_step_deg: float = 10.0
     """Local avoidance: the detour directions tried, every this many degrees."""
+    detour_steps: int = 10
+    """Local avoidance: a detour's heading is kept for this many forward steps (0.5 BU)."""
     max_steps: int = 8000
     """The step budget of a run."""
     stuck_window: int = 200
@@ -108,7 +113,7 @@ class TaskParams:
         for name in (
             "goal_radius", "waypoint_radius", "heading_tolerance_deg", "speed", "turn_rate_deg",
             "fov_deg", "clearance", "keep_clearance", "max_target_distance", "stuck_distance",
-            "body_clearance", "lookahead", "avoid_step_deg",
+            "body_clearance", "lookahead", "avoid_step_deg", "skip_radius",
         ):  # fmt: skip
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
@@ -117,7 +122,10 @@ class TaskParams:
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
                 raise TaskError(f"TaskParams.{name} must be a finite number >= 0, got {v!r}")
-        for name in ("max_steps", "stuck_window", "memory_steps", "memory_every", "tabu_steps"):
+        for name in (
+            "max_steps", "stuck_window", "memory_steps", "memory_every", "tabu_steps",
+            "detour_steps",
+        ):  # fmt: skip
             v = getattr(self, name)
             if not isinstance(v, int) or v < 1:
                 raise TaskError(f"TaskParams.{name} must be an int >= 1, got {v!r}")
@@ -195,6 +203,14 @@ def view_points(polar_depth: np.ndarray, angles: np.ndarray, depth_scale: float)
     return np.stack([d * np.cos(a), d * np.sin(a)], axis=1)
 
 
+def wrap_angle(angle: float) -> float:
+    """An angle wrapped into (-pi, pi]."""
+    a = math.fmod(angle + math.pi, 2.0 * math.pi)
+    if a <= 0.0:
+        a += 2.0 * math.pi
+    return a - math.pi
+
+
 def steer(target: np.ndarray, params: TaskParams) -> Command:
     """Sec. 5.1's repeat mode: turn in place toward the egocentric ``target`` until it is within
     the heading tolerance, then move forward (never past it)."""
@@ -219,15 +235,22 @@ def avoid(target: np.ndarray, obstacles: np.ndarray | None, params: TaskParams) 
         return tgt
     reach = min(dist, params.lookahead)
     base = math.atan2(float(tgt[1]), float(tgt[0]))
-    probe = replace(
-        params, clearance=params.body_clearance, fov_deg=360.0, fov_margin_deg=0.0,
-        max_target_distance=1e9,
-    )  # fmt: skip
     steps = np.arange(0.0, 90.0 + 1e-9, params.avoid_step_deg)
     angles = np.radians(np.concatenate([[0.0], np.ravel(np.column_stack([steps[1:], -steps[1:]]))]))
-    dirs = base + angles
-    pts = reach * np.stack([np.cos(dirs), np.sin(dirs)], axis=1)
-    free = reachable(pts, obstacles, probe)
+    dirs = base + angles  # (D,)
+    u = np.stack([np.cos(dirs), np.sin(dirs)], axis=1)  # (D, 2)
+    obs = np.asarray(obstacles, float).reshape(-1, 2)
+    along = u @ obs.T  # (D, M)
+    lateral = np.abs(u[:, :1] * obs[None, :, 1] - u[:, 1:] * obs[None, :, 0])  # (D, M)
+    # the nearest the agent comes to each point over the next ``reach`` BU; a point blocks a
+    # direction when the agent would come within ``body_clearance`` of it AND nearer than it is
+    # now (so that a wall the agent already touches does not block the way away from it)
+    now = np.hypot(obs[:, 0], obs[:, 1])[None, :]  # (1, M)
+    t = np.clip(along, 0.0, reach)
+    nearest = np.hypot(along - t, lateral)  # (D, M)
+    blocked = (nearest < params.body_clearance) & (nearest < now - 0.02)
+    free = ~np.any(blocked, axis=1)  # (D,)
+    pts = reach * u
     if free[0] or not np.any(free):
         return tgt
     k = int(np.argmax(free))

@@ -14,12 +14,23 @@ ones, and corrects the drift when it recognises one.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from predinav.tasks.base import Command, Outcome, TaskError, TaskParams, avoid, steer
+from predinav.tasks.base import (
+    Command,
+    Outcome,
+    TaskError,
+    TaskParams,
+    avoid,
+    reachable,
+    steer,
+    wrap_angle,
+)
 
 if TYPE_CHECKING:
     from predinav.model.navigator import Estimate, Navigator
@@ -47,6 +58,7 @@ class RepeatController:
         self.index = start_index
         self.outcome: Outcome | None = None
         self._view: np.ndarray | None = None
+        self._detour: tuple[float, int] | None = None
 
     def see(self, points: np.ndarray) -> None:
         """The current polar view as egocentric points (``view_points``), for ``avoid``."""
@@ -81,8 +93,43 @@ class RepeatController:
                     return None
                 self.index += 1
                 continue
-            obstacles = nav.context.xy if self._view is None else self._view
-            return steer(avoid(ego, obstacles, p), p)
+            if not last and dist <= p.skip_radius and self._blocked(ego):
+                # drift put this place cell's estimate inside or behind what the agent sees:
+                # it cannot be reached, so the next one becomes the target
+                self.index += 1
+                continue
+            return self._steer(nav, ego)
+
+    def _blocked(self, ego: np.ndarray) -> bool:
+        """Whether the view shows something within the agent's clearance on the way to ``ego``."""
+        if self._view is None or len(self._view) == 0:
+            return False
+        p = self.params
+        probe = replace(
+            p, clearance=p.body_clearance, fov_deg=360.0, fov_margin_deg=0.0,
+            max_target_distance=1e9,
+        )  # fmt: skip
+        return not bool(reachable(ego[None], self._view, probe)[0])
+
+    def _steer(self, nav: Navigator, ego: np.ndarray) -> Command:
+        """Toward ``ego``; around what blocks the way (``avoid``), keeping a detour's heading for
+        ``detour_steps`` steps so that the agent does not hesitate between detour and target."""
+        p = self.params
+        if self._detour is not None:
+            heading, left = self._detour
+            if left > 0:
+                bearing = float(wrap_angle(heading - nav.heading))
+                if abs(bearing) > p.heading_tolerance:
+                    return ("turn", float(np.clip(bearing, -p.turn_rate, p.turn_rate)))
+                self._detour = (heading, left - 1)
+                return ("forward", p.speed)
+            self._detour = None
+        obstacles = nav.context.xy if self._view is None else self._view
+        aim = avoid(ego, obstacles, p)
+        if aim is not ego and not np.array_equal(aim, ego):
+            self._detour = (nav.heading + math.atan2(aim[1], aim[0]), p.detour_steps)
+            return self._steer(nav, ego)
+        return steer(aim, p)
 
 
 class HomingController(RepeatController):
