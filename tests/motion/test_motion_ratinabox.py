@@ -76,7 +76,7 @@ def test_sargolini_replay_tracks_end_to_end():
     assert all(arena.world.is_free(x, y, arena.radius) for x, y, _ in rec.ground_truth)
     s = result.summary()
     assert s["place_cells"] >= 3
-    # measured 0.30 BU with the model of 17:45; the bound leaves room for model changes
+    # measured 0.03 BU (0.30 BU with an earlier model); the bound leaves room for model changes
     assert np.isfinite(s["mean_error_bu"]) and s["mean_error_bu"] < 0.75
     assert s["global_estimate_pct"] == 100.0  # no link was removed in this slice
 

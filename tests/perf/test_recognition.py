@@ -143,3 +143,67 @@ def test_memory_per_place_is_small():
     for i in range(500):
         rec.add(i, _context(rng, 100))
     assert rec.nbytes / 500 < 50_000
+
+
+def _perturbed_view(rng, ctx: Context, heading: float, noise: float) -> Context:
+    """The egocentric view of a stored place seen with ``heading``, with jittered cues."""
+    jitter = Context(ctx.types, ctx.xy + rng.normal(0.0, noise, ctx.xy.shape))
+    return jitter.rotated(-heading)
+
+
+def test_cascade_top1_equals_exhaustive_on_clear_revisits():
+    # 400 random places of 60 cues out to 15 BU; each query is a stored place seen again with
+    # 0.05 BU of jitter at a heading within the prior's window: its true place wins Eq. 1 by a
+    # wide margin, so every candidate stage must hand it on, and the exact stage must return
+    # the exhaustive answer with the very same score and heading
+    rng = np.random.default_rng(7)
+    stored = [_context(rng, 60, 6, 15.0) for _ in range(400)]
+    rec = PlaceRecognizer()
+    for pid, c in enumerate(stored):
+        rec.add(pid, c)
+    for _ in range(8):
+        i = int(rng.integers(400))
+        h = float(rng.uniform(0, 2 * math.pi))
+        prior = h + math.radians(float(rng.uniform(-15, 15)))
+        view = _perturbed_view(rng, stored[i], h, 0.05)
+        (best_id, best_score, best_h), *_ = rec.query_exhaustive(view, 1, heading=prior)
+        assert best_id == i and best_score > 0.5  # the premise: a clear winner
+        (pid, score, got_h), *_ = rec.query(view, 1, heading=prior)
+        assert (pid, got_h) == (best_id, best_h)
+        assert score == best_score
+        assert rec.last_evaluated <= rec.params.n_candidates
+
+
+def test_cascade_with_every_place_as_candidate_is_exhaustive():
+    # hard queries (unrelated random views, small margins): when the stages pass every place
+    # on, the cascade is the exhaustive search, ties and headings included
+    rng = np.random.default_rng(8)
+    stored = [_context(rng, int(rng.integers(10, 50)), 4, 8.0) for _ in range(40)]
+    stored += [stored[3]] * 3  # identical copies: the first stored one wins the tie
+    params = RecognitionParams(n_stage1=len(stored), n_candidates=len(stored))
+    rec = PlaceRecognizer(params)
+    for pid, c in enumerate(stored):
+        rec.add(pid, c)
+    for prior in (None, 1.0):
+        for _ in range(3):
+            query = _context(rng, 30, 4, 8.0)
+            got = rec.query(query, 1, heading=prior)
+            assert rec.last_evaluated == len(stored)  # the cascade ran, and scored them all
+            assert got == rec.query_exhaustive(query, 1, heading=prior)
+        view = stored[3].rotated(-0.5)
+        assert rec.query(view, 1, heading=prior)[0][0] == 3
+        assert rec.query_exhaustive(view, 1, heading=prior)[0][0] == 3
+
+
+def test_candidate_stage_ranks_the_true_place_first():
+    # the first stage alone (max-pooled polar fields over the heading window) puts a clear
+    # revisit at the top of all 200 places
+    rng = np.random.default_rng(9)
+    stored = [_context(rng, 60, 6, 15.0) for _ in range(200)]
+    rec = PlaceRecognizer()
+    for pid, c in enumerate(stored):
+        rec.add(pid, c)
+    for i in (5, 77, 150):
+        view = _perturbed_view(rng, stored[i], 2.0, 0.05)
+        scores = rec.candidate_scores(view, heading=2.1)
+        assert int(np.argmax(scores)) == i

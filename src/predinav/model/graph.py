@@ -44,10 +44,15 @@ class NavigationGraph:
 
     # nodes --------------------------------------------------------------------------------------
     def add_place_cell(
-        self, types: np.ndarray, xy: np.ndarray, grid_cells: tuple[tuple[int, int], ...] = ()
+        self,
+        types: np.ndarray,
+        xy: np.ndarray,
+        grid_cells: tuple[tuple[int, int], ...] = (),
+        counts: np.ndarray | None = None,
     ) -> PlaceCell:
-        """A new place cell with the given stored context (already in its own frame)."""
-        pc = PlaceCell(self._next_id, types, xy, self.place_cell_params, grid_cells)
+        """A new place cell with the given stored context (already in its own frame) and,
+        when restoring a saved one, its per-cue observation counts."""
+        pc = PlaceCell(self._next_id, types, xy, self.place_cell_params, grid_cells, counts)
         self._cells[pc.id] = pc
         self._adj[pc.id] = {}
         self._next_id += 1

@@ -121,6 +121,21 @@ class Navigator:
         return float(wrap_angle(self._heading))
 
     @property
+    def velocity(self) -> np.ndarray:
+        """The last estimated movement per step (2,), the motion prediction's extrapolation."""
+        return self._vel.copy()
+
+    @property
+    def omega(self) -> float:
+        """The last estimated turn per step (rad)."""
+        return float(self._omega)
+
+    @property
+    def step_index(self) -> int:
+        """How many contexts ``step`` has processed, minus one (-1 before the first)."""
+        return int(self._t)
+
+    @property
     def context(self) -> Context:
         """The last context given to ``step``."""
         return self._context
@@ -164,18 +179,35 @@ class Navigator:
         c, s = np.cos(-self._heading), np.sin(-self._heading)
         return np.array([c * rel[0] - s * rel[1], s * rel[0] + c * rel[1]])
 
-    def set_pose(self, place_cell: int, position: np.ndarray, heading: float) -> None:
+    def set_pose(
+        self,
+        place_cell: int,
+        position: np.ndarray,
+        heading: float,
+        *,
+        velocity: np.ndarray | None = None,
+        omega: float = 0.0,
+        step: int | None = None,
+    ) -> None:
         """Make ``place_cell`` active with the agent at ``position`` (its frame) and ``heading``:
-        for starting from a known place of a loaded map. The motion prediction is reset."""
+        for starting from a known place of a loaded map. The motion prediction is reset, unless
+        ``velocity``/``omega`` (and the step counter ``step``) restore a saved one."""
         self.graph[place_cell]  # noqa: B018 - validates the id
         pos = np.asarray(position, float).reshape(2)
-        if not (np.all(np.isfinite(pos)) and np.isfinite(heading)):
-            raise ContextError(f"set_pose needs a finite pose, got {pos.tolist()}, {heading!r}")
+        vel = np.zeros(2) if velocity is None else np.asarray(velocity, float).reshape(2)
+        finite = np.all(np.isfinite(pos)) and np.all(np.isfinite(vel))
+        if not (finite and np.isfinite(heading) and np.isfinite(omega)):
+            raise ContextError(
+                f"set_pose needs a finite pose, got {pos.tolist()}, {heading!r}, "
+                f"velocity {vel.tolist()}, omega {omega!r}"
+            )
         self._activate(place_cell)
         self._pos = pos.copy()
         self._heading = float(wrap_angle(heading))
-        self._vel = np.zeros(2)
-        self._omega = 0.0
+        self._vel = vel.copy()
+        self._omega = float(omega)
+        if step is not None:
+            self._t = int(step)
 
     # the step ---------------------------------------------------------------------------------
     def step(self, context: Context | tuple[np.ndarray, np.ndarray]) -> Estimate:

@@ -20,7 +20,8 @@ class ParameterError(PredinavError, ValueError):
 
 KernelKind = Literal["reference", "numpy", "fast"]
 """Which implementation of Eq. 5 a grid module uses: the plain reference of ``kernels.py``, the
-vectorised windowed NumPy one (default), or the compiled score fields of ``fast_kernels.py``."""
+vectorised windowed NumPy one, or the compiled kernels of ``fast_kernels.py`` (default: the same
+argmax and scores to 1e-9 on the model's windowed searches, about three times faster)."""
 
 
 def _positive(owner: str, name: str, value: float) -> None:
@@ -154,7 +155,7 @@ class GridModuleParams:
     cue with its nearest stored cue of the same type within alpha', weighted by f2): the
     continuous optimum of the same matching, free of the refinement's step sizes."""
     least_squares_iterations: int = 3
-    kernel: KernelKind = "numpy"
+    kernel: KernelKind = "fast"
     """The implementation of Eq. 5 used by this module (see ``KernelKind``)."""
 
     def __post_init__(self) -> None:

@@ -25,6 +25,7 @@ class PlaceCell:
         xy: np.ndarray,
         params: PlaceCellParams | None = None,
         grid_cells: tuple[tuple[int, int], ...] = (),
+        counts: np.ndarray | None = None,
     ) -> None:
         self.id = int(cell_id)
         self.params = params or PlaceCellParams()
@@ -41,12 +42,27 @@ class PlaceCell:
             self._xy = self._xy[: self.params.max_cues]
         self._counts = np.ones(self._types.shape[0])
         """How many observations each stored cue's position averages."""
+        if counts is not None:
+            counts = np.asarray(counts, float).reshape(-1)[: self._types.shape[0]]
+            if counts.shape[0] != self._types.shape[0] or not np.all(counts >= 1):
+                raise ValueError(
+                    f"place cell {self.id}: {counts.shape[0]} counts (each >= 1) are needed "
+                    f"for {self._types.shape[0]} cues"
+                )
+            self._counts = counts.copy()
 
     # the stored context -------------------------------------------------------------------------
     @property
     def types(self) -> np.ndarray:
         """Stored cue types (M,), read-only view."""
         view = self._types.view()
+        view.flags.writeable = False
+        return view
+
+    @property
+    def counts(self) -> np.ndarray:
+        """How many observations each stored cue's position averages (M,), read-only view."""
+        view = self._counts.view()
         view.flags.writeable = False
         return view
 

@@ -1,16 +1,21 @@
 """Place recognition over many stored place cells (Sec. 4.6, Eq. 1 and 4), in two stages.
 
-1. **Candidates** from a coarse Eq. 1: the query's cues, rotated to a few proxy head directions
-   (every ``proxy_step_deg``), are turned into per-type fields of Eq. 4 (same type +f1, other
-   type -f1) on cells of ``proxy_resolution``; each stored place keeps its ``proxy_cues`` nearest
-   cues, and one compiled pass over them adds up every place's proxy score. The ``n_candidates``
-   best go on. Rotation-invariant descriptors were tried first, on the bench's random block world:
-   a per-type ring key (cosine) and the rotation-invariant bound below ranked the exhaustive
-   winner first in about a third of the queries; Eq. 1's maximum is sharp in heading (far cues
-   move 0.5 BU per degree), so a candidate stage must search headings, at 5 degrees at least.
+1. **Candidates**, in two passes over per-type fields of Eq. 4 in *polar* coordinates: the query's
+   field (same type +f1, other type -f1) is sampled at radii ``rho_b`` and at every degree, so
+   that turning the view by one head direction shifts a stored cue's lookup by one cell, and a
+   stored cue at (sigma, phi) scores the head direction k at the node (sigma, phi - k).
+   a. ``stage1``: over every stored place, a field at ``stage1_resolution`` max-pooled over
+      sub-windows of ``stage1_subwindow_deg`` head directions (the pooled value at a node is the
+      field's best over the sub-window: Eq. 1's peak, however sharp, cannot fall between two
+      samples; far cues move 0.5 BU per degree). Each stored cue adds one short contiguous run
+      (one value per sub-window); the best sub-window is the place's score. The
+      ``n_stage1`` best go on.
+   b. ``stage2``: the same field at ``stage2_resolution`` (0.1 BU: at 0.25 BU the sampled cone
+      tips lose enough that a true match with a small margin fell hundreds of ranks), every
+      head direction of the window, on those; the ``n_candidates`` best go on.
    When the caller knows the heading (place cells share the allocentric frame of the head
    direction cells, so only the drift since the place was stored is unknown: ``heading`` and
-   ``window_deg``), only that window is searched, by both stages.
+   ``window_deg``), only that window is searched, by every stage.
 2. **Exact scores**: Eq. 1 (the best of Eq. 4 over the head directions), normalised as the place
    cells are (``PlaceCellParams.normalisation``), on the candidates only.
 
@@ -47,39 +52,37 @@ class RecognitionParams:
       image units per BU, interpretation.md).
     normalisation: as ``PlaceCellParams.normalisation``: divide Eq. 4 by the larger of the two
       self-similarities ("max_self") or by their geometric mean ("geometric"); clipped to [-1, 1].
-    n_headings: head direction cells searched by Eq. 1 (360, one per degree, Sec. 4.2).
-    n_candidates: how many places the candidate stage hands to the exact stage (24).
+    n_headings: head direction cells searched by Eq. 1 (360, one per degree, Sec. 4.2; the
+      candidate stages' polar fields are sampled at every degree, so they need 360).
+    n_candidates: how many places the second candidate stage hands to the exact stage (8).
     window_deg: half-width of the heading window searched around a given heading (20 degrees,
       as ``HeadDirectionParams.recognition_window_deg``).
-    proxy_step_deg: heading step of the candidate stage (5 degrees: at 10 the exhaustive winner
-      fell out of the candidates far more often on the bench's world).
-    proxy_resolution: cell side of the candidate stage's fields, BU.
-    proxy_extent: half-width of those fields, BU (cues farther from the place are not used by
-      the candidate stage; the exact stage uses every cue).
-    proxy_sweep: sweep each observed cue over its proxy heading's interval (see _proxy_fields;
-      off: it cost recall on the bench's world).
-    proxy_axes: add the rotations by multiples of 90 degrees to the proxy headings (see
-      ``_proxy_headings``; off: no gain measured at a proxy resolution of 0.5 BU, whose nodes
-      blur such a sharp peak: at 0.1 BU the proxy there is within 0.01 of Eq. 1).
-    proxy_cues: stored cues per place used by the candidate stage (the nearest ones; 400, all
-      of a full context: with the 48 nearest, recall@1 at N = 10,000 fell from 0.85 to 0.6, for
-      a query about twice as fast).
+    stage1_resolution: radial step of the first candidate stage's polar field, BU (0.25; at 0.5
+      the exhaustive winner fell below the 200th rank on the bench's world).
+    stage1_subwindow_deg: head directions max-pooled together by the first stage (6: one
+      contiguous run of ceil(41 / 6) = 7 values per stored cue for the default window; at 11
+      the bound got loose enough to lose winners below the 300th rank).
+    n_stage1: places the first stage hands to the second (200).
+    stage2_resolution: radial step of the second stage's polar field, BU (0.1).
+    Rotation-invariant descriptors were tried first, on the bench's random block world: a
+    per-type ring key (cosine) and the rotation-invariant bound ranked the exhaustive winner
+    first in about a third of the queries; restricting the candidate stages to near cues (say
+    within 10 BU) lost the winner in a quarter of them: Eq. 1's winner is decided by far cues,
+    at a sharp heading.
     """
 
     alpha: float = 1.5
     normalisation: Literal["max_self", "geometric"] = "max_self"
     n_headings: int = 360
-    n_candidates: int = 24
+    n_candidates: int = 8
     window_deg: float = 20.0
-    proxy_step_deg: float = 5.0
-    proxy_resolution: float = 0.5
-    proxy_extent: float = 30.0
-    proxy_cues: int = 400
-    proxy_sweep: bool = False
-    proxy_axes: bool = False
+    stage1_resolution: float = 0.25
+    stage1_subwindow_deg: int = 6
+    n_stage1: int = 200
+    stage2_resolution: float = 0.1
 
     def __post_init__(self) -> None:
-        for name in ("alpha", "window_deg", "proxy_step_deg", "proxy_resolution", "proxy_extent"):
+        for name in ("alpha", "window_deg", "stage1_resolution", "stage2_resolution"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise RecognitionError(f"RecognitionParams.{name} must be positive, got {v!r}")
@@ -92,12 +95,18 @@ class RecognitionParams:
             raise RecognitionError(
                 f"RecognitionParams.window_deg must be <= 180, got {self.window_deg}"
             )
-        for name, low in (("n_headings", 4), ("n_candidates", 1), ("proxy_cues", 1)):
+        for name, low in (("n_headings", 4), ("n_candidates", 1), ("n_stage1", 1),
+                          ("stage1_subwindow_deg", 1)):  # fmt: skip
             v = getattr(self, name)
             if not isinstance(v, int) or v < low:
                 raise RecognitionError(
                     f"RecognitionParams.{name} must be an int >= {low}, got {v!r}"
                 )
+        if self.stage1_subwindow_deg > 60:
+            raise RecognitionError(
+                "RecognitionParams.stage1_subwindow_deg must be <= 60, "
+                f"got {self.stage1_subwindow_deg}"
+            )
 
     @property
     def headings(self) -> np.ndarray:
@@ -172,6 +181,23 @@ def _rotation_activities(
                     if d2 < a2:
                         out[k] += sign * (1.0 - math.sqrt(d2) * inv_a)
     return out
+
+
+@nb.njit(cache=True)
+def _self_similarity(t, x, y, alpha):  # pragma: no cover
+    # Eq. 4 of a context with itself at heading 0 (the normalisation's self-similarity)
+    acc = 0.0
+    a2 = alpha * alpha
+    n = t.shape[0]
+    for i in range(n):
+        for j in range(n):
+            dx = x[i] - x[j]
+            dy = y[i] - y[j]
+            d2 = dx * dx + dy * dy
+            if d2 < a2:
+                v = 1.0 - math.sqrt(d2) / alpha
+                acc += v if t[i] == t[j] else -v
+    return acc
 
 
 @nb.njit(cache=True)
@@ -266,92 +292,223 @@ def _best_of(
 
 
 @nb.njit(cache=True)
-def _proxy_fields(
-    ot, ox, oy, cos_k, sin_k, half_sweep, alpha, r, half, tmap, n_q, n_types
-):  # pragma: no cover
-    # G[node, t, k]: Eq. 4's field at a node (step r over [-half, half]^2) for a stored cue of
-    # type t, the observed cues rotated by proxy heading k, each swept over +-half_sweep rad
-    # (f1 of the distance to the chord of its arc, less the arc's bulge): the best of each
-    # term over the proxy heading's interval, so that a sharp peak of Eq. 1 between two proxy
-    # headings is not missed. G = 2 S_t - S_all (S_t = 0 for unobserved types)
-    n = int(2.0 * half / r) + 1
-    n_k = cos_k.shape[0]
-    f = np.zeros((n * n, n_q + 1, n_k), np.float32)
+def _polar_sums(ot, orho, oth, chan, n_q, alpha, dr, n_b, pad, buf):  # pragma: no cover
+    # S[b, q, a]: the sum of f1 over the observed cues of channel q (n_q: all of them) at the
+    # polar node (b dr, a degrees); rows n_b.. stay 0 (stored cues beyond the query's reach),
+    # the columns 360 .. 360 + pad - 1 repeat the first ones (runs need no wrap)
+    n_a = 360
+    size = (n_b + 1) * (n_q + 1) * (n_a + pad)
+    S = buf[:size].reshape((n_b + 1, n_q + 1, n_a + pad))
+    S[:] = 0.0
+    da = 2.0 * math.pi / n_a
+    a2 = alpha * alpha
     inv_a = 1.0 / alpha
-    cd = math.cos(half_sweep)
-    sd = math.sin(half_sweep)
-    for k in range(n_k):
-        c = cos_k[k]
-        s = sin_k[k]
-        for i in range(ot.shape[0]):
-            px = c * ox[i] - s * oy[i]
-            py = s * ox[i] + c * oy[i]
-            # the arc's end points and its bulge over the chord
-            ax = cd * px + sd * py
-            ay = -sd * px + cd * py
-            bx = cd * px - sd * py
-            by = sd * px + cd * py
-            bulge = math.hypot(px, py) * (1.0 - cd)
-            ux = bx - ax
-            uy = by - ay
-            uu = ux * ux + uy * uy
-            reach = alpha + bulge
-            x_lo = max(0, int(math.floor((min(ax, bx) - reach + half) / r)))
-            x_hi = min(n - 1, int(math.ceil((max(ax, bx) + reach + half) / r)))
-            y_lo = max(0, int(math.floor((min(ay, by) - reach + half) / r)))
-            y_hi = min(n - 1, int(math.ceil((max(ay, by) + reach + half) / r)))
-            q = tmap[ot[i]]
-            for cy in range(y_lo, y_hi + 1):
-                yc = -half + cy * r
-                for cx in range(x_lo, x_hi + 1):
-                    xc = -half + cx * r
-                    tpar = 0.0
-                    if uu > 0.0:
-                        tpar = min(1.0, max(0.0, ((xc - ax) * ux + (yc - ay) * uy) / uu))
-                    d = math.hypot(xc - ax - tpar * ux, yc - ay - tpar * uy) - bulge
-                    if d < alpha:
-                        v = 1.0 - max(d, 0.0) * inv_a
-                        node = cy * n + cx
-                        f[node, q, k] += v
-                        f[node, n_q, k] += v
-    g = np.empty((n * n, n_types, n_k), np.float32)
-    for node in range(n * n):
-        for t in range(n_types):
-            q = tmap[t]
-            for k in range(n_k):
-                v = -f[node, n_q, k]
-                if q >= 0:
-                    v += 2.0 * f[node, q, k]
-                g[node, t, k] = v
-    return g
+    cos_a = np.empty(n_a)
+    sin_a = np.empty(n_a)
+    for a in range(n_a):
+        cos_a[a] = math.cos(a * da)
+        sin_a[a] = math.sin(a * da)
+    for i in range(ot.shape[0]):
+        r = orho[i]
+        q = chan[ot[i]]
+        ct = math.cos(oth[i])
+        st = math.sin(oth[i])
+        b_lo = max(0, int(math.ceil((r - alpha) / dr)))
+        b_hi = min(n_b - 1, int(math.floor((r + alpha) / dr)))
+        for b in range(b_lo, b_hi + 1):
+            rb = b * dr
+            den = 2.0 * rb * r
+            if den <= 1e-12:
+                half = math.pi
+            else:
+                c = (rb * rb + r * r - a2) / den
+                half = math.pi if c <= -1.0 else (0.0 if c >= 1.0 else math.acos(c))
+            if half >= math.pi - da:
+                a_lo = 0
+                a_hi = n_a - 1
+            else:
+                a_lo = int(math.ceil((oth[i] - half) / da))
+                a_hi = int(math.floor((oth[i] + half) / da))
+            c0 = rb * rb + r * r
+            for aa in range(a_lo, a_hi + 1):
+                a = aa % n_a
+                d2 = c0 - den * (cos_a[a] * ct + sin_a[a] * st)
+                if d2 < a2:
+                    v = np.float32(1.0 - math.sqrt(max(d2, 0.0)) * inv_a)
+                    S[b, n_q, a] += v
+                    if q < n_q:
+                        S[b, q, a] += v
+    for b in range(n_b):
+        for q in range(n_q + 1):
+            for a in range(n_a, n_a + pad):
+                S[b, q, a] = S[b, q, a - n_a]
+    return S
 
 
 @nb.njit(cache=True)
-def _proxy_gather(g, cells, pt, owner, acc):  # pragma: no cover
-    # add the field at each proxy cue's node to its row's accumulator (one per proxy heading)
-    n_k = g.shape[2]
-    for j in range(cells.shape[0]):
-        cell = cells[j]
-        if cell < 0:
+def _pooled_field(S, s, n_v):  # pragma: no cover
+    # P[b, q, r, v]: the best over the s columns from r + s v of the channel's field 2 S_q - S_all
+    # (q = n_q: -S_all, for the types the query lacks). The residue layout puts the sub-windows
+    # of one stored cue next to each other
+    n_b1, n_q1, width = S.shape
+    n_q = n_q1 - 1
+    P = np.empty((n_b1, n_q1, s, n_v), np.float32)
+    g = np.empty(width, np.float32)
+    m = np.empty(width, np.float32)
+    m2 = np.empty(width, np.float32)
+    col = np.empty(s * n_v, np.int64)
+    for r in range(s):
+        for v in range(n_v):
+            col[r * n_v + v] = (r + s * v) % 360
+    top = width - s + 1  # m[a] = max g[a .. a + s - 1] for a < top (>= 360)
+    for b in range(n_b1):
+        all_zero = True
+        for a in range(width):
+            if S[b, n_q, a] != 0.0:
+                all_zero = False
+                break
+        for qq in range(n_q1):
+            q = n_q - qq  # the absent channel first: rows without a cue of type q copy it
+            out = P[b, q].reshape(-1)
+            if all_zero:
+                out[:] = 0.0
+                continue
+            if q < n_q:
+                empty = True
+                for a in range(width):
+                    if S[b, q, a] != 0.0:
+                        empty = False
+                        break
+                if empty:
+                    out[:] = P[b, n_q].reshape(-1)
+                    continue
+                for a in range(width):
+                    g[a] = 2.0 * S[b, q, a] - S[b, n_q, a]
+            else:
+                for a in range(width):
+                    g[a] = -S[b, n_q, a]
+            if s == 1:
+                m[:] = g
+            else:
+                for a in range(width - 1):
+                    m2[a] = max(g[a], g[a + 1])
+                for a in range(top):  # doubling: windows of 2, 4, ... then the remainder
+                    x = m2[a]
+                    d = 2
+                    while d + 2 <= s:
+                        x = max(x, m2[a + d])
+                        d += 2
+                    if d < s:
+                        x = max(x, g[a + s - 1])
+                    m[a] = x
+            for c in range(s * n_v):
+                out[c] = m[col[c]]
+    return P
+
+
+@nb.njit(cache=True)
+def _stage1_scores(P, cbt, ca, starts, ends, alive, chan, r_tab, v_tab, n_w, norms):
+    # pragma: no cover
+    # every stored place's best pooled sub-window (normalised; forgotten rows -inf). cbt packs
+    # a cue's radial bin and type as b * 8 + t (b < 4096), in order of radius within a place
+    n_b1, n_q1, s, n_v = P.shape
+    flat = P.reshape(-1)
+    n_p = starts.shape[0]
+    out = np.empty(n_p, np.float32)
+    last = n_b1 - 1
+    acc = np.zeros(n_w, np.float32)
+    row_of = np.empty((last + 1) * 8, np.int32)
+    zero = last * 8  # from here on, cues are beyond the query's reach (the zero row)
+    for b in range(last + 1):
+        for t in range(8):
+            row_of[b * 8 + t] = (b * n_q1 + chan[t]) * s * n_v
+    col_of = np.empty(360, np.int32)
+    for a in range(360):
+        col_of[a] = r_tab[a] * n_v + v_tab[a]
+    for p in range(n_p):
+        if not alive[p] or norms[p] <= 0.0:
+            out[p] = -np.inf if not alive[p] else 0.0
             continue
-        row = owner[j]
-        t = pt[j]
-        for k in range(n_k):
-            acc[row, k] += g[cell, t, k]
+        if n_w <= 8:
+            a0 = a1 = a2 = a3 = a4 = a5 = a6 = a7 = np.float32(0.0)
+            for j in range(starts[p], ends[p]):
+                if cbt[j] >= zero:
+                    break  # a place's cues come in order of radius: the rest read zeros
+                i = row_of[cbt[j]] + col_of[ca[j]]
+                a0 += flat[i]
+                a1 += flat[i + 1]
+                a2 += flat[i + 2]
+                a3 += flat[i + 3]
+                a4 += flat[i + 4]
+                a5 += flat[i + 5]
+                a6 += flat[i + 6]
+                a7 += flat[i + 7]
+            acc[0] = a0
+            if n_w > 1:
+                acc[1] = a1
+            if n_w > 2:
+                acc[2] = a2
+            if n_w > 3:
+                acc[3] = a3
+            if n_w > 4:
+                acc[4] = a4
+            if n_w > 5:
+                acc[5] = a5
+            if n_w > 6:
+                acc[6] = a6
+            if n_w > 7:
+                acc[7] = a7
+        else:
+            acc[:] = 0.0
+            for j in range(starts[p], ends[p]):
+                if cbt[j] >= zero:
+                    break
+                i = row_of[cbt[j]] + col_of[ca[j]]
+                for u in range(n_w):
+                    acc[u] += flat[i + u]
+        best = acc[0]
+        for u in range(1, n_w):
+            if acc[u] > best:
+                best = acc[u]
+        out[p] = best / norms[p]
+    return out
 
 
 @nb.njit(cache=True)
-def _row_best(acc):  # pragma: no cover
-    n_rows = acc.shape[0]
-    n_k = acc.shape[1]
-    best = np.empty(n_rows)
-    for row in range(n_rows):
-        m = acc[row, 0]
-        for k in range(1, n_k):
-            if acc[row, k] > m:
-                m = acc[row, k]
-        best[row] = m
-    return best
+def _stage2_scores(S, cb, ct, ca, starts, ends, rows, chan, s0, count, norms):
+    # pragma: no cover
+    # Eq. 1 from the fine polar field at every head direction of the window, for the rows
+    n_b1, n_q1, _ = S.shape
+    n_q = n_q1 - 1
+    last = n_b1 - 1
+    out = np.empty(rows.shape[0])
+    acc = np.zeros(count, np.float32)
+    for r in range(rows.shape[0]):
+        p = rows[r]
+        if norms[p] <= 0.0:
+            out[r] = 0.0
+            continue
+        acc[:] = 0.0
+        for j in range(starts[p], ends[p]):
+            b = cb[j]
+            if b >= last:
+                break  # in order of radius: the rest are beyond the query's reach
+            base = (ca[j] - s0) % 360
+            q = chan[ct[j]]
+            g = S[b, n_q, base : base + count]
+            if q < n_q:
+                h = S[b, q, base : base + count]
+                for u in range(count):
+                    acc[u] += 2.0 * h[u] - g[u]
+            else:
+                for u in range(count):
+                    acc[u] -= g[u]
+        best = acc[0]
+        for u in range(1, count):
+            if acc[u] > best:
+                best = acc[u]
+        out[r] = min(1.0, best / norms[p])
+    return out
 
 
 def rotation_activities(
@@ -400,7 +557,7 @@ class _Buffer:
 
 
 _CUE_FIELDS = ("types", "x", "y", "rho", "th", "owner")
-_PROXY_FIELDS = ("types", "cell", "owner")
+_POLAR_FIELDS = {"bt1": np.uint16, "b2": np.int16, "a": np.int16, "t": np.int8}
 _ROW_FIELDS = ("starts", "ends", "selfs", "alive")
 
 
@@ -416,6 +573,7 @@ class PlaceRecognizer:
     def __init__(self, params: RecognitionParams | None = None) -> None:
         self.params = params or RecognitionParams()
         self._reset()
+        self._buffers = [np.empty(0, np.float32), np.empty(0, np.float32)]
         self.last_evaluated = 0
         """How many places the last query scored exactly (the rest were bounded out)."""
 
@@ -424,10 +582,9 @@ class PlaceRecognizer:
         self._cue = {f: _Buffer(dtypes.get(f, np.float64)) for f in _CUE_FIELDS}
         row_dtypes = {"starts": np.int64, "ends": np.int64, "selfs": np.float64, "alive": np.bool_}
         self._row = {f: _Buffer(row_dtypes[f], 64) for f in _ROW_FIELDS}
-        self._proxy = {f: _Buffer(np.int32 if f == "cell" else np.int64) for f in _PROXY_FIELDS}
+        self._polar = {f: _Buffer(d) for f, d in _POLAR_FIELDS.items()}
         self._ids: list[int] = []
         self._row_of: dict[int, int] = {}
-        self._proxy_sorted: tuple | None = None
 
     # storage ------------------------------------------------------------------------------
     def __len__(self) -> int:
@@ -454,30 +611,26 @@ class PlaceRecognizer:
         for name, arr in zip(_CUE_FIELDS[:5], (types, x, y, rho, th), strict=True):
             self._cue[name].extend(arr)
         self._cue["owner"].extend(np.full(types.shape[0], row, np.int64))
-        near = np.argsort(rho, kind="stable")[: self.params.proxy_cues]
-        near = near[rho[near] < self.params.proxy_extent]
-        self._proxy["types"].extend(types[near])
-        self._proxy["cell"].extend(self._node_of(x[near], y[near]))
-        self._proxy["owner"].extend(np.full(near.shape[0], row, np.int64))
+        # the candidate stages' bins, in order of radius (their lookups then walk the fields
+        # outwards); the stages only sum over a place's cues, so the order is free
+        pol = self._polar
+        by_rho = np.argsort(rho, kind="stable")
+        r_s, t_s = rho[by_rho], types[by_rho]
+        b1 = np.minimum(np.rint(r_s / self.params.stage1_resolution), 4095).astype(np.int64)
+        pol["bt1"].extend((b1 * 8 + t_s).astype(np.uint16))
+        b2 = np.minimum(np.rint(r_s / self.params.stage2_resolution), 32000)
+        pol["b2"].extend(b2.astype(np.int16))
+        pol["a"].extend((np.rint(np.degrees(th[by_rho])).astype(np.int64) % 360).astype(np.int16))
+        pol["t"].extend(t_s.astype(np.int8))
         if self_sim is None:
-            self_sim = _rotation_activities(
-                types, x, y, rho, th, types, x, y, rho, th, 1, self.params.alpha
-            )[0]
+            self_sim = _self_similarity(types, x, y, self.params.alpha)
         self._row["starts"].extend(np.array([start]))
         self._row["ends"].extend(np.array([start + types.shape[0]]))
         self._row["selfs"].extend(np.array([self_sim], np.float64))
         self._row["alive"].extend(np.array([True]))
+
         self._ids.append(pid)
         self._row_of[pid] = row
-
-    def _node_of(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """The candidate stage's node nearest to each position (-1 outside its fields)."""
-        p = self.params
-        n = int(2.0 * p.proxy_extent / p.proxy_resolution) + 1
-        cx = np.rint((x + p.proxy_extent) / p.proxy_resolution).astype(np.int64)
-        cy = np.rint((y + p.proxy_extent) / p.proxy_resolution).astype(np.int64)
-        ok = (cx >= 0) & (cx < n) & (cy >= 0) & (cy < n)
-        return np.where(ok, cy * n + cx, -1).astype(np.int32)
 
     def remove(self, place_id: int) -> None:
         """Forget a place cell (storage is reclaimed once half the rows are forgotten)."""
@@ -509,10 +662,10 @@ class PlaceRecognizer:
 
     @property
     def nbytes(self) -> int:
-        """Bytes held for the stored place cells (contexts, polar copies, per-place rows)."""
-        bufs = list(self._cue.values()) + list(self._row.values()) + list(self._proxy.values())
-        extra = sum(a.nbytes for a in (self._proxy_sorted or ())[:3])
-        return int(sum(b.data.nbytes for b in bufs) + extra)
+        """Bytes held for the stored place cells (contexts, polar copies and bins, per-place rows;
+        the candidate stages' fields belong to the query and are not kept)."""
+        bufs = list(self._cue.values()) + list(self._row.values()) + list(self._polar.values())
+        return int(sum(b.data.nbytes for b in bufs))
 
     # queries ------------------------------------------------------------------------------
     def _prepare(self, context: Context):
@@ -521,9 +674,7 @@ class PlaceRecognizer:
         ot = np.asarray(context.types, np.int64)
         ox, oy = context.xy[:, 0].copy(), context.xy[:, 1].copy()
         orho, oth = np.hypot(ox, oy), np.arctan2(oy, ox)
-        s_obs = _rotation_activities(
-            ot, ox, oy, orho, oth, ot, ox, oy, orho, oth, 1, self.params.alpha
-        )[0]
+        s_obs = _self_similarity(ot, ox, oy, self.params.alpha)
         return ot, ox, oy, orho, oth, s_obs
 
     def _norms(self, s_obs: float) -> np.ndarray:
@@ -548,76 +699,70 @@ class PlaceRecognizer:
         count = min(2 * half + 1, n_h)
         return (k0 - half) % n_h, count
 
-    def _sorted_proxy(self):
-        """The proxy cues sorted by node (so that the gather walks the fields in order), up to
-        ``n_sorted``; cues added since are gathered from the tail. Re-sorted when the tail
-        passes a quarter of the sorted part."""
-        q = self._proxy
-        size = q["cell"].size
-        cached = self._proxy_sorted
-        if cached is None or size - cached[3] > max(4096, cached[3] // 4) or cached[3] > size:
-            order = np.argsort(q["cell"].view, kind="stable")
-            cached = (
-                q["cell"].view[order].copy(), q["types"].view[order].copy(),
-                q["owner"].view[order].copy(), size,
-            )  # fmt: skip
-            self._proxy_sorted = cached
-        return cached
+    def _scratch(self, which: int, n_b: int, n_q: int, pad: int) -> np.ndarray:
+        """A reused buffer for a query field (fresh large arrays cost page faults per query)."""
+        size = (n_b + 1) * (n_q + 1) * (360 + pad)
+        buf = self._buffers[which]
+        if buf.shape[0] < size:
+            buf = np.empty(max(size, 2 * buf.shape[0]), np.float32)
+            self._buffers[which] = buf
+        return buf
 
-    def _proxy_headings(self, k_lo: int, k_count: int) -> np.ndarray:
-        """The candidate stage's head directions: every ``proxy_step_deg`` across the window,
-        plus (``proxy_axes``) the rotations by multiples of 90 degrees inside it. They align a
-        block world's axis-parallel walls, and Eq. 1 can peak there within a degree or two (a
-        view facing along an axis matches the lattice of many places): a 5-degree grid would
-        step over it."""
-        step = 2.0 * math.pi / self.params.n_headings
-        span = k_count * step
-        n = max(1, int(math.ceil(math.degrees(span) / self.params.proxy_step_deg)))
-        if k_count >= self.params.n_headings:
-            hs = np.arange(n) * (2.0 * math.pi / n)
-            return np.concatenate([hs, np.arange(4) * (0.5 * math.pi)])
-        centre = (k_lo + 0.5 * (k_count - 1)) * step
-        hs = centre + (np.arange(n) - 0.5 * (n - 1)) * (span / n)
-        lo = centre - 0.5 * (k_count - 1) * step
-        first = math.ceil(lo / (0.5 * math.pi) - 1e-12)
-        axes = np.arange(first, first + 5) * (0.5 * math.pi)
-        axes = axes[axes <= lo + (k_count - 1) * step + 1e-12]
-        if not self.params.proxy_axes:
-            return hs
-        return np.concatenate([hs, axes])
+    def _channels(self, ot: np.ndarray) -> tuple[np.ndarray, int]:
+        """Each cue type's channel in the query's fields: 0..n_q-1 for the types the query has,
+        n_q for the others (their field is -S_all: every observed cue is of another type)."""
+        present = np.unique(ot)
+        chan = np.full(max(N_CUE_TYPES, int(ot.max()) + 1), present.shape[0], np.int64)
+        chan[present] = np.arange(present.shape[0])
+        return chan, int(present.shape[0])
 
-    def proxy_scores(
+    def candidate_scores(
         self, context: Context, heading: float | None = None, window_deg: float | None = None
     ) -> np.ndarray:
-        """The candidate stage's score of every stored row (normalised; forgotten rows -inf)."""
-        return self._proxy_scores(self._prepare(context), *self._window(heading, window_deg))
+        """The first candidate stage's score of every stored row (normalised, an upper bound of
+        Eq. 1 up to the fields' sampling; forgotten rows -inf)."""
+        prepared = self._prepare(context)
+        k_lo, k_count = self._window(heading, window_deg)
+        return self._stage1(prepared, self._channels(prepared[0]), k_lo, k_count)
 
-    def _proxy_scores(self, prepared, k_lo: int, k_count: int) -> np.ndarray:
-        ot, ox, oy, _, _, s_obs = prepared
+    def _stage1(self, prepared, channels, k_lo: int, k_count: int) -> np.ndarray:
+        ot, _, _, orho, oth, s_obs = prepared
+        chan, n_q = channels
         p = self.params
-        hs = self._proxy_headings(k_lo, k_count)
-        present = np.unique(ot)
-        tmap = np.full(N_CUE_TYPES, -1, np.int64)
-        tmap[present] = np.arange(present.shape[0])
-        n_grid = max(1, int(math.ceil(math.degrees(k_count * 2 * math.pi / p.n_headings)
-                                      / p.proxy_step_deg)))  # fmt: skip
-        sweep = math.pi / (p.n_headings) * k_count / n_grid if p.proxy_sweep else 0.0
-        g = _proxy_fields(
-            ot, ox, oy, np.cos(hs), np.sin(hs), abs(float(sweep)), p.alpha, p.proxy_resolution,
-            p.proxy_extent, tmap, present.shape[0], N_CUE_TYPES,
+        s = p.stage1_subwindow_deg
+        n_w = -(-k_count // s)
+        n_v = -(-360 // s) + max(n_w, 8)  # the 8-lane path reads 8 values
+        dr = p.stage1_resolution
+        n_b = int(math.ceil((float(orho.max()) + p.alpha) / dr)) + 1
+        S = _polar_sums(
+            ot, orho, oth, chan, n_q, p.alpha, dr, n_b, s, self._scratch(0, n_b, n_q, s)
+        )
+        P = _pooled_field(S, s, n_v)
+        # lane w covers the head directions k_lo + s (n_w - w) - 1 down to k_lo + s (n_w - w - 1)
+        base = (np.arange(360) - (k_lo + s * n_w - 1)) % 360
+        pol = self._polar
+        return _stage1_scores(
+            P, pol["bt1"].view, pol["a"].view, self._row["starts"].view,
+            self._row["ends"].view, self._row["alive"].view, chan, base % s, base // s, n_w,
+            self._norms(s_obs).astype(np.float32),
         )  # fmt: skip
-        acc = np.zeros((len(self._ids), hs.shape[0]), np.float32)
-        cells, types, owner, n_sorted = self._sorted_proxy()
-        _proxy_gather(g, cells, types, owner, acc)
-        q = self._proxy
-        tail = slice(n_sorted, q["cell"].size)
-        _proxy_gather(g, q["cell"].view[tail], q["types"].view[tail], q["owner"].view[tail], acc)
-        raw = _row_best(acc)
-        norms = self._norms(s_obs)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            out = np.where(norms > 0, raw / norms, 0.0)
-        out[~self._row["alive"].view] = -np.inf
-        return out
+
+    def _stage2(self, prepared, channels, rows: np.ndarray, k_lo: int, k_count: int):
+        ot, _, _, orho, oth, s_obs = prepared
+        chan, n_q = channels
+        p = self.params
+        dr = p.stage2_resolution
+        n_b = int(math.ceil((float(orho.max()) + p.alpha) / dr)) + 1
+        S = _polar_sums(
+            ot, orho, oth, chan, n_q, p.alpha, dr, n_b, k_count,
+            self._scratch(1, n_b, n_q, k_count),
+        )  # fmt: skip
+        pol = self._polar
+        return _stage2_scores(
+            S, pol["b2"].view, pol["t"].view, pol["a"].view, self._row["starts"].view,
+            self._row["ends"].view, rows, chan, k_lo + k_count - 1, k_count,
+            self._norms(s_obs),
+        )  # fmt: skip
 
     def _score_rows(self, prepared, rows: np.ndarray, use_bound: bool, k_lo: int, k_count: int):
         ot, ox, oy, orho, oth, s_obs = prepared
@@ -652,14 +797,34 @@ class PlaceRecognizer:
             return []
         prepared = self._prepare(context)
         k_lo, k_count = self._window(heading, window_deg)
-        proxy = self._proxy_scores(prepared, k_lo, k_count)
-        n = min(max(self.params.n_candidates, k), len(self))
-        part = np.argpartition(-proxy, n - 1)[:n]
-        rows = part[np.argsort(-proxy[part], kind="stable")]
-        # (the rotation-invariant bound rarely skips a candidate: not worth its cost here)
-        scores, head, evaluated = self._score_rows(prepared, rows, False, k_lo, k_count)
+        p = self.params
+        n_exact = max(p.n_candidates, k)
+        if p.n_headings != 360 or len(self._ids) < n_exact:
+            # the polar fields sample every degree; few places: score them all
+            return self.query_exhaustive(context, k, heading, window_deg)
+        channels = self._channels(prepared[0])
+        s1 = self._stage1(prepared, channels, k_lo, k_count)
+        n1 = min(max(p.n_stage1, n_exact), len(self._ids))
+        rows = np.argpartition(-s1, n1 - 1)[:n1] if n1 < s1.shape[0] else np.arange(n1)
+        rows = rows[np.isfinite(s1[rows])].astype(np.int64)
+        s2 = self._stage2(prepared, channels, rows, k_lo, k_count)
+        order = np.lexsort((rows, -s2))
+        exact = rows[order[:n_exact]]
+        scores, head, evaluated = self._score_rows(prepared, exact, False, k_lo, k_count)
+        if k == 1 and scores.shape[0] and scores.max() >= 1.0:
+            # clipped at 1: every place reaching 1 ties, and the lowest row wins; score the
+            # other candidates of lower row that the second stage puts near 1
+            win = int(exact[np.flatnonzero(scores >= 1.0).min()])
+            rest = rows[order[n_exact:]]
+            more = rest[(s2[order[n_exact:]] >= 0.8) & (rest < win)]
+            if more.shape[0]:
+                s_m, h_m, e_m = self._score_rows(prepared, more, False, k_lo, k_count)
+                exact = np.concatenate([exact, more])
+                scores = np.concatenate([scores, s_m])
+                head = np.concatenate([head, h_m])
+                evaluated += e_m
         self.last_evaluated = int(evaluated)
-        return self._ranked(rows, scores, head, k)
+        return self._ranked(exact, scores, head, k)
 
     def query_exhaustive(
         self,

@@ -475,14 +475,16 @@ class MapStore:
 
     def _rebuild(self, graph: NavigationGraph) -> NavigationGraph:
         for cell in self.cells():
-            pc = graph.add_place_cell(cell.types, cell.xy, cell.grid_cells)
+            if cell.counts is not None and len(cell.counts) != len(cell.types):
+                raise MapFileError(
+                    f"place cell {cell.id}: {len(cell.counts)} counts for {len(cell.types)} cues"
+                )
+            pc = graph.add_place_cell(cell.types, cell.xy, cell.grid_cells, cell.counts)
             if pc.id != cell.id:
                 raise MapFileError(
                     f"{self.path}: place cell ids are not 0..N-1 in order (stored {cell.id}, "
                     f"rebuilt {pc.id}); this predinav cannot restore such a map"
                 )
-            if cell.counts is not None:
-                _set_counts(pc, cell.counts)
         for a, b, off in self.edges():
             graph.link(a, b, off)
         return graph
@@ -565,19 +567,18 @@ def _initialise(con: sqlite3.Connection, params: NavigatorParams) -> None:
 
 
 # ---------------------------------------------------------------------------------------------
-# the navigator's state: the one place that needs more than the model's public API
+# the navigator's state
 # ---------------------------------------------------------------------------------------------
 def navigator_state(nav: Navigator) -> dict[str, Any]:
     """The navigator's pose state, JSON-ready: active place cell, position and heading in its
     frame, the last movement it extrapolates, and the step counter."""
-    vel = getattr(nav, "_vel", np.zeros(2))
     return {
         "active": nav.active_id,
         "position": [float(v) for v in nav.position],
         "heading": float(nav.heading),
-        "velocity": [float(v) for v in np.asarray(vel, float).reshape(2)],
-        "omega": float(getattr(nav, "_omega", 0.0)),
-        "step": int(getattr(nav, "_t", -1)),
+        "velocity": [float(v) for v in nav.velocity],
+        "omega": nav.omega,
+        "step": nav.step_index,
     }
 
 
@@ -602,19 +603,7 @@ def restore_navigator_state(nav: Navigator, state: dict[str, Any]) -> None:
     finite = np.all(np.isfinite(position)) and np.all(np.isfinite(velocity))
     if not (finite and math.isfinite(heading) and math.isfinite(omega)):
         raise MapFileError("stored navigator state is not finite")
-    set_pose = getattr(nav, "set_pose", None)
-    if callable(set_pose):
-        set_pose(int(active), position, heading)
-    else:  # a model without set_pose
-        nav._active = int(active)  # noqa: SLF001
-        for module in nav.modules:
-            module.load(nav.graph[int(active)])
-        nav._pos = position.copy()  # noqa: SLF001
-        nav._heading = heading  # noqa: SLF001
-    if hasattr(nav, "_vel"):
-        nav._vel = velocity.copy()  # noqa: SLF001 - no public setter yet
-        nav._omega = omega  # noqa: SLF001
-        nav._t = step  # noqa: SLF001
+    nav.set_pose(int(active), position, heading, velocity=velocity, omega=omega, step=step)
 
 
 def _install_graph(nav: Navigator, graph: NavigationGraph) -> None:
@@ -801,26 +790,8 @@ class MapWriter:
         return row is not None and (*_blobs(pc.types, pc.xy), _counts_blob(pc)) == tuple(row)
 
 
-def _cell_counts(pc: Any) -> np.ndarray | None:
-    """The observation count of each stored cue, if the model keeps them (``PlaceCell.counts``,
-    or until it is public the private ``_counts``), else None."""
-    counts = getattr(pc, "counts", None)
-    if counts is None:
-        counts = getattr(pc, "_counts", None)
-    return None if counts is None else np.asarray(counts, float).reshape(-1)
-
-
-def _counts_blob(pc: Any) -> bytes | None:
-    counts = _cell_counts(pc)
-    return None if counts is None else np.ascontiguousarray(counts, dtype="<f8").tobytes()
-
-
-def _set_counts(pc: Any, counts: np.ndarray) -> None:
-    """Restore the observation counts of a rebuilt place cell (no public setter yet)."""
-    if len(counts) != len(pc):
-        raise MapFileError(f"place cell {pc.id}: {len(counts)} counts for {len(pc)} cues")
-    if hasattr(pc, "_counts"):
-        pc._counts = np.asarray(counts, float).copy()  # noqa: SLF001 - see the store's report
+def _counts_blob(pc: Any) -> bytes:
+    return np.ascontiguousarray(pc.counts, dtype="<f8").tobytes()
 
 
 def _blobs(types: np.ndarray, xy: np.ndarray) -> tuple[bytes, bytes]:
