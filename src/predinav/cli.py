@@ -17,13 +17,13 @@ from predinav.errors import PredinavError
 COMMAND_MODULES: tuple[str, ...] = (
     "predinav.commands.scenarios",
     "predinav.commands.render",
-    "predinav.commands.dataset",
     "predinav.commands.demo",
     "predinav.commands.experiment",
     "predinav.commands.run",
-    "predinav.commands.map",
-    "predinav.commands.track",
     "predinav.commands.view",
+    "predinav.commands.track",
+    "predinav.commands.map",
+    "predinav.commands.dataset",
     "predinav.commands.bench",
 )
 
@@ -59,6 +59,11 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("predinav: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # e.g. ``predinav map info F | head``: the reader left, not an error
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -62,7 +62,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``experiment`` command and its sub-commands."""
     p = subparsers.add_parser(
         "experiment",
-        help="run an experiment of the paper (drift: Sec. 5.3; spacing: Sec. 5.2)",
+        help="run an experiment of the paper (Sec. 5.2-5.6: drift, spacing, repeat, homing, "
+        "robustness, shortcut)",
         description="Run one of the paper's experiments and write its JSON and figures.",
     )
     sub = p.add_subparsers(dest="experiment", metavar="EXPERIMENT", required=True)
@@ -73,6 +74,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "(Fig. 10), graph.png (Fig. 11) and gt-SEED.tum / est-SEED.tum.",
     )
     _common(d, runs=5)
+    d.add_argument(
+        "--map",
+        default=None,
+        metavar="FILE",
+        help="load this saved map (SQLite) and keep adding to it, or create it; the run starts "
+        "at the map's first place cell, so use it with the scenario that built the map "
+        "(needs --runs 1)",
+    )
     d.set_defaults(func=run_drift_command)
     s = sub.add_parser(
         "spacing",
@@ -87,6 +96,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="comma-separated spacings in BU (default 0.1,0.2,0.3,0.5,0.7,0.9,1.0)",
     )
     s.set_defaults(func=run_spacing_command)
+    from predinav.commands.experiment_tasks import add_task_experiments
+
+    add_task_experiments(sub)
 
 
 def _params(args: argparse.Namespace):
@@ -222,11 +234,37 @@ def run_drift_command(args: argparse.Namespace) -> int:
 
     if args.jobs > 1:
         print(f"drift: {args.runs} runs on {args.jobs} processes ...", file=sys.stderr, flush=True)
-    result = run_drift(config, jobs=args.jobs, progress=progress)
+    if args.map is None:
+        result = run_drift(config, jobs=args.jobs, progress=progress)
+    else:
+        result = _run_drift_on_map(config, args.map, progress)
     paths = write_drift_outputs(result, args.out, scenario)
     print_drift_table(result)
     print(f"wrote {', '.join(str(p) for p in paths[:3])} and {len(paths) - 3} TUM files")
     return 0
+
+
+def _run_drift_on_map(config, path: str, progress):
+    """The single drift run with its navigator loaded from (and committed to) a map file."""
+    from predinav.errors import PredinavError
+    from predinav.experiments.drift import DriftResult, run_one
+    from predinav.store import open_or_create_map
+
+    if config.runs != 1:
+        raise PredinavError("--map needs --runs 1: every run would add to the same map")
+    nav, writer = open_or_create_map(path, config.params)
+    try:
+        run = run_one(
+            config,
+            config.seed,
+            lambda step: progress(config.seed, step),
+            navigator=nav,
+            on_step=writer.after_step,
+        )
+    finally:
+        writer.close(nav)
+    print(f"map {path}: {len(nav.graph)} place cells", file=sys.stderr)
+    return DriftResult(config, [run])
 
 
 def run_spacing_command(args: argparse.Namespace) -> int:

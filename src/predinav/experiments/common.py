@@ -16,7 +16,7 @@ import numpy as np
 
 from predinav.evaluation.global_estimate import GlobalEstimator, PoseErrors, pose_errors
 from predinav.model.graph import NavigationGraph
-from predinav.model.navigator import Event, Navigator
+from predinav.model.navigator import Estimate, Event, Navigator
 from predinav.model.params import NavigatorParams
 
 ProgressFn = Callable[[int], None]
@@ -119,10 +119,15 @@ def explore(
     params: NavigatorParams | None = None,
     max_steps: int | None = None,
     progress: ProgressFn | None = None,
+    navigator: Navigator | None = None,
+    on_step: Callable[[Navigator, Estimate], None] | None = None,
 ) -> ExplorationRecord:
-    """Follow the scenario's route once with a fresh Navigator, recording truth and estimates.
+    """Follow the scenario's route once, recording truth and estimates.
 
-    ``scenario`` is a Scenario or a spec string; ``seed`` seeds the perception noise.
+    ``scenario`` is a Scenario or a spec string; ``seed`` seeds the perception noise. The
+    Navigator is a fresh one of ``params`` unless ``navigator`` is given (e.g. one loaded from a
+    saved map, placed at the route's start); ``on_step(navigator, estimate)`` is called after
+    every step (e.g. a map writer's ``after_step``).
     """
     from predinav.sim import Simulation
 
@@ -130,7 +135,9 @@ def explore(
         scenario = resolve_scenario(str(scenario))
     sim = Simulation(scenario, vision if vision is not None else vision_params(), seed)
     follower = sim.route_follower()
-    nav = Navigator(params)
+    if navigator is not None and params is not None:
+        raise ValueError("explore takes params or a navigator, not both")
+    nav = Navigator(params) if navigator is None else navigator
     start = sim.true_pose
     start_pose = np.array([start.x, start.y, start.heading])
     glob = GlobalEstimator(start_pose)
@@ -147,6 +154,8 @@ def explore(
     while True:
         obs = sim.observe()
         est = nav.step(obs.context)
+        if on_step is not None:
+            on_step(nav, est)
         pose = sim.true_pose
         gt = np.array([pose.x, pose.y, pose.heading])
         loc = np.array([est.position[0], est.position[1], est.heading])

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from predinav.experiments.common import ExplorationRecord, explore, vision_params
+from predinav.model.navigator import Estimate, Navigator
 from predinav.model.params import NavigatorParams
 
 
@@ -156,16 +157,23 @@ def summarise_run(record: ExplorationRecord, closure_radius: float = 3.0) -> Dri
 
 
 def run_one(
-    config: DriftConfig, seed: int, progress: Callable[[int], None] | None = None
+    config: DriftConfig,
+    seed: int,
+    progress: Callable[[int], None] | None = None,
+    navigator: Navigator | None = None,
+    on_step: Callable[[Navigator, Estimate], None] | None = None,
 ) -> DriftRun:
-    """One exploration run of the drift experiment."""
+    """One exploration run of the drift experiment; ``navigator`` and ``on_step`` as in
+    ``explore`` (a navigator loaded from a saved map, and its writer)."""
     record = explore(
         config.scenario,
         seed=seed,
         vision=vision_params(config.angle_noise_deg, config.depth_noise),
-        params=config.params,
+        params=config.params if navigator is None else None,
         max_steps=config.max_steps,
         progress=progress,
+        navigator=navigator,
+        on_step=on_step,
     )
     return summarise_run(record, config.closure_radius)
 

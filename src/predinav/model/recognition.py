@@ -80,6 +80,7 @@ class RecognitionParams:
     stage1_subwindow_deg: int = 6
     n_stage1: int = 200
     stage2_resolution: float = 0.1
+    n_stage0: int = 2000
 
     def __post_init__(self) -> None:
         for name in ("alpha", "window_deg", "stage1_resolution", "stage2_resolution"):
@@ -95,7 +96,7 @@ class RecognitionParams:
             raise RecognitionError(
                 f"RecognitionParams.window_deg must be <= 180, got {self.window_deg}"
             )
-        for name, low in (("n_headings", 4), ("n_candidates", 1), ("n_stage1", 1),
+        for name, low in (("n_headings", 4), ("n_candidates", 1), ("n_stage1", 1), ("n_stage0", 0),
                           ("stage1_subwindow_deg", 1)):  # fmt: skip
             v = getattr(self, name)
             if not isinstance(v, int) or v < low:
@@ -407,13 +408,31 @@ def _pooled_field(S, s, n_v):  # pragma: no cover
 
 
 @nb.njit(cache=True)
-def _stage1_scores(P, cbt, ca, starts, ends, alive, chan, r_tab, v_tab, n_w, norms):
+def _first_cue(cbt, a, b, zero, far_half):  # pragma: no cover
+    # the first cue a stage-1 pass reads: the place's first, or (far_half) the first of the
+    # outer half of those within the query's reach (cues are in order of radius)
+    if not far_half:
+        return a
+    lo = a
+    hi = b
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if cbt[mid] >= zero:
+            hi = mid
+        else:
+            lo = mid + 1
+    return (a + lo) // 2
+
+
+@nb.njit(cache=True)
+def _stage1_scores(P, cbt, ca, starts, ends, alive, chan, r_tab, v_tab, n_w, norms, rows,
+                   far_half):
     # pragma: no cover
     # every stored place's best pooled sub-window (normalised; forgotten rows -inf). cbt packs
     # a cue's radial bin and type as b * 8 + t (b < 4096), in order of radius within a place
     n_b1, n_q1, s, n_v = P.shape
     flat = P.reshape(-1)
-    n_p = starts.shape[0]
+    n_p = rows.shape[0]
     out = np.empty(n_p, np.float32)
     last = n_b1 - 1
     acc = np.zeros(n_w, np.float32)
@@ -425,13 +444,14 @@ def _stage1_scores(P, cbt, ca, starts, ends, alive, chan, r_tab, v_tab, n_w, nor
     col_of = np.empty(360, np.int32)
     for a in range(360):
         col_of[a] = r_tab[a] * n_v + v_tab[a]
-    for p in range(n_p):
+    for rr in range(n_p):
+        p = rows[rr]
         if not alive[p] or norms[p] <= 0.0:
-            out[p] = -np.inf if not alive[p] else 0.0
+            out[rr] = -np.inf if not alive[p] else 0.0
             continue
         if n_w <= 8:
             a0 = a1 = a2 = a3 = a4 = a5 = a6 = a7 = np.float32(0.0)
-            for j in range(starts[p], ends[p]):
+            for j in range(_first_cue(cbt, starts[p], ends[p], zero, far_half), ends[p]):
                 if cbt[j] >= zero:
                     break  # a place's cues come in order of radius: the rest read zeros
                 i = row_of[cbt[j]] + col_of[ca[j]]
@@ -460,7 +480,7 @@ def _stage1_scores(P, cbt, ca, starts, ends, alive, chan, r_tab, v_tab, n_w, nor
                 acc[7] = a7
         else:
             acc[:] = 0.0
-            for j in range(starts[p], ends[p]):
+            for j in range(_first_cue(cbt, starts[p], ends[p], zero, far_half), ends[p]):
                 if cbt[j] >= zero:
                     break
                 i = row_of[cbt[j]] + col_of[ca[j]]
@@ -470,7 +490,7 @@ def _stage1_scores(P, cbt, ca, starts, ends, alive, chan, r_tab, v_tab, n_w, nor
         for u in range(1, n_w):
             if acc[u] > best:
                 best = acc[u]
-        out[p] = best / norms[p]
+        out[rr] = best / norms[p]
     return out
 
 
@@ -741,11 +761,21 @@ class PlaceRecognizer:
         # lane w covers the head directions k_lo + s (n_w - w) - 1 down to k_lo + s (n_w - w - 1)
         base = (np.arange(360) - (k_lo + s * n_w - 1)) % 360
         pol = self._polar
-        return _stage1_scores(
-            P, pol["bt1"].view, pol["a"].view, self._row["starts"].view,
-            self._row["ends"].view, self._row["alive"].view, chan, base % s, base // s, n_w,
+        args = (
+            P, pol["bt1"].view, pol["a"].view, self._row["starts"].view, self._row["ends"].view,
+            self._row["alive"].view, chan, base % s, base // s, n_w,
             self._norms(s_obs).astype(np.float32),
         )  # fmt: skip
+        n = len(self._ids)
+        rows = np.arange(n, dtype=np.int64)
+        if p.n_stage0 == 0 or n <= p.n_stage0:
+            return _stage1_scores(*args, rows, False)
+        # every other cue first (a place's cues are in order of radius: half of each range)
+        half = _stage1_scores(*args, rows, True)
+        keep = np.argpartition(-half, p.n_stage0 - 1)[: p.n_stage0].astype(np.int64)
+        out = np.full(n, -np.inf, np.float32)
+        out[keep] = _stage1_scores(*args, keep, False)
+        return out
 
     def _stage2(self, prepared, channels, rows: np.ndarray, k_lo: int, k_count: int):
         ot, _, _, orho, oth, s_obs = prepared
