@@ -341,8 +341,17 @@ def bench_recognition(cfg: BenchConfig) -> tuple[dict, dict]:
         for i in range(n):
             rec.add(i, places.contexts[i])
         q_ms, hits, truth, ex_ms, evaluated = [], 0, 0, [], []
-        for _ in range(cfg.queries):
-            ctx, prior = places.revisit(n)
+        queries = [places.revisit(n) for _ in range(cfg.queries)]
+        if tracing:
+            # the peak of storing and of one query of each kind; the timed queries below run
+            # untraced (tracemalloc slows every allocation it sees)
+            ctx, prior = next(((c, h) for c, h in queries if len(c)), (None, None))
+            if ctx is not None:
+                rec.query(ctx, 1, heading=prior)
+                rec.query_exhaustive(ctx, 1, heading=prior)
+            _, peak = tracemalloc.get_traced_memory()
+            tracemalloc.stop()
+        for ctx, prior in queries:
             if len(ctx) == 0:
                 continue
             rec.query(ctx, 1, heading=prior)  # warm (compiled code, caches)
@@ -365,8 +374,6 @@ def bench_recognition(cfg: BenchConfig) -> tuple[dict, dict]:
             "heading_window_deg": rec.params.window_deg,
         }
         if tracing:
-            _, peak = tracemalloc.get_traced_memory()
-            tracemalloc.stop()
             model_bytes = sum(c.types.nbytes + c.xy.nbytes for c in places.contexts[:n])
             memory = {
                 "bytes_per_place_cell": (rec.nbytes + model_bytes) / n,

@@ -151,14 +151,16 @@ def _perturbed_view(rng, ctx: Context, heading: float, noise: float) -> Context:
     return jitter.rotated(-heading)
 
 
-def test_cascade_top1_equals_exhaustive_on_clear_revisits():
+@pytest.mark.parametrize("n_stage0", [0, 100])
+def test_cascade_top1_equals_exhaustive_on_clear_revisits(n_stage0):
     # 400 random places of 60 cues out to 15 BU; each query is a stored place seen again with
     # 0.05 BU of jitter at a heading within the prior's window: its true place wins Eq. 1 by a
     # wide margin, so every candidate stage must hand it on, and the exact stage must return
-    # the exhaustive answer with the very same score and heading
+    # the exhaustive answer with the very same score and heading (with and without the
+    # outer-half pre-pass, here keeping 100 of the 400 places)
     rng = np.random.default_rng(7)
     stored = [_context(rng, 60, 6, 15.0) for _ in range(400)]
-    rec = PlaceRecognizer()
+    rec = PlaceRecognizer(RecognitionParams(n_stage0=n_stage0))
     for pid, c in enumerate(stored):
         rec.add(pid, c)
     for _ in range(8):

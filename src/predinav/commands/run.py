@@ -58,6 +58,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "on otherwise)",
     )
     p.add_argument("--max-steps", type=int, default=None, metavar="N", help="step budget")
+    p.add_argument(
+        "--map",
+        default=None,
+        metavar="FILE",
+        help="with --task explore: load this saved map (SQLite) and keep adding to it, or "
+        "create it; the run starts at the map's first place cell, so use the scenario that "
+        "built it",
+    )
     p.add_argument("--out", default="predinav-out", metavar="DIR")  # fmt: skip
     p.set_defaults(func=run_command)
 
@@ -90,10 +98,23 @@ def run_command(args: argparse.Namespace) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     world = resolve_scenario(config.task_scenario).world
+    if args.map is not None and args.task != "explore":
+        from predinav.errors import PredinavError
+
+        raise PredinavError("--map works with --task explore (the tasks start from a fresh map)")
     if args.task == "explore":
         from predinav.experiments.repeat import build_graph
 
-        built = build_graph(config, args.seed)
+        if args.map is None:
+            built = build_graph(config, args.seed)
+        else:
+            from predinav.store import open_or_create_map
+
+            nav, writer = open_or_create_map(args.map, config.params)
+            try:
+                built = build_graph(config, args.seed, navigator=nav, on_step=writer.after_step)
+            finally:
+                writer.close(nav)
         ex = built.exploration
         figures = {"seed": args.seed, "steps": ex.steps, "place_cells": len(built.nav.graph),
                    "recognitions": len(ex.recognitions), "sequence": built.sequence}  # fmt: skip

@@ -122,20 +122,21 @@ class Built:
         place_agent(nav, cell, est[:2], float(est[2]))
 
 
-def build_graph(config: TaskConfig, seed: int) -> Built:
-    """Explore the scenario's route once with a fresh Navigator (the experimenter's manual
-    control, Sec. 5.3) and return what the tasks start from."""
+def build_graph(config: TaskConfig, seed: int, navigator=None, on_step=None) -> Built:
+    """Explore the scenario's route once (the experimenter's manual control, Sec. 5.3) and
+    return what the tasks start from. The Navigator is a fresh one unless ``navigator`` is given
+    (one loaded from a saved map); ``on_step`` is passed to ``run_task``."""
     from predinav.model.navigator import Navigator
     from predinav.sim import Simulation
 
     scenario = resolve_scenario(config.scenario)
     sim = Simulation(scenario, vision_params(config.angle_noise_deg, config.depth_noise), seed)
-    nav = Navigator(config.params)
+    nav = Navigator(config.params) if navigator is None else navigator
     tp = config.task.for_scenario(scenario)
     budget = max(tp.max_steps, 20 * _route_steps(scenario))
     from dataclasses import replace
 
-    run = run_task(sim, nav, Experimenter(sim), replace(tp, max_steps=budget))
+    run = run_task(sim, nav, Experimenter(sim), replace(tp, max_steps=budget), on_step=on_step)
     created = {}
     for t, ev in enumerate(run.events):
         if "created" in ev:

@@ -1,4 +1,5 @@
-"""Place recognition over many stored place cells (Sec. 4.6, Eq. 1 and 4), in two stages.
+"""Place recognition over many stored place cells (Sec. 4.6, Eq. 1 and 4): candidates, then
+exact scores.
 
 1. **Candidates**, in two passes over per-type fields of Eq. 4 in *polar* coordinates: the query's
    field (same type +f1, other type -f1) is sampled at radii ``rho_b`` and at every degree, so
@@ -9,7 +10,8 @@
       field's best over the sub-window: Eq. 1's peak, however sharp, cannot fall between two
       samples; far cues move 0.5 BU per degree). Each stored cue adds one short contiguous run
       (one value per sub-window); the best sub-window is the place's score. The
-      ``n_stage1`` best go on.
+      ``n_stage1`` best go on. With many places (``n_stage0``) a pre-pass over the outer
+      half of each place's cues chooses which places this stage scores.
    b. ``stage2``: the same field at ``stage2_resolution`` (0.1 BU: at 0.25 BU the sampled cone
       tips lose enough that a true match with a small margin fell hundreds of ranks), every
       head direction of the window, on those; the ``n_candidates`` best go on.
@@ -64,6 +66,11 @@ class RecognitionParams:
       the bound got loose enough to lose winners below the 300th rank).
     n_stage1: places the first stage hands to the second (200).
     stage2_resolution: radial step of the second stage's polar field, BU (0.1).
+    n_stage0: when more places are stored, the first stage starts with a pre-pass over the
+      outer half of each place's cues within the query's reach (half the lookups) and runs in
+      full on its ``n_stage0`` best only (2000; 0: never). On the bench's world at N = 10,000
+      it saves about 0.8 ms per query and lost one query in 40: a 17-cue view tying 17 places
+      at the clipped score 1, whose lowest row (the winner of a tie) it dropped.
     Rotation-invariant descriptors were tried first, on the bench's random block world: a
     per-type ring key (cosine) and the rotation-invariant bound ranked the exhaustive winner
     first in about a third of the queries; restricting the candidate stages to near cues (say
@@ -292,7 +299,7 @@ def _best_of(
     return scores, head, evaluated
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, fastmath=True, error_model="numpy")
 def _polar_sums(ot, orho, oth, chan, n_q, alpha, dr, n_b, pad, buf):  # pragma: no cover
     # S[b, q, a]: the sum of f1 over the observed cues of channel q (n_q: all of them) at the
     # polar node (b dr, a degrees); rows n_b.. stay 0 (stored cues beyond the query's reach),
@@ -346,7 +353,7 @@ def _polar_sums(ot, orho, oth, chan, n_q, alpha, dr, n_b, pad, buf):  # pragma: 
     return S
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, fastmath=True, error_model="numpy")
 def _pooled_field(S, s, n_v):  # pragma: no cover
     # P[b, q, r, v]: the best over the s columns from r + s v of the channel's field 2 S_q - S_all
     # (q = n_q: -S_all, for the types the query lacks). The residue layout puts the sub-windows
@@ -424,7 +431,7 @@ def _first_cue(cbt, a, b, zero, far_half):  # pragma: no cover
     return (a + lo) // 2
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, fastmath=True, error_model="numpy")
 def _stage1_scores(P, cbt, ca, starts, ends, alive, chan, r_tab, v_tab, n_w, norms, rows,
                    far_half):
     # pragma: no cover
@@ -494,7 +501,7 @@ def _stage1_scores(P, cbt, ca, starts, ends, alive, chan, r_tab, v_tab, n_w, nor
     return out
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, fastmath=True, error_model="numpy")
 def _stage2_scores(S, cb, ct, ca, starts, ends, rows, chan, s0, count, norms):
     # pragma: no cover
     # Eq. 1 from the fine polar field at every head direction of the window, for the rows

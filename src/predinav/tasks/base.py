@@ -382,9 +382,11 @@ def run_task(
     controller: Controller,
     params: TaskParams | None = None,
     probe: ProbeFn | None = None,
+    on_step: Callable[[Navigator, Estimate], None] | None = None,
 ) -> TaskRun:
     """Drive ``sim`` (a Simulation) with ``controller`` until it finishes, gets stuck or runs out
-    of steps. The Navigator sees only the views; the true poses are recorded for evaluation."""
+    of steps. The Navigator sees only the views; the true poses are recorded for evaluation.
+    ``on_step(nav, estimate)`` is called after every step (e.g. a map writer's ``after_step``)."""
     from predinav.model.navigator import Event
 
     params = params or TaskParams()
@@ -406,6 +408,8 @@ def run_task(
         while True:
             obs = sim.observe()
             est = nav.step(obs.context)
+            if on_step is not None:
+                on_step(nav, est)
             see = getattr(controller, "see", None)
             if see is not None:  # controllers that look at the polar view (shortcuts)
                 see(view_points(obs.polar_depth, obs.scan.angles, sim.vision.depth_scale))
