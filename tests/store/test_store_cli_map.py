@@ -46,3 +46,13 @@ def test_run_explore_writes_the_map(tmp_path):
     figures = json.loads((out / "run-explore.json").read_text())
     assert _cells(path) == figures["place_cells"] > 1
     assert main(["run", "loop", "--task", "repeat", "--map", str(path), "--out", str(out)]) == 1
+
+
+def test_task_experiment_builds_on_the_map(tmp_path):
+    path = tmp_path / "task.sqlite"
+    out = tmp_path / "r"
+    args = ["experiment", "repeat", "--runs", "1", "--map", str(path), "--out", str(out)]
+    assert main(args) == 0
+    result = json.loads((out / "repeat.json").read_text())
+    assert result["runs"][0]["reached"] is True
+    assert _cells(path) > 10

@@ -55,6 +55,14 @@ def _arguments(p: argparse.ArgumentParser, default_scenario: str) -> None:
     p.add_argument("--jobs", type=int, default=1, metavar="N", help="parallel processes")
     p.add_argument("--max-steps", type=int, default=None, metavar="N",
                    help="step budget of each task run (default 8000)")  # fmt: skip
+    p.add_argument(
+        "--map",
+        default=None,
+        metavar="FILE",
+        help="build the graph on a saved map (SQLite): load it and keep adding to it, or create "
+        "it; the exploration starts at the map's first place cell, so use the scenario that "
+        "built it (needs --runs 1; the task itself runs on a copy)",
+    )
 
 
 def add_task_experiments(sub: argparse._SubParsersAction) -> None:
@@ -165,11 +173,38 @@ def print_table(result, file=sys.stdout) -> None:
     print(f"summary: {result.summary}", file=file)
 
 
+def run_on_map(name: str, config, path: str):
+    """The experiment's single run, its graph built on (and committed to) the map at ``path``."""
+    from predinav.errors import PredinavError
+    from predinav.experiments.repeat import TaskExperimentResult, build_graph
+    from predinav.store import open_or_create_map
+
+    if config.runs != 1:
+        raise PredinavError("--map needs --runs 1: every run would add to the same map")
+    if name == "repeat":
+        from predinav.experiments.repeat import repeat_run as fn
+    elif name == "homing":
+        from predinav.experiments.homing import homing_run as fn
+    elif name == "robustness":
+        from predinav.experiments.robustness import robustness_run as fn
+    else:
+        from predinav.experiments.shortcut import shortcut_run as fn
+    nav, writer = open_or_create_map(path, config.params)
+    try:
+        built = build_graph(config, config.seed, navigator=nav, on_step=writer.after_step)
+    finally:
+        writer.close(nav)
+    return TaskExperimentResult(name, config, [fn(config, config.seed, built)])
+
+
 def run_task_experiment(args: argparse.Namespace) -> int:
     config = config_from_args(args)
     name = args.experiment_name
     print(f"{name}: {config.runs} runs on {config.scenario} ...", file=sys.stderr, flush=True)
-    result = run_experiment(name, config, jobs=args.jobs)
+    if args.map is None:
+        result = run_experiment(name, config, jobs=args.jobs)
+    else:
+        result = run_on_map(name, config, args.map)
     paths = write_outputs(result, args.out)
     print_table(result)
     print(f"wrote {', '.join(str(p) for p in paths)}")

@@ -299,7 +299,7 @@ def _best_of(
     return scores, head, evaluated
 
 
-@nb.njit(cache=True, fastmath=True, error_model="numpy")
+@nb.njit(cache=True)
 def _polar_sums(ot, orho, oth, chan, n_q, alpha, dr, n_b, pad, buf):  # pragma: no cover
     # S[b, q, a]: the sum of f1 over the observed cues of channel q (n_q: all of them) at the
     # polar node (b dr, a degrees); rows n_b.. stay 0 (stored cues beyond the query's reach),
@@ -353,7 +353,7 @@ def _polar_sums(ot, orho, oth, chan, n_q, alpha, dr, n_b, pad, buf):  # pragma: 
     return S
 
 
-@nb.njit(cache=True, fastmath=True, error_model="numpy")
+@nb.njit(cache=True)
 def _pooled_field(S, s, n_v):  # pragma: no cover
     # P[b, q, r, v]: the best over the s columns from r + s v of the channel's field 2 S_q - S_all
     # (q = n_q: -S_all, for the types the query lacks). The residue layout puts the sub-windows
@@ -431,7 +431,7 @@ def _first_cue(cbt, a, b, zero, far_half):  # pragma: no cover
     return (a + lo) // 2
 
 
-@nb.njit(cache=True, fastmath=True, error_model="numpy")
+@nb.njit(cache=True)
 def _stage1_scores(P, cbt, ca, starts, ends, alive, chan, r_tab, v_tab, n_w, norms, rows,
                    far_half):
     # pragma: no cover
@@ -501,7 +501,7 @@ def _stage1_scores(P, cbt, ca, starts, ends, alive, chan, r_tab, v_tab, n_w, nor
     return out
 
 
-@nb.njit(cache=True, fastmath=True, error_model="numpy")
+@nb.njit(cache=True)
 def _stage2_scores(S, cb, ct, ca, starts, ends, rows, chan, s0, count, norms):
     # pragma: no cover
     # Eq. 1 from the fine polar field at every head direction of the window, for the rows
