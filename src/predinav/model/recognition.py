@@ -7,11 +7,12 @@ exact scores.
    stored cue at (sigma, phi) scores the head direction k at the node (sigma, phi - k).
    a. ``stage1``: over every stored place, a field at ``stage1_resolution`` max-pooled over
       sub-windows of ``stage1_subwindow_deg`` head directions (the pooled value at a node is the
-      field's best over the sub-window: Eq. 1's peak, however sharp, cannot fall between two
-      samples; far cues move 0.5 BU per degree). Each stored cue adds one short contiguous run
-      (one value per sub-window); the best sub-window is the place's score. The
-      ``n_stage1`` best go on. With many places (``n_stage0``) a pre-pass over the outer
-      half of each place's cues chooses which places this stage scores.
+      field's best over the sub-window, a bound up to the radial and angular sampling: Eq. 1's
+      peak, however sharp, cannot fall between two samples; far cues move 0.5 BU per degree).
+      Each stored cue adds one short contiguous run (one value per sub-window); the best
+      sub-window is the place's score. The ``n_stage1`` best go on. With many places
+      (``n_stage0``), a pre-pass over the outer half of each place's cues chooses the places
+      whose inner half is added.
    b. ``stage2``: the same field at ``stage2_resolution`` (0.1 BU: at 0.25 BU the sampled cone
       tips lose enough that a true match with a small margin fell hundreds of ranks), every
       head direction of the window, on those; the ``n_candidates`` best go on.
@@ -19,7 +20,11 @@ exact scores.
    direction cells, so only the drift since the place was stored is unknown: ``heading`` and
    ``window_deg``), only that window is searched, by every stage.
 2. **Exact scores**: Eq. 1 (the best of Eq. 4 over the head directions), normalised as the place
-   cells are (``PlaceCellParams.normalisation``), on the candidates only.
+   cells are (``PlaceCellParams.normalisation``), on the candidates only: the score returned is
+   the exhaustive search's for the same place. When the best is clipped at 1 (a tie, won by the
+   lowest row), the other candidates of lower row that the second stage puts at 0.8 or more
+   are scored too. With fewer places than ``n_candidates``, or ``n_headings`` other than 360,
+   the query is the exhaustive search.
 
 The exhaustive search (:meth:`PlaceRecognizer.query_exhaustive`) scores every stored cell exactly,
 skipping only cells that cannot win by a rotation-invariant upper bound: a pair of cues at radii
@@ -56,7 +61,8 @@ class RecognitionParams:
       self-similarities ("max_self") or by their geometric mean ("geometric"); clipped to [-1, 1].
     n_headings: head direction cells searched by Eq. 1 (360, one per degree, Sec. 4.2; the
       candidate stages' polar fields are sampled at every degree, so they need 360).
-    n_candidates: how many places the second candidate stage hands to the exact stage (8).
+    n_candidates: how many places the second candidate stage hands to the exact stage (6; on
+      the bench's world the exhaustive winner was at most 4th by the second stage).
     window_deg: half-width of the heading window searched around a given heading (20 degrees,
       as ``HeadDirectionParams.recognition_window_deg``).
     stage1_resolution: radial step of the first candidate stage's polar field, BU (0.25; at 0.5
@@ -81,7 +87,7 @@ class RecognitionParams:
     alpha: float = 1.5
     normalisation: Literal["max_self", "geometric"] = "max_self"
     n_headings: int = 360
-    n_candidates: int = 8
+    n_candidates: int = 6
     window_deg: float = 20.0
     stage1_resolution: float = 0.25
     stage1_subwindow_deg: int = 6
@@ -415,11 +421,8 @@ def _pooled_field(S, s, n_v):  # pragma: no cover
 
 
 @nb.njit(cache=True)
-def _first_cue(cbt, a, b, zero, far_half):  # pragma: no cover
-    # the first cue a stage-1 pass reads: the place's first, or (far_half) the first of the
-    # outer half of those within the query's reach (cues are in order of radius)
-    if not far_half:
-        return a
+def _reach_end(cbt, a, b, zero):  # pragma: no cover
+    # the end of a place's cues within the query's reach (they are in order of radius)
     lo = a
     hi = b
     while lo < hi:
@@ -428,21 +431,22 @@ def _first_cue(cbt, a, b, zero, far_half):  # pragma: no cover
             hi = mid
         else:
             lo = mid + 1
-    return (a + lo) // 2
+    return lo
 
 
 @nb.njit(cache=True)
-def _stage1_scores(P, cbt, ca, starts, ends, alive, chan, r_tab, v_tab, n_w, norms, rows,
-                   far_half):
-    # pragma: no cover
-    # every stored place's best pooled sub-window (normalised; forgotten rows -inf). cbt packs
-    # a cue's radial bin and type as b * 8 + t (b < 4096), in order of radius within a place
+def _stage1_scores(P, cbt, ca, starts, ends, alive, chan, r_tab, v_tab, n_w, norms, rows, part,
+                   lanes):  # fmt: skip  # pragma: no cover
+    # the pooled sub-window sums of the rows' cues within the query's reach: all of them
+    # (part 0), the outer half (1) or the inner half (2, added to the lanes the outer half
+    # left). Returns each row's best sub-window (normalised; forgotten rows -inf) and lanes
+    # (rows, max(n_w, 8)) is overwritten with the sums. cbt packs a cue's radial bin and type
+    # as b * 8 + t (b < 4096), in order of radius within a place
     n_b1, n_q1, s, n_v = P.shape
     flat = P.reshape(-1)
     n_p = rows.shape[0]
     out = np.empty(n_p, np.float32)
     last = n_b1 - 1
-    acc = np.zeros(n_w, np.float32)
     row_of = np.empty((last + 1) * 8, np.int32)
     zero = last * 8  # from here on, cues are beyond the query's reach (the zero row)
     for b in range(last + 1):
@@ -456,11 +460,19 @@ def _stage1_scores(P, cbt, ca, starts, ends, alive, chan, r_tab, v_tab, n_w, nor
         if not alive[p] or norms[p] <= 0.0:
             out[rr] = -np.inf if not alive[p] else 0.0
             continue
+        j_lo = starts[p]
+        j_hi = _reach_end(cbt, j_lo, ends[p], zero)
+        if part == 1:
+            j_lo = (j_lo + j_hi) // 2
+        elif part == 2:
+            j_hi = (j_lo + j_hi) // 2
         if n_w <= 8:
-            a0 = a1 = a2 = a3 = a4 = a5 = a6 = a7 = np.float32(0.0)
-            for j in range(_first_cue(cbt, starts[p], ends[p], zero, far_half), ends[p]):
-                if cbt[j] >= zero:
-                    break  # a place's cues come in order of radius: the rest read zeros
+            if part == 2:
+                a0, a1, a2, a3 = lanes[rr, 0], lanes[rr, 1], lanes[rr, 2], lanes[rr, 3]
+                a4, a5, a6, a7 = lanes[rr, 4], lanes[rr, 5], lanes[rr, 6], lanes[rr, 7]
+            else:
+                a0 = a1 = a2 = a3 = a4 = a5 = a6 = a7 = np.float32(0.0)
+            for j in range(j_lo, j_hi):
                 i = row_of[cbt[j]] + col_of[ca[j]]
                 a0 += flat[i]
                 a1 += flat[i + 1]
@@ -470,33 +482,19 @@ def _stage1_scores(P, cbt, ca, starts, ends, alive, chan, r_tab, v_tab, n_w, nor
                 a5 += flat[i + 5]
                 a6 += flat[i + 6]
                 a7 += flat[i + 7]
-            acc[0] = a0
-            if n_w > 1:
-                acc[1] = a1
-            if n_w > 2:
-                acc[2] = a2
-            if n_w > 3:
-                acc[3] = a3
-            if n_w > 4:
-                acc[4] = a4
-            if n_w > 5:
-                acc[5] = a5
-            if n_w > 6:
-                acc[6] = a6
-            if n_w > 7:
-                acc[7] = a7
+            lanes[rr, 0], lanes[rr, 1], lanes[rr, 2], lanes[rr, 3] = a0, a1, a2, a3
+            lanes[rr, 4], lanes[rr, 5], lanes[rr, 6], lanes[rr, 7] = a4, a5, a6, a7
         else:
-            acc[:] = 0.0
-            for j in range(_first_cue(cbt, starts[p], ends[p], zero, far_half), ends[p]):
-                if cbt[j] >= zero:
-                    break
+            if part != 2:
+                lanes[rr, :] = 0.0
+            for j in range(j_lo, j_hi):
                 i = row_of[cbt[j]] + col_of[ca[j]]
                 for u in range(n_w):
-                    acc[u] += flat[i + u]
-        best = acc[0]
+                    lanes[rr, u] += flat[i + u]
+        best = lanes[rr, 0]
         for u in range(1, n_w):
-            if acc[u] > best:
-                best = acc[u]
+            if lanes[rr, u] > best:
+                best = lanes[rr, u]
         out[rr] = best / norms[p]
     return out
 
@@ -601,6 +599,7 @@ class PlaceRecognizer:
         self.params = params or RecognitionParams()
         self._reset()
         self._buffers = [np.empty(0, np.float32), np.empty(0, np.float32)]
+        self._lanes = np.empty(0, np.float32)
         self.last_evaluated = 0
         """How many places the last query scored exactly (the rest were bounded out)."""
 
@@ -747,7 +746,8 @@ class PlaceRecognizer:
         self, context: Context, heading: float | None = None, window_deg: float | None = None
     ) -> np.ndarray:
         """The first candidate stage's score of every stored row (normalised, an upper bound of
-        Eq. 1 up to the fields' sampling; forgotten rows -inf)."""
+        Eq. 1 up to the fields' sampling; forgotten rows, and rows the ``n_stage0`` pre-pass
+        dropped, -inf)."""
         prepared = self._prepare(context)
         k_lo, k_count = self._window(heading, window_deg)
         return self._stage1(prepared, self._channels(prepared[0]), k_lo, k_count)
@@ -775,13 +775,17 @@ class PlaceRecognizer:
         )  # fmt: skip
         n = len(self._ids)
         rows = np.arange(n, dtype=np.int64)
+        width = max(n_w, 8)
+        if self._lanes.shape[0] < n * width:
+            self._lanes = np.empty(2 * n * width, np.float32)
+        lanes = self._lanes[: n * width].reshape(n, width)
         if p.n_stage0 == 0 or n <= p.n_stage0:
-            return _stage1_scores(*args, rows, False)
-        # every other cue first (a place's cues are in order of radius: half of each range)
-        half = _stage1_scores(*args, rows, True)
-        keep = np.argpartition(-half, p.n_stage0 - 1)[: p.n_stage0].astype(np.int64)
+            return _stage1_scores(*args, rows, 0, lanes)
+        # the outer half of each place's cues first; the inner half only for the best
+        outer = _stage1_scores(*args, rows, 1, lanes)
+        keep = np.argpartition(-outer, p.n_stage0 - 1)[: p.n_stage0].astype(np.int64)
         out = np.full(n, -np.inf, np.float32)
-        out[keep] = _stage1_scores(*args, keep, False)
+        out[keep] = _stage1_scores(*args, keep, 2, lanes[keep])
         return out
 
     def _stage2(self, prepared, channels, rows: np.ndarray, k_lo: int, k_count: int):
