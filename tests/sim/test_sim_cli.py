@@ -61,3 +61,11 @@ def test_help_on_every_command(capsys, command):
     assert info.value.code == 0
     out = capsys.readouterr().out
     assert out.startswith("usage: predinav " + command)
+
+
+def test_cli_noise_defaults_are_the_simulators():
+    from predinav.commands import _args
+    from predinav.sim import VisionParams
+
+    assert _args.ANGLE_NOISE_DEG == VisionParams().angle_noise_deg
+    assert _args.DEPTH_NOISE == VisionParams().depth_noise

@@ -9,6 +9,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from predinav.commands._args import add_noise_args
+
 
 def _common(p: argparse.ArgumentParser, runs: int) -> None:
     p.add_argument(
@@ -20,20 +22,7 @@ def _common(p: argparse.ArgumentParser, runs: int) -> None:
     p.add_argument(
         "--seed", type=int, default=0, help="first seed; run k uses seed + k (default 0)"
     )
-    p.add_argument(
-        "--angle-noise",
-        type=float,
-        default=0.5,
-        metavar="DEG",
-        help="bearing noise standard deviation in degrees (default 0.5)",
-    )
-    p.add_argument(
-        "--depth-noise",
-        type=float,
-        default=0.01,
-        metavar="FRACTION",
-        help="multiplicative depth noise standard deviation (default 0.01)",
-    )
+    add_noise_args(p)
     p.add_argument(
         "--out",
         default="predinav-out",

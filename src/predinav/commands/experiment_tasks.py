@@ -10,6 +10,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from predinav.commands._args import add_noise_args
+
 _EXPERIMENTS = {
     "repeat": ("Sec. 5.4 / Fig. 12: build the graph on the route, then repeat it forward", "loop"),
     "homing": ("Sec. 5.4 / Fig. 13: build the graph, then home backward to the start", "loop"),
@@ -32,20 +34,7 @@ def _arguments(p: argparse.ArgumentParser, default_scenario: str) -> None:
     )
     p.add_argument("--runs", type=int, default=5, help="runs, one per seed (default 5)")
     p.add_argument("--seed", type=int, default=0, help="first seed; run k uses seed + k")
-    p.add_argument(
-        "--angle-noise",
-        type=float,
-        default=0.5,
-        metavar="DEG",
-        help="bearing noise standard deviation in degrees (default 0.5)",
-    )
-    p.add_argument(
-        "--depth-noise",
-        type=float,
-        default=0.01,
-        metavar="FRACTION",
-        help="multiplicative depth noise standard deviation (default 0.01)",
-    )
+    add_noise_args(p)
     p.add_argument(
         "--out",
         default="predinav-out",

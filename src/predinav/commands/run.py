@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import argparse
 
+from predinav.commands._args import add_noise_args
+
 TASKS = ("explore", "repeat", "homing", "shortcut", "goal")
 
 
@@ -21,8 +23,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("scenario", help="bundled name, path to a .toml, or NAME:VARIANT")
     p.add_argument("--task", choices=TASKS, default="repeat", help="the task (default repeat)")
     p.add_argument("--seed", type=int, default=0, help="perception noise seed (default 0)")
-    p.add_argument("--angle-noise", type=float, default=0.5, metavar="DEG")
-    p.add_argument("--depth-noise", type=float, default=0.01, metavar="FRACTION")
+    add_noise_args(p)
     p.add_argument(
         "--variant",
         default=None,

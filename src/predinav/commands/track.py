@@ -12,6 +12,8 @@ import json
 import sys
 from pathlib import Path
 
+from predinav.commands._args import add_noise_args
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``track`` command."""
@@ -44,8 +46,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="keep the rat's box this far inside the arena's walls (default 0: its walls are "
         "the arena's)",
     )
-    p.add_argument("--angle-noise", type=float, default=0.5, metavar="DEG")
-    p.add_argument("--depth-noise", type=float, default=0.01, metavar="FRACTION")
+    add_noise_args(p)
     p.add_argument(
         "--margin",
         type=float,

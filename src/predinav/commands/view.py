@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from predinav.commands._args import add_noise_args
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``view`` command."""
@@ -78,20 +80,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="folder for the P screenshots (default: the current folder)",
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the perception noise (default 0)")
-    p.add_argument(
-        "--angle-noise",
-        type=float,
-        default=0.5,
-        metavar="DEG",
-        help="bearing noise standard deviation in degrees (default 0.5)",
-    )
-    p.add_argument(
-        "--depth-noise",
-        type=float,
-        default=0.01,
-        metavar="FRACTION",
-        help="multiplicative depth noise standard deviation (default 0.01)",
-    )
+    add_noise_args(p)
     p.set_defaults(func=run)
 
 
