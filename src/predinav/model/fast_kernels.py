@@ -36,12 +36,16 @@ its bound.
 Branch and bound over head directions (``prune=True``, the full 360 x 121 search): the headings
 are cut into blocks; a coarse pyramid of max-pooled upper bounds (:class:`BoundPyramid`) bounds
 every entry of a block with one look-up per cue, and blocks are evaluated best first until the
-next block's bound falls below the best lower bound found. On ``loop`` about 3 of 45 blocks are
-evaluated.
+next block's bound falls below the best lower bound found. A block that is not bounded out is
+split into sub-blocks (``sub_block``, 2 headings), bounded again with the finer pyramid level
+their smaller turn allows, and only the sub-blocks still above the best lower bound are
+evaluated. On ``loop`` 2 of 45 blocks, 8 to 10 of 360 headings, are evaluated (one level: 3 blocks,
+24 to 32 headings).
 """
 
 from __future__ import annotations
 
+import heapq
 import itertools
 import math
 from collections import OrderedDict
@@ -710,8 +714,12 @@ def _lattice_scores(
                             for i in range(i0, i1):
                                 score[out + i] += w * planes[row + i]
                         if with_bound and dx == 0 and dy == 0:
-                            for i in range(i0, i1):
-                                bound[out + i] += errs[row + i]
+                            if full11:
+                                for i in range(11):
+                                    bound[out + i] += errs[row + i]
+                            else:
+                                for i in range(i0, i1):
+                                    bound[out + i] += errs[row + i]
     score = score.reshape((n_h, nj, ni))
     bound = bound.reshape((n_h, nj, ni))
     return score, bound
@@ -982,6 +990,9 @@ class FastGridScorer:
       bound (the bound pyramid, see BoundPyramid) is below the best lower bound found is not
       evaluated: its entries hold the middle of [0, upper bound] (below the maximum, so the
       argmax is unchanged), with half of it in ``last_bound``: bounds, not scores.
+    sub_block: with ``prune``, a block that is not bounded out is split into sub-blocks of this
+      many headings, each bounded again (a smaller turn: a finer pyramid level) before it is
+      evaluated (2; ``block`` for one level).
     """
 
     def __init__(
@@ -997,6 +1008,7 @@ class FastGridScorer:
         exact_max_entries: int = 4096,
         prune: bool = False,
         block: int = 8,
+        sub_block: int = 2,
     ) -> None:
         if not (math.isfinite(alpha_prime) and alpha_prime > 0):
             raise KernelError(f"alpha_prime must be a positive finite number, got {alpha_prime!r}")
@@ -1018,6 +1030,13 @@ class FastGridScorer:
             raise KernelError(f"FastGridScorer.block must be an int >= 2, got {block!r}")
         self.prune = bool(prune)
         self.block = block
+        if not isinstance(sub_block, int) or not 1 <= sub_block <= block:
+            raise KernelError(
+                f"FastGridScorer.sub_block must be an int in [1, block], got {sub_block!r}"
+            )
+        self.sub_block = sub_block
+        self.last_evaluated_headings = 0
+        """With ``prune``: how many head directions the last search evaluated."""
         self.last_evaluated_blocks = 0
         """With ``prune``: how many heading blocks the last search evaluated (the rest were
         bounded out)."""
@@ -1104,7 +1123,12 @@ class FastGridScorer:
         return score, bound.astype(np.float64), lat
 
     def _branch_and_bound(self, obs_types, obs_xy, headings, offsets, lat, ot):
-        """Field scores and bounds with heading blocks bounded out; None when not applicable."""
+        """Field scores and bounds with heading blocks bounded out; None when not applicable.
+
+        Best first over a two-level tree: the blocks of ``block`` headings are bounded with one
+        pyramid look-up per cue; a block that cannot be bounded out is split into sub-blocks of
+        ``sub_block`` headings, bounded again (a smaller turn, a finer pyramid level), and only
+        the sub-blocks that still reach the best lower bound are evaluated through the field."""
         n_h = headings.shape[0]
         lx0, ly0, step, ni, nj, order = lat
         coarse = next((c for c in (5, 3, 4, 2) if step % c == 0 and lx0 % c == 0
@@ -1116,49 +1140,73 @@ class FastGridScorer:
             return None
         fld = self.field(step)
         pyr = fld.pyramid(coarse)
-        b0 = np.arange(0, n_h, self.block)
-        b1 = np.minimum(b0 + self.block, n_h)
-        centres = headings[b0] + 0.5 * (b1 - b0 - 1) * d[0]
-        half = 0.5 * (self.block - 1) * abs(float(d[0]))
         ox, oy = _split(obs_xy)
         rho = np.hypot(ox, oy)
-        need = np.ceil(2.0 * rho * math.sin(0.5 * half) / pyr.resolution - 1e-12)
         levels = np.asarray(BoundPyramid.LEVELS)
-        lev = np.searchsorted(levels, need, side="left").astype(np.int64)
-        lev[lev >= levels.shape[0]] = -1
-        upper = _lattice_upper(
-            ot, lev, ox, oy, np.cos(centres), np.sin(centres), pyr.planes, pyr.start, pyr.ix0,
-            pyr.iy0, pyr.n_x, pyr.n_y, pyr.step, 1.0 / pyr.resolution, lx0 // coarse,
-            ly0 // coarse, ni, nj, fld.ix0.shape[0], pyr.umax,
-        ).reshape(b0.shape[0], ni * nj)[:, order].astype(np.float64)  # fmt: skip
-        block_ub = upper.max(axis=1)
-        score = np.empty((n_h, offsets.shape[0]))
-        bound = np.empty((n_h, offsets.shape[0]))
+        inv_pr = 1.0 / pyr.resolution
+        n_t = fld.ix0.shape[0]
+        d0 = float(d[0])
+
+        lev_of: dict[int, np.ndarray] = {}
+
+        def upper_of(b0: np.ndarray, size: int) -> np.ndarray:
+            # (B, G) upper bounds of the blocks of ``size`` headings starting at b0 (the last
+            # may be shorter: bounded as a full one around its own centre, conservatively)
+            b1 = np.minimum(b0 + size, n_h)
+            centres = headings[b0] + 0.5 * (b1 - b0 - 1) * d0
+            lev = lev_of.get(size)
+            if lev is None:
+                half = 0.5 * (size - 1) * abs(d0)
+                need = np.ceil(2.0 * rho * math.sin(0.5 * half) * inv_pr - 1e-12)
+                lev = np.searchsorted(levels, need, side="left").astype(np.int64)
+                lev[lev >= levels.shape[0]] = -1
+                lev_of[size] = lev
+            up = _lattice_upper(
+                ot, lev, ox, oy, np.cos(centres), np.sin(centres), pyr.planes, pyr.start,
+                pyr.ix0, pyr.iy0, pyr.n_x, pyr.n_y, pyr.step, inv_pr, lx0 // coarse,
+                ly0 // coarse, ni, nj, n_t, pyr.umax,
+            )  # fmt: skip
+            return up.reshape(b0.shape[0], ni * nj)[:, order].astype(np.float64)
+
+        blk = self.block
+        sub = self.sub_block if 1 <= self.sub_block < blk else blk
+        b0 = np.arange(0, n_h, blk)
+        upper = upper_of(b0, blk)
+        # unevaluated entries lie in [0, U]: they report the middle, and half of U as the bound
+        score = np.repeat(0.5 * upper, blk, axis=0)[:n_h]
+        bound = score.copy()
+        heap = list(zip((-upper.max(axis=1)).tolist(), [blk] * b0.shape[0], b0.tolist(),
+                        strict=True))  # fmt: skip
+        heapq.heapify(heap)
         lower = -np.inf
-        done = np.zeros(b0.shape[0], bool)
+        done = np.zeros(n_h, bool)
         cos_h, sin_h = np.cos(headings), np.sin(headings)
         inv_r = 1.0 / self.resolution
-        for b in np.argsort(-block_ub, kind="stable"):
-            if block_ub[b] < lower:
-                break
-            sl = slice(int(b0[b]), int(b1[b]))
+        while heap and -heap[0][0] >= lower:
+            _, size, s0 = heapq.heappop(heap)
+            s1 = min(s0 + size, n_h)
+            if size > sub:
+                c0 = np.arange(s0, s1, sub)
+                up = upper_of(c0, sub)
+                half_up = np.repeat(0.5 * up, sub, axis=0)[: s1 - s0]
+                score[s0:s1] = half_up
+                bound[s0:s1] = half_up
+                for ub, c in zip(up.max(axis=1).tolist(), c0.tolist(), strict=True):
+                    if ub >= lower:
+                        heapq.heappush(heap, (-ub, sub, c))
+                continue
             sb, bb = _lattice_scores(
-                ot, ox, oy, cos_h[sl], sin_h[sl], fld.planes, fld.errs, fld.start, fld.ix0,
-                fld.iy0, fld.n_x, fld.n_y, step, inv_r, lx0, ly0, ni, nj, True,
+                ot, ox, oy, cos_h[s0:s1], sin_h[s0:s1], fld.planes, fld.errs, fld.start,
+                fld.ix0, fld.iy0, fld.n_x, fld.n_y, step, inv_r, lx0, ly0, ni, nj, True,
             )  # fmt: skip
-            n_b = sl.stop - sl.start
-            score[sl] = sb.reshape(n_b, ni * nj)[:, order]
-            bound[sl] = bb.reshape(n_b, ni * nj)[:, order]
-            lower = max(lower, float(np.max(score[sl] - bound[sl])))
-            done[b] = True
-        self.last_evaluated_blocks = int(done.sum())
-        # a bounded-out entry lies in [0, U] with U below the best lower bound: report the
-        # middle of that interval, and half of it as its bound
-        rows_block = np.arange(n_h) // self.block
-        rest = ~done[rows_block]
-        score[rest] = 0.5 * upper[rows_block[rest]]
-        bound[rest] = score[rest]
-        return score, bound, np.flatnonzero(~rest)
+            n_b = s1 - s0
+            score[s0:s1] = sb.reshape(n_b, ni * nj)[:, order]
+            bound[s0:s1] = bb.reshape(n_b, ni * nj)[:, order]
+            lower = max(lower, float(np.max(sb.astype(np.float64) - bb)))
+            done[s0:s1] = True
+        self.last_evaluated_blocks = int(np.unique(np.flatnonzero(done) // blk).shape[0])
+        self.last_evaluated_headings = int(done.sum())
+        return score, bound, np.flatnonzero(done)
 
     def _lattice_bounds(self, obs_types, obs_xy, headings, lat, hh, gg) -> np.ndarray:
         """The error bounds of listed entries of a lattice field search."""

@@ -72,6 +72,11 @@ class GridModule:
         self._factory = scorer_factory
         th = np.deg2rad(p.orientation_deg)
         self._basis = p.spacing * np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
+        inv = np.linalg.inv(self._basis)
+        self._inv = (float(inv[0, 0]), float(inv[0, 1]), float(inv[1, 0]), float(inv[1, 1]))
+        """The inverse basis: a fast nearest_cell away from rounding ties (solve decides those)."""
+        self._stencils: dict[int, np.ndarray] = {}
+        self._refine_grids: dict[tuple[float, float, float, float], tuple[np.ndarray, ...]] = {}
         ii, jj = np.meshgrid(np.arange(p.size) - p.half, np.arange(p.size) - p.half, indexing="ij")
         self.cells = np.stack([ii.ravel(), jj.ravel()], axis=1)  # (N*N, 2) toric offsets, row-major
         self.offsets = self.cells_to_offsets(self.cells)  # (N*N, 2) m_g in BU
@@ -94,7 +99,21 @@ class GridModule:
 
     def nearest_cell(self, position: np.ndarray) -> np.ndarray:
         """The (unwrapped) lattice cell nearest to a position in the place cell's frame."""
-        return np.round(np.linalg.solve(self._basis, np.asarray(position, float))).astype(int)
+        pos = np.asarray(position, float)
+        if pos.shape == (2,):
+            x, y = float(pos[0]), float(pos[1])
+            i00, i01, i10, i11 = self._inv
+            u, v = i00 * x + i01 * y, i10 * x + i11 * y
+            # the inverse and the LU solve differ by a few ulp at most: they round alike unless
+            # a coordinate is next to a half-integer, huge or not finite (the solve settles those)
+            if (
+                abs(u) < _FAST_LIMIT
+                and abs(v) < _FAST_LIMIT
+                and abs(u % 1.0 - 0.5) > _TIE_MARGIN
+                and abs(v % 1.0 - 0.5) > _TIE_MARGIN
+            ):
+                return np.array([round(u), round(v)])
+        return np.round(np.linalg.solve(self._basis, pos)).astype(int)
 
     def cell_of(self, position: np.ndarray) -> tuple[int, int]:
         """The toric offset of the grid cell that a position falls in."""
@@ -109,7 +128,7 @@ class GridModule:
         """Whether a position falls in a border cell (Sec. 4.5): toric Chebyshev distance N//2,
         or beyond it when the unwrapped position has left the module."""
         c = self.nearest_cell(position)
-        return int(np.max(np.abs(c))) >= self.params.half
+        return max(abs(int(c[0])), abs(int(c[1]))) >= self.params.half
 
     # the active place cell ----------------------------------------------------------------------
     def load(self, place_cell: PlaceCell) -> None:
@@ -168,32 +187,28 @@ class GridModule:
             # (a cell past the border is the opposite border cell) would let the 3.3 BU period
             # of the torus alias with the 1 BU period of block walls and make the estimate jump
             # across the module; the border event re-centres the module before that matters.
-            d = np.arange(-radius, radius + 1)
-            di, dj = np.meshgrid(d, d, indexing="ij")
-            window = centre_cell + np.stack([di.ravel(), dj.ravel()], axis=1)
-        act = self.score(obs_types, obs_xy, headings, self.cells_to_offsets(window))  # (H, W)
+            window = centre_cell + self._stencil(radius)
+        score = self._ensure_scorer()  # the same place cell throughout: fetched once
+        act = score(obs_types, obs_xy, headings, self.cells_to_offsets(window))  # (H, W)
         h_best, w_best = np.unravel_index(int(np.argmax(act)), act.shape)
         if act[h_best, w_best] <= 0.0:
             return None
         best_cell = window[w_best]
         heading = float(headings[h_best])
         # 3 x 3 weighted barycenter (Sec. 5.1), around the best cell, unwrapped
-        d = np.arange(-1, 2)
-        di, dj = np.meshgrid(d, d, indexing="ij")
-        nb_offsets = self.cells_to_offsets(best_cell + np.stack([di.ravel(), dj.ravel()], axis=1))
-        nb_act = np.maximum(self.score(obs_types, obs_xy, np.array([heading]), nb_offsets)[0], 0.0)
+        nb_offsets = self.cells_to_offsets(best_cell + self._stencil(1))
+        nb_act = np.maximum(score(obs_types, obs_xy, np.array([heading]), nb_offsets)[0], 0.0)
         barycenter = (nb_act @ nb_offsets) / nb_act.sum()
         best_heading, best_position = heading, barycenter
         best_score = float(
-            self.score(obs_types, obs_xy, np.array([heading]), barycenter[None])[0, 0]
+            score(obs_types, obs_xy, np.array([heading]), barycenter[None])[0, 0]
         )
         if p.refinement:
-            for h_span, h_step, x_span, x_step in p.refine_levels:
-                hs = best_heading + np.deg2rad(_symmetric_steps(h_span, h_step))
-                xs = _symmetric_steps(x_span, x_step)
-                gx, gy = np.meshgrid(xs, xs, indexing="ij")
-                offs = best_position + np.stack([gx.ravel(), gy.ravel()], axis=1)
-                a = self.score(obs_types, obs_xy, hs, offs)
+            for level in p.refine_levels:
+                d_heading, d_position = self._refine_grid(level)
+                hs = best_heading + d_heading
+                offs = best_position + d_position
+                a = score(obs_types, obs_xy, hs, offs)
                 hk, gk = np.unravel_index(int(np.argmax(a)), a.shape)
                 if a[hk, gk] > best_score:
                     best_score = float(a[hk, gk])
@@ -203,7 +218,7 @@ class GridModule:
                 obs_types, obs_xy, best_heading, best_position
             )
             best_score = float(
-                self.score(obs_types, obs_xy, np.array([best_heading]), best_position[None])[0, 0]
+                score(obs_types, obs_xy, np.array([best_heading]), best_position[None])[0, 0]
             )
         wrapped = self.wrap(best_cell)
         best_cell_t = (int(wrapped[0]), int(wrapped[1]))
@@ -219,6 +234,34 @@ class GridModule:
             heading_indices=np.asarray(heading_indices),
             heading_activity=act.max(axis=1),
         )
+
+    def _stencil(self, radius: int) -> np.ndarray:
+        """Cell offsets (K, 2) of the (2 radius + 1)^2 square around a cell, row-major (cached:
+        the tracking window and the 3 x 3 barycenter use the same ones every step)."""
+        stencil = self._stencils.get(radius)
+        if stencil is None:
+            d = np.arange(-radius, radius + 1)
+            di, dj = np.meshgrid(d, d, indexing="ij")
+            stencil = np.stack([di.ravel(), dj.ravel()], axis=1)
+            stencil.flags.writeable = False
+            self._stencils[radius] = stencil
+        return stencil
+
+    def _refine_grid(
+        self, level: tuple[float, float, float, float]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Heading steps (rad) and position steps (K, 2) of one refinement level (cached)."""
+        grid = self._refine_grids.get(level)
+        if grid is None:
+            h_span, h_step, x_span, x_step = level
+            d_heading = np.deg2rad(_symmetric_steps(h_span, h_step))
+            xs = _symmetric_steps(x_span, x_step)
+            gx, gy = np.meshgrid(xs, xs, indexing="ij")
+            d_position = np.stack([gx.ravel(), gy.ravel()], axis=1)
+            d_heading.flags.writeable = False
+            d_position.flags.writeable = False
+            grid = self._refine_grids[level] = (d_heading, d_position)
+        return grid
 
     def _least_squares(
         self, obs_types: np.ndarray, obs_xy: np.ndarray, heading: float, position: np.ndarray
@@ -267,6 +310,12 @@ class GridModule:
         act = self.score(obs_types, obs_xy, np.array([heading]), self.offsets)[0]
         self.activity = act.reshape(self.params.size, self.params.size)
         return self.activity
+
+
+_TIE_MARGIN = 1e-9
+"""How close to a half-integer a lattice coordinate may come before nearest_cell solves."""
+_FAST_LIMIT = 1e4
+"""Lattice coordinates up to which a few ulp stay far below the tie margin (then it solves)."""
 
 
 def _symmetric_steps(span: float, step: float) -> np.ndarray:

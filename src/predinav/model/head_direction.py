@@ -13,10 +13,16 @@ from predinav.context import Context
 from predinav.model.params import HeadDirectionParams
 
 TWO_PI = 2.0 * np.pi
+_PI = float(np.pi)
+_TWO_PI = float(TWO_PI)
 
 
 def wrap_angle(angle: float | np.ndarray) -> float | np.ndarray:
     """An angle (rad) wrapped into (-pi, pi]."""
+    if isinstance(angle, float):
+        # one angle, the model's usual case: Python's float modulo is numpy's (fmod, then the
+        # sign of the divisor), so this is the same number without the array round trip
+        return _PI - (_PI - float(angle)) % _TWO_PI
     wrapped = np.pi - np.mod(np.pi - np.asarray(angle, float), TWO_PI)
     return float(wrapped) if np.ndim(wrapped) == 0 else wrapped
 
@@ -29,6 +35,7 @@ class HeadDirectionCells:
         self.angles = np.arange(self.params.n_cells) * (TWO_PI / self.params.n_cells)  # (N_H,)
         self.activity = np.zeros(self.params.n_cells)
         """Activity of each cell (the best grid activity under its rotation), as last computed."""
+        self._half_widths: dict[tuple[float, int], int] = {}
 
     @property
     def resolution(self) -> float:
@@ -46,8 +53,11 @@ class HeadDirectionCells:
         0 rad stays contiguous.
         """
         k0 = int(np.round(centre / self.resolution))
-        half = int(np.floor(np.deg2rad(half_width_deg) / self.resolution + 1e-9))
-        half = min(half, self.params.n_cells // 2)
+        key = (half_width_deg, self.params.n_cells)
+        half = self._half_widths.get(key)
+        if half is None:
+            half = int(np.floor(np.deg2rad(half_width_deg) / self.resolution + 1e-9))
+            half = self._half_widths[key] = min(half, self.params.n_cells // 2)
         ks = np.arange(k0 - half, k0 + half + 1)
         if ks.size > self.params.n_cells:
             ks = ks[: self.params.n_cells]

@@ -17,6 +17,7 @@ One step:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from enum import StrEnum
 
@@ -353,8 +354,8 @@ class Navigator:
         near = np.hypot(ctx.xy[:, 0], ctx.xy[:, 1]) <= pcp.update_max_distance
         if not np.any(near):
             return
-        moved = ctx.subset(near).transformed(self._heading, self._pos)
-        self.active_place_cell.add_cues(moved.types, moved.xy)
+        moved = _transformed_xy(ctx.xy[near], self._heading, self._pos)
+        self.active_place_cell.add_cues(ctx.types[near], moved)
 
     def _track_neighbours(self, ctx: Context, current_quality: float) -> list[Event]:
         """Sec. 4.7: the nearest neighbour nearer than the active place cell becomes active, if
@@ -485,12 +486,23 @@ class Navigator:
     ) -> tuple[float, float]:
         """(fraction of observed cues overlapping ``pc``'s context at the matched pose, Eq. 5
         activity per overlapping cue)."""
-        seen = ctx.transformed(match.heading, match.position).xy  # (N, 2) in pc's frame
+        seen = _transformed_xy(ctx.xy, match.heading, match.position)  # (N, 2) in pc's frame
         if len(pc) == 0 or seen.shape[0] == 0:
             return 0.0, 0.0
         d2 = np.sum((seen[:, None, :] - pc.xy[None, :, :]) ** 2, axis=-1)  # (N, M)
         covered = int(np.count_nonzero(d2.min(axis=1) <= self.params.graph.overlap_radius**2))
         return covered / seen.shape[0], match.score / max(covered, 1)
+
+
+def _transformed_xy(xy: np.ndarray, angle: float, offset: np.ndarray) -> np.ndarray:
+    """``Context(types, xy).transformed(angle, offset).xy`` without building the two Contexts
+    (the same operations, so the same bits): cues of a validated Context, moved every step."""
+    offset = np.asarray(offset, dtype=np.float64).reshape(2)
+    if not (math.isfinite(angle) and math.isfinite(offset[0]) and math.isfinite(offset[1])):
+        raise ContextError(f"transform by {angle!r}, {offset.tolist()} is not finite")
+    c, s = np.cos(angle), np.sin(angle)
+    rot = np.array([[c, -s], [s, c]])
+    return xy @ rot.T + offset
 
 
 def _as_context(context: object) -> Context:

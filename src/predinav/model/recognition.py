@@ -140,16 +140,35 @@ def _rotation_activities(
     # Eq. 4 at the n_h uniform head directions 2 pi k / n_h, exactly: each pair of cues only adds
     # on the interval of headings where the rotated cues are nearer than alpha. Only the circular
     # window k_lo .. k_lo + k_count - 1 is filled (all when k_count < 0); the rest stays 0.  (n_h,)
-    if k_count < 0 or k_count > n_h:
-        k_count = n_h
-    out = np.zeros(n_h)
-    two_pi = 2.0 * math.pi
-    step = two_pi / n_h
+    cos_h, sin_h = _heading_table(n_h)
+    return _rotation_activities_tab(
+        ot, ox, oy, orho, oth, pt, px, py, prho, pth, n_h, alpha, k_lo, k_count, cos_h, sin_h
+    )
+
+
+@nb.njit(cache=True)
+def _heading_table(n_h):  # pragma: no cover
+    # cos and sin of the n_h uniform head directions 2 pi k / n_h
+    step = 2.0 * math.pi / n_h
     cos_h = np.empty(n_h)
     sin_h = np.empty(n_h)
     for k in range(n_h):
         cos_h[k] = math.cos(k * step)
         sin_h[k] = math.sin(k * step)
+    return cos_h, sin_h
+
+
+@nb.njit(cache=True)
+def _rotation_activities_tab(
+    ot, ox, oy, orho, oth, pt, px, py, prho, pth, n_h, alpha, k_lo, k_count, cos_h, sin_h
+):  # pragma: no cover
+    # _rotation_activities with the heading table given (computed once per query, not once per
+    # scored place)
+    if k_count < 0 or k_count > n_h:
+        k_count = n_h
+    out = np.zeros(n_h)
+    two_pi = 2.0 * math.pi
+    step = two_pi / n_h
     a2 = alpha * alpha
     inv_a = 1.0 / alpha
     for i in range(ot.shape[0]):
@@ -254,6 +273,7 @@ def _best_of(
     # exact Eq. 1 (normalised) for each candidate row, skipping rows whose bound cannot beat the
     # best so far (their score is then -inf). Returns (scores, heading indices, exact evaluations)
     n_c = cand.shape[0]
+    cos_h, sin_h = _heading_table(n_h)
     scores = np.full(n_c, -np.inf)
     head = np.zeros(n_c, np.int64)
     best = -np.inf
@@ -275,7 +295,7 @@ def _best_of(
             ub = _radial_bound(ot, orho, types[a:b], rhos[a:b], alpha) / norm
             if ub < best:
                 continue
-        acts = _rotation_activities(
+        acts = _rotation_activities_tab(
             ot,
             ox,
             oy,
@@ -290,6 +310,8 @@ def _best_of(
             alpha,
             k_lo,
             k_count,
+            cos_h,
+            sin_h,
         )
         evaluated += 1
         k = k_lo % n_h
@@ -344,14 +366,30 @@ def _polar_sums(ot, orho, oth, chan, n_q, alpha, dr, n_b, pad, buf):  # pragma: 
                 a_lo = int(math.ceil((oth[i] - half) / da))
                 a_hi = int(math.floor((oth[i] + half) / da))
             c0 = rb * rb + r * r
-            for aa in range(a_lo, a_hi + 1):
-                a = aa % n_a
-                d2 = c0 - den * (cos_a[a] * ct + sin_a[a] * st)
-                if d2 < a2:
-                    v = np.float32(1.0 - math.sqrt(max(d2, 0.0)) * inv_a)
-                    S[b, n_q, a] += v
-                    if q < n_q:
-                        S[b, q, a] += v
+            row_all = S[b, n_q]
+            row_q = S[b, q]
+            # the columns a_lo .. a_hi in at most two runs that do not wrap (no modulo inside)
+            first = a_lo % n_a
+            n_run = a_hi - a_lo + 1
+            for part in range(2):
+                if part == 0:
+                    u0 = first
+                    u1 = min(n_a, first + n_run)
+                else:
+                    u0 = 0
+                    u1 = first + n_run - n_a
+                # branch-free (a node beyond alpha adds 0.0, which changes nothing) so that
+                # the run vectorises
+                if q < n_q:
+                    for a in range(u0, u1):
+                        d2 = max(c0 - den * (cos_a[a] * ct + sin_a[a] * st), 0.0)
+                        v = np.float32(max(1.0 - math.sqrt(d2) * inv_a, 0.0))
+                        row_all[a] += v
+                        row_q[a] += v
+                else:
+                    for a in range(u0, u1):
+                        d2 = max(c0 - den * (cos_a[a] * ct + sin_a[a] * st), 0.0)
+                        row_all[a] += np.float32(max(1.0 - math.sqrt(d2) * inv_a, 0.0))
     for b in range(n_b):
         for q in range(n_q + 1):
             for a in range(n_a, n_a + pad):
@@ -369,7 +407,6 @@ def _pooled_field(S, s, n_v):  # pragma: no cover
     P = np.empty((n_b1, n_q1, s, n_v), np.float32)
     g = np.empty(width, np.float32)
     m = np.empty(width, np.float32)
-    m2 = np.empty(width, np.float32)
     col = np.empty(s * n_v, np.int64)
     for r in range(s):
         for v in range(n_v):
@@ -401,20 +438,13 @@ def _pooled_field(S, s, n_v):  # pragma: no cover
             else:
                 for a in range(width):
                     g[a] = -S[b, n_q, a]
-            if s == 1:
-                m[:] = g
-            else:
-                for a in range(width - 1):
-                    m2[a] = max(g[a], g[a + 1])
-                for a in range(top):  # doubling: windows of 2, 4, ... then the remainder
-                    x = m2[a]
-                    d = 2
-                    while d + 2 <= s:
-                        x = max(x, m2[a + d])
-                        d += 2
-                    if d < s:
-                        x = max(x, g[a + s - 1])
-                    m[a] = x
+            # m[a] = max g[a .. a + s - 1]: one contiguous pass per shift (they vectorise)
+            for a in range(top):
+                m[a] = g[a]
+            for d in range(1, s):
+                for a in range(top):
+                    if g[a + d] > m[a]:
+                        m[a] = g[a + d]
             for c in range(s * n_v):
                 out[c] = m[col[c]]
     return P
@@ -422,7 +452,13 @@ def _pooled_field(S, s, n_v):  # pragma: no cover
 
 @nb.njit(cache=True)
 def _reach_end(cbt, a, b, zero):  # pragma: no cover
-    # the end of a place's cues within the query's reach (they are in order of radius)
+    # the end of a place's cues within the query's reach (they are in order of radius): a few
+    # steps back from the end first (usually all or all but a few are within reach), then a
+    # binary search
+    for _ in range(4):
+        if b <= a or cbt[b - 1] < zero:
+            return b
+        b -= 1
     lo = a
     hi = b
     while lo < hi:
@@ -704,10 +740,19 @@ class PlaceRecognizer:
         return ot, ox, oy, orho, oth, s_obs
 
     def _norms(self, s_obs: float) -> np.ndarray:
-        selfs = self._row["selfs"].view
+        # memoised for the query's stages (the same s_obs and stored rows come back)
+        buf = self._row["selfs"]
+        key = (s_obs, buf.size, id(buf.data))
+        memo = self.__dict__.get("_norms_memo")
+        if memo is not None and memo[0] == key:
+            return memo[1]
+        selfs = buf.view
         if self.params.normalisation == "geometric":
-            return np.sqrt(max(s_obs, 0.0) * np.maximum(selfs, 0.0))
-        return np.maximum(s_obs, selfs)
+            out = np.sqrt(max(s_obs, 0.0) * np.maximum(selfs, 0.0))
+        else:
+            out = np.maximum(s_obs, selfs)
+        self._norms_memo = (key, out)
+        return out
 
     def _window(self, heading: float | None, window_deg: float | None) -> tuple[int, int]:
         """The searched head directions as a circular index window (k_lo, k_count)."""
