@@ -69,3 +69,11 @@ def test_cli_noise_defaults_are_the_simulators():
 
     assert _args.ANGLE_NOISE_DEG == VisionParams().angle_noise_deg
     assert _args.DEPTH_NOISE == VisionParams().depth_noise
+
+
+def test_experiment_noise_defaults_are_the_simulators():
+    from predinav.experiments.common import ExperimentConfig
+    from predinav.sim import VisionParams
+
+    assert ExperimentConfig().angle_noise_deg == VisionParams().angle_noise_deg
+    assert ExperimentConfig().depth_noise == VisionParams().depth_noise

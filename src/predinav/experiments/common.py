@@ -6,18 +6,20 @@ true pose, as a person watching the screen would. The Navigator only sees the co
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 
 from predinav.evaluation.global_estimate import GlobalEstimator, PoseErrors, pose_errors
 from predinav.model.graph import NavigationGraph
 from predinav.model.navigator import Estimate, Event, Navigator
-from predinav.model.params import NavigatorParams
+from predinav.model.params import NavigatorParams, ParameterError
 
 ProgressFn = Callable[[int], None]
 
@@ -34,6 +36,37 @@ def vision_params(angle_noise_deg: float = 0.5, depth_noise: float = 0.01):
     from predinav.sim import VisionParams
 
     return VisionParams(angle_noise_deg=angle_noise_deg, depth_noise=depth_noise)
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """What every experiment of Sec. 5 shares: where, how many runs, the seeds, the perception
+    noise (defaults of the simulator's VisionParams, interpretation.md) and the model's
+    parameters. Run k uses seed ``seed + k``."""
+
+    scenario: str = "loop"
+    runs: int = 5
+    seed: int = 0
+    angle_noise_deg: float = 0.5
+    depth_noise: float = 0.01
+    params: NavigatorParams = field(default_factory=NavigatorParams)
+
+    min_runs: ClassVar[int] = 1
+
+    def __post_init__(self) -> None:
+        name = type(self).__name__
+        if not isinstance(self.runs, int) or self.runs < self.min_runs:
+            raise ParameterError(
+                f"{name}.runs must be an int >= {self.min_runs}, got {self.runs!r}"
+            )
+        for field_name in ("angle_noise_deg", "depth_noise"):
+            v = getattr(self, field_name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
+                raise ParameterError(f"{name}.{field_name} must be a finite number >= 0, got {v!r}")
+
+    @property
+    def seeds(self) -> list[int]:
+        return [self.seed + k for k in range(self.runs)]
 
 
 @dataclass(frozen=True)

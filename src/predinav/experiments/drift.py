@@ -7,47 +7,29 @@ anchored at the true start pose (evaluation only).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from predinav.experiments.common import ExplorationRecord, explore, vision_params
+from predinav.experiments.common import (
+    ExperimentConfig,
+    ExplorationRecord,
+    explore,
+    vision_params,
+)
 from predinav.model.navigator import Estimate, Navigator
-from predinav.model.params import NavigatorParams
 
 
 @dataclass(frozen=True)
-class DriftConfig:
+class DriftConfig(ExperimentConfig):
     """What the drift experiment runs (Sec. 5.3: five runs on the main loop)."""
 
-    scenario: str = "loop"
-    runs: int = 5
-    seed: int = 0
-    """Run k uses seed ``seed + k``."""
-    angle_noise_deg: float = 0.5
-    depth_noise: float = 0.01
-    params: NavigatorParams = field(default_factory=NavigatorParams)
     max_steps: int | None = None
     closure_radius: float = 3.0
     """A recognition closes the loop when the recognised place cell was created within this
     distance (BU) of the start (the route comes back to it)."""
-
-    def __post_init__(self) -> None:
-        from predinav.model.params import ParameterError
-
-        if not isinstance(self.runs, int) or self.runs < 1:
-            raise ParameterError(f"DriftConfig.runs must be an int >= 1, got {self.runs!r}")
-        for name in ("angle_noise_deg", "depth_noise"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v >= 0):
-                raise ParameterError(f"DriftConfig.{name} must be a finite number >= 0, got {v!r}")
-
-    @property
-    def seeds(self) -> list[int]:
-        return [self.seed + k for k in range(self.runs)]
 
     def to_dict(self) -> dict:
         return {

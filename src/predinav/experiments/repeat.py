@@ -9,15 +9,14 @@ controllers see the Navigator's state alone.
 from __future__ import annotations
 
 import copy
-import math
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from predinav.experiments.common import resolve_scenario, vision_params
-from predinav.model.params import NavigatorParams, ParameterError
+from predinav.experiments.common import ExperimentConfig, resolve_scenario, vision_params
+from predinav.model.params import ParameterError
 from predinav.tasks import (
     Experimenter,
     RepeatController,
@@ -30,16 +29,10 @@ from predinav.tasks import (
 
 
 @dataclass(frozen=True)
-class TaskConfig:
-    """What a task experiment runs. Run k uses seed ``seed + k`` (perception noise)."""
+class TaskConfig(ExperimentConfig):
+    """What a task experiment runs. Run k uses seed ``seed + k`` (perception noise); the graph is
+    built on ``scenario`` (its route is explored once, Sec. 5.3)."""
 
-    scenario: str = "loop"
-    """Where the graph is built (the scenario's route is explored once, Sec. 5.3)."""
-    runs: int = 5
-    seed: int = 0
-    angle_noise_deg: float = 0.5
-    depth_noise: float = 0.01
-    params: NavigatorParams = field(default_factory=NavigatorParams)
     task: TaskParams = field(default_factory=TaskParams)
     """The controllers' parameters (speed and turn rate are taken from the scenario)."""
     variant: str | None = None
@@ -54,20 +47,11 @@ class TaskConfig:
     """The Navigator's recognition of known place cells (Sec. 4.6) during the task."""
 
     def __post_init__(self) -> None:
-        if not isinstance(self.runs, int) or self.runs < 1:
-            raise ParameterError(f"TaskConfig.runs must be an int >= 1, got {self.runs!r}")
-        for name in ("angle_noise_deg", "depth_noise"):
-            v = getattr(self, name)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
-                raise ParameterError(f"TaskConfig.{name} must be a finite number >= 0, got {v!r}")
+        super().__post_init__()
         if not isinstance(self.start_cell, int) or self.start_cell < 0:
             raise ParameterError(
                 f"TaskConfig.start_cell must be an int >= 0, got {self.start_cell!r}"
             )
-
-    @property
-    def seeds(self) -> list[int]:
-        return [self.seed + k for k in range(self.runs)]
 
     @property
     def task_scenario(self) -> str:

@@ -13,11 +13,12 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
+from typing import ClassVar
 
 import numpy as np
 
-from predinav.experiments.common import resolve_scenario, vision_params
+from predinav.experiments.common import ExperimentConfig, resolve_scenario, vision_params
 from predinav.experiments.drift import DriftConfig, run_one
 from predinav.model.params import NavigatorParams, ParameterError
 
@@ -26,17 +27,11 @@ PAPER_SPACINGS = (0.1, 0.2, 0.3, 0.5, 0.7, 0.9, 1.0)
 
 
 @dataclass(frozen=True)
-class SpacingConfig:
-    """What the spacing experiment runs."""
+class SpacingConfig(ExperimentConfig):
+    """What the spacing experiment runs (``params``: the base parameters; the spacing of its
+    first grid module is replaced). ``runs`` may be 0: the noise probe alone."""
 
-    scenario: str = "loop"
     spacings: tuple[float, ...] = PAPER_SPACINGS
-    runs: int = 5
-    seed: int = 0
-    angle_noise_deg: float = 0.5
-    depth_noise: float = 0.01
-    params: NavigatorParams = field(default_factory=NavigatorParams)
-    """The base parameters; the spacing of its first grid module is replaced."""
     probe_every: float = 4.0
     """Distance (BU) between probe poses along the route."""
     probe_repeats: int = 20
@@ -48,11 +43,12 @@ class SpacingConfig:
     """The spacings of Fig. 9."""
     max_steps: int | None = None
 
+    min_runs: ClassVar[int] = 0
+
     def __post_init__(self) -> None:
+        super().__post_init__()
         if not self.spacings or any(not (math.isfinite(s) and s > 0) for s in self.spacings):
             raise ParameterError(f"SpacingConfig.spacings must be positive, got {self.spacings!r}")
-        if not isinstance(self.runs, int) or self.runs < 0:
-            raise ParameterError(f"SpacingConfig.runs must be an int >= 0, got {self.runs!r}")
         if not isinstance(self.probe_repeats, int) or self.probe_repeats < 2:
             raise ParameterError("SpacingConfig.probe_repeats must be an int >= 2")
 
