@@ -214,6 +214,7 @@ def track_scans(
     scan_params: ScanContextParams | None = None,
     progress: ProgressFn | None = None,
     total: int = 0,
+    store_params: ScanContextParams | None = None,
 ) -> Tracking:
     """Feed each scan's context to a fresh Navigator (nothing else: no odometry, no poses).
 
@@ -236,7 +237,13 @@ def track_scans(
     cpu_time = 0.0
     for k, scan in enumerate(scans):
         t0, c0 = time.perf_counter(), time.process_time()
-        est = nav.step(scan_to_context(scan, scan_params))
+        if store_params is None:
+            est = nav.step(scan_to_context(scan, scan_params))
+        else:
+            est = nav.step(
+                scan_to_context(scan, scan_params),
+                store=lambda s=scan: scan_to_context(s, store_params),
+            )
         model_time += time.perf_counter() - t0
         cpu_time += time.process_time() - c0
         if Event.NO_ESTIMATE in est.events:

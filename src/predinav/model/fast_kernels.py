@@ -169,9 +169,11 @@ def _grid_pairs_bucketed(
     sx,
     sy,
     inv_c,
+    nearest,
 ):  # pragma: no cover
     # Eq. 5 at listed (h, g) pairs, each observed cue meeting only the stored cues of its type in
     # the 3 x 3 buckets (of side >= alpha') around it: the others are farther than alpha'.  (P,)
+    # ``nearest``: each observed cue adds only its best pair (kernels.py, nearest pairing)
     n_p = h_idx.shape[0]
     out = np.zeros(n_p)
     a2 = alpha_p * alpha_p
@@ -196,6 +198,7 @@ def _grid_pairs_bucketed(
                 continue
             cx = int(math.floor(fx))
             cy = int(math.floor(fy))
+            best = a2
             for yy in range(max(0, cy - 1), min(bny[t], cy + 2)):
                 row = boff[t] + yy * bnx[t]
                 for xx in range(max(0, cx - 1), min(bnx[t], cx + 2)):
@@ -205,7 +208,12 @@ def _grid_pairs_bucketed(
                         dy = qy - sy[j]
                         d2 = dx * dx + dy * dy
                         if d2 < a2:
-                            acc += 1.0 - math.sqrt(d2) * inv_a
+                            if nearest:
+                                best = min(best, d2)
+                            else:
+                                acc += 1.0 - math.sqrt(d2) * inv_a
+            if nearest and best < a2:
+                acc += 1.0 - math.sqrt(best) * inv_a
         out[k] = acc
     return out
 
@@ -232,6 +240,7 @@ def _grid_full_grouped(
     sx,
     sy,
     inv_c,
+    nearest,
 ):  # pragma: no cover
     # Eq. 5 on the full (H, G) grid when the offsets are close together (within ``reach`` -
     # alpha' of their centre (mcx, mcy)): for each heading and observed cue, the stored cues that
@@ -280,12 +289,18 @@ def _grid_full_grouped(
                 mx = gx[g]
                 my = gy[g]
                 acc = 0.0
+                best = a2
                 for j in range(n_c):
                     dx = mx - cand_x[j]
                     dy = my - cand_y[j]
                     d2 = dx * dx + dy * dy
                     if d2 < a2:
-                        acc += 1.0 - math.sqrt(d2) * inv_a
+                        if nearest:
+                            best = min(best, d2)
+                        else:
+                            acc += 1.0 - math.sqrt(d2) * inv_a
+                if nearest and best < a2:
+                    acc += 1.0 - math.sqrt(best) * inv_a
                 out[h, g] += acc
     return out
 
@@ -390,13 +405,18 @@ def grid_activity_pairs(
     h_idx: np.ndarray,
     g_idx: np.ndarray,
     alpha_prime: float,
+    nearest: bool = False,
 ) -> np.ndarray:
-    """Exact Eq. 5 at the listed (heading index, grid-cell index) pairs: shape (P,)."""
+    """Exact Eq. 5 at the listed (heading index, grid-cell index) pairs: shape (P,).
+    ``nearest``: the nearest pairing of ``kernels.py``."""
     cues = _SortedCues(pc_types, pc_xy)
-    return _exact_pairs(cues, obs_types, obs_xy, headings, offsets, h_idx, g_idx, alpha_prime)
+    return _exact_pairs(
+        cues, obs_types, obs_xy, headings, offsets, h_idx, g_idx, alpha_prime, nearest
+    )
 
 
-def _exact_pairs(cues, obs_types, obs_xy, headings, offsets, h_idx, g_idx, alpha_prime):
+def _exact_pairs(cues, obs_types, obs_xy, headings, offsets, h_idx, g_idx, alpha_prime,
+                 nearest=False):
     headings = np.asarray(headings, np.float64).reshape(-1)
     offsets = np.asarray(offsets, np.float64).reshape(-1, 2)
     ot, ox, oy = cues.prepare(obs_types, obs_xy)
@@ -408,7 +428,7 @@ def _exact_pairs(cues, obs_types, obs_xy, headings, offsets, h_idx, g_idx, alpha
     return _grid_pairs_bucketed(
         ot, ox, oy, np.cos(headings), np.sin(headings), np.ascontiguousarray(offsets[:, 0]),
         np.ascontiguousarray(offsets[:, 1]), h_idx, g_idx, float(alpha_prime), b.bx0, b.by0,
-        b.bnx, b.bny, b.boff, b.cstart, b.sx, b.sy, b.inv_c,
+        b.bnx, b.bny, b.boff, b.cstart, b.sx, b.sy, b.inv_c, bool(nearest),
     )  # fmt: skip
 
 
@@ -420,13 +440,14 @@ def grid_activity_fast(
     headings: np.ndarray,
     offsets: np.ndarray,
     alpha_prime: float,
+    nearest: bool = False,
 ) -> np.ndarray:
     """Exact Eq. 5 for every (head direction, grid cell) pair: shape (H, G), as the reference."""
     n_h = np.asarray(headings).reshape(-1).shape[0]
     n_g = np.asarray(offsets).reshape(-1, 2).shape[0]
     hh, gg = np.divmod(np.arange(n_h * n_g), n_g)
     out = grid_activity_pairs(
-        obs_types, obs_xy, pc_types, pc_xy, headings, offsets, hh, gg, alpha_prime
+        obs_types, obs_xy, pc_types, pc_xy, headings, offsets, hh, gg, alpha_prime, nearest
     )
     return out.reshape(n_h, n_g)
 
@@ -885,6 +906,117 @@ def _general_scores(
     return score, bound
 
 
+@nb.njit(cache=True)
+def _rasterise_max(sx, sy, ix0, iy0, nx, ny, r, alpha_p):  # pragma: no cover
+    # M[y, x] = max_j f2(|node - c_j|): the nearest pairing's field at the nodes
+    f = np.zeros((ny, nx), np.float32)
+    inv_a = 1.0 / alpha_p
+    a2 = alpha_p * alpha_p
+    span = int(math.ceil(alpha_p / r)) + 1
+    for j in range(sx.shape[0]):
+        cx = sx[j] / r - ix0
+        cy = sy[j] / r - iy0
+        x_lo = max(0, int(math.floor(cx)) - span)
+        x_hi = min(nx - 1, int(math.floor(cx)) + span)
+        y_lo = max(0, int(math.floor(cy)) - span)
+        y_hi = min(ny - 1, int(math.floor(cy)) + span)
+        for yy in range(y_lo, y_hi + 1):
+            dy = (yy + iy0) * r - sy[j]
+            for xx in range(x_lo, x_hi + 1):
+                dx = (xx + ix0) * r - sx[j]
+                d2 = dx * dx + dy * dy
+                if d2 < a2:
+                    v = 1.0 - math.sqrt(d2) * inv_a
+                    if v > f[yy, xx]:
+                        f[yy, xx] = v
+    return f
+
+
+@nb.njit(cache=True)
+def _max_field_scores(ot, ox, oy, cos_h, sin_h, gx, gy, planes, start, ix0, iy0, n_x, n_y,
+                      inv_r):  # pragma: no cover
+    # sum over observed cues of the bilinear look-up of their type's max field at R p_i + m_g
+    n_h = cos_h.shape[0]
+    n_g = gx.shape[0]
+    out = np.zeros((n_h, n_g))
+    for h in range(n_h):
+        c = cos_h[h]
+        s = sin_h[h]
+        for i in range(ot.shape[0]):
+            t = ot[i]
+            if t < 0:
+                continue
+            qx = c * ox[i] - s * oy[i]
+            qy = s * ox[i] + c * oy[i]
+            nx = n_x[t]
+            ny = n_y[t]
+            base = start[t]
+            for g in range(n_g):
+                fx = (qx + gx[g]) * inv_r - ix0[t]
+                fy = (qy + gy[g]) * inv_r - iy0[t]
+                if fx < 0.0 or fy < 0.0 or fx >= nx - 1 or fy >= ny - 1:
+                    continue
+                x0 = int(fx)
+                y0 = int(fy)
+                wx = fx - x0
+                wy = fy - y0
+                k = base + y0 * nx + x0
+                v0 = planes[k] + wx * (planes[k + 1] - planes[k])
+                v1 = planes[k + nx] + wx * (planes[k + nx + 1] - planes[k + nx])
+                out[h, g] += v0 + wy * (v1 - v0)
+    return out
+
+
+class MaxField:
+    """The nearest pairing's score fields of one place cell: per stored type, M_t(x) = max_j
+    f2(|x - c_j|) on a raster of step ``resolution``, read by bilinear interpolation.
+
+    M_t is (1/alpha')-Lipschitz (a max of cones that are), so a look-up is within
+    ``resolution / (sqrt(2) alpha')`` of the exact value (the bilinear value is a convex
+    combination of the cell's corners, at most r / sqrt(2) away on average): ``bound_per_cue``.
+    """
+
+    def __init__(self, cues: _SortedCues, alpha_prime: float, resolution: float) -> None:
+        r = float(resolution)
+        self.resolution = r
+        self.bound_per_cue = r / (math.sqrt(2.0) * alpha_prime)
+        n_t = cues.present.shape[0]
+        self.ix0 = np.zeros(n_t, np.int64)
+        self.iy0 = np.zeros(n_t, np.int64)
+        self.n_x = np.zeros(n_t, np.int64)
+        self.n_y = np.zeros(n_t, np.int64)
+        self.start = np.zeros(n_t, np.int64)
+        parts: list[np.ndarray] = []
+        pos = 0
+        margin = alpha_prime + 2.0 * r
+        for t in range(n_t):
+            sl = slice(cues.t_start[t], cues.t_end[t])
+            sx, sy = cues.x[sl], cues.y[sl]
+            ix0 = int(math.floor((sx.min() - margin) / r)) - 1
+            iy0 = int(math.floor((sy.min() - margin) / r)) - 1
+            nx = int(math.ceil((sx.max() + margin) / r)) + 2 - ix0
+            ny = int(math.ceil((sy.max() + margin) / r)) + 2 - iy0
+            f = _rasterise_max(sx, sy, ix0, iy0, nx, ny, r, float(alpha_prime))
+            self.ix0[t], self.iy0[t], self.n_x[t], self.n_y[t] = ix0, iy0, nx, ny
+            self.start[t] = pos
+            pos += f.size
+            parts.append(f.ravel())
+        self.planes = np.concatenate(parts) if parts else np.zeros(0, np.float32)
+
+    def scores(self, ot: np.ndarray, ox: np.ndarray, oy: np.ndarray, headings: np.ndarray,
+               offsets: np.ndarray) -> np.ndarray:
+        """Field scores (H, G) of prepared observed cues (type indices, x, y)."""
+        return _max_field_scores(
+            ot, ox, oy, np.cos(headings), np.sin(headings), np.ascontiguousarray(offsets[:, 0]),
+            np.ascontiguousarray(offsets[:, 1]), self.planes, self.start, self.ix0, self.iy0,
+            self.n_x, self.n_y, 1.0 / self.resolution,
+        )  # fmt: skip
+
+    @property
+    def nbytes(self) -> int:
+        return int(self.planes.nbytes)
+
+
 class FieldCache:
     """A least-recently-used cache of score fields keyed by place cell (and lattice step).
 
@@ -993,6 +1125,11 @@ class FastGridScorer:
     sub_block: with ``prune``, a block that is not bounded out is split into sub-blocks of this
       many headings, each bounded again (a smaller turn: a finer pyramid level) before it is
       evaluated (2; ``block`` for one level).
+    nearest: Eq. 5 with nearest pairing (``kernels.py``). Searches of more than
+      ``nearest_exact_max_entries`` entries (64: all but single look-ups) then read a :class:`MaxField` (bilinear, within
+      ``MaxField.bound_per_cue`` per observed cue of the exact score, which the entry chosen by
+      the caller's argmax is not re-scored to); smaller ones are exact.
+    nearest_resolution: raster step of the nearest pairing's fields (None: alpha' / 8).
     """
 
     def __init__(
@@ -1009,7 +1146,19 @@ class FastGridScorer:
         prune: bool = False,
         block: int = 8,
         sub_block: int = 2,
+        nearest: bool = False,
+        nearest_resolution: float | None = None,
+        nearest_exact_max_entries: int = 64,
     ) -> None:
+        self.nearest = bool(nearest)
+        self.nearest_exact_max_entries = int(nearest_exact_max_entries)
+        self.nearest_resolution = (
+            alpha_prime / 8.0 if nearest_resolution is None else float(nearest_resolution)
+        )
+        if not (math.isfinite(self.nearest_resolution) and self.nearest_resolution > 0):
+            raise KernelError(
+                f"FastGridScorer.nearest_resolution must be > 0, got {nearest_resolution!r}"
+            )
         if not (math.isfinite(alpha_prime) and alpha_prime > 0):
             raise KernelError(f"alpha_prime must be a positive finite number, got {alpha_prime!r}")
         if not (math.isfinite(resolution) and 0 < resolution <= alpha_prime):
@@ -1050,8 +1199,17 @@ class FastGridScorer:
         """The (H, G) error bound of the last field evaluation (0 where exact), for tests."""
 
     # ---------------------------------------------------------------------------------------
+    def max_field(self) -> MaxField:
+        """The nearest pairing's score fields, from the cache or built."""
+        return self._cache.get(
+            (self._key, "max", self.nearest_resolution),
+            lambda: MaxField(self._cues, self.alpha_prime, self.nearest_resolution),
+        )
+
     def field(self, step: int = 1) -> ScoreField:
         """The score fields for a lattice step (in raster nodes), from the cache or built."""
+        if self.nearest:
+            raise KernelError("score fields hold the sum pairing of Eq. 5, not the nearest one")
         return self._cache.get(
             (self._key, step, self.resolution),
             lambda: ScoreField(self._cues, self.alpha_prime, self.resolution, step),
@@ -1079,10 +1237,12 @@ class FastGridScorer:
                 np.ascontiguousarray(offsets[:, 0] - centre[0]),
                 np.ascontiguousarray(offsets[:, 1] - centre[1]), float(centre[0]),
                 float(centre[1]), self.alpha_prime + spread + 1e-9, self.alpha_prime, b.bx0,
-                b.by0, b.bnx, b.bny, b.boff, b.cstart, b.sx, b.sy, b.inv_c,
+                b.by0, b.bnx, b.bny, b.boff, b.cstart, b.sx, b.sy, b.inv_c, self.nearest,
             )  # fmt: skip
         hh, gg = np.divmod(np.arange(n_h * n_g), n_g)
-        out = _exact_pairs(cues, obs_types, obs_xy, headings, offsets, hh, gg, self.alpha_prime)
+        out = _exact_pairs(
+            cues, obs_types, obs_xy, headings, offsets, hh, gg, self.alpha_prime, self.nearest
+        )
         return out.reshape(n_h, n_g)
 
     def field_scores(
@@ -1231,7 +1391,12 @@ class FastGridScorer:
             return np.zeros((n_h, n_g))
         # small searches (tracking windows, refinements) are cheaper exactly: an observed cue
         # meets only the stored cues in its 3 x 3 buckets, and no field has to be built
-        if n_h * n_g <= self.exact_max_entries:
+        if self.nearest and n_h * n_g > self.nearest_exact_max_entries:
+            ot, ox, oy = self._cues.prepare(obs_types, obs_xy)
+            fld = self.max_field()
+            self.last_bound = np.full((n_h, n_g), fld.bound_per_cue * float(np.sum(ot >= 0)))
+            return fld.scores(ot, ox, oy, headings, offsets)
+        if n_h * n_g <= self.exact_max_entries or self.nearest:
             self.last_bound = np.zeros((n_h, n_g))
             return self.exact(obs_types, obs_xy, headings, offsets)
         lat = _lattice(offsets, self.resolution)

@@ -64,10 +64,10 @@ class GridModule:
         self.params = params or GridModuleParams()
         p = self.params
         if scorer_factory is None:
-            kind = p.kernel
+            kind, pairing = p.kernel, p.pairing
 
             def scorer_factory(types: np.ndarray, xy: np.ndarray, alpha: float) -> GridScorer:
-                return kernels.make_grid_scorer(kind, types, xy, alpha)
+                return kernels.make_grid_scorer(kind, types, xy, alpha, pairing)
 
         self._factory = scorer_factory
         th = np.deg2rad(p.orientation_deg)
@@ -189,8 +189,10 @@ class GridModule:
             # across the module; the border event re-centres the module before that matters.
             window = centre_cell + self._stencil(radius)
         score = self._ensure_scorer()  # the same place cell throughout: fetched once
-        act = score(obs_types, obs_xy, headings, self.cells_to_offsets(window))  # (H, W)
-        h_best, w_best = np.unravel_index(int(np.argmax(act)), act.shape)
+        window_offsets = self.cells_to_offsets(window)
+        act = score(obs_types, obs_xy, headings, window_offsets)  # (H, W)
+        prior = self._prior(window_offsets, predicted_position, n_obs)  # (W,)
+        h_best, w_best = np.unravel_index(int(np.argmax(act - prior)), act.shape)
         if act[h_best, w_best] <= 0.0:
             return None
         best_cell = window[w_best]
@@ -203,15 +205,19 @@ class GridModule:
         best_score = float(
             score(obs_types, obs_xy, np.array([heading]), barycenter[None])[0, 0]
         )
+        best_value = best_score - float(
+            self._prior(barycenter[None], predicted_position, n_obs)[0]
+        )
         if p.refinement:
             for level in p.refine_levels:
                 d_heading, d_position = self._refine_grid(level)
                 hs = best_heading + d_heading
                 offs = best_position + d_position
                 a = score(obs_types, obs_xy, hs, offs)
-                hk, gk = np.unravel_index(int(np.argmax(a)), a.shape)
-                if a[hk, gk] > best_score:
-                    best_score = float(a[hk, gk])
+                value = a - self._prior(offs, predicted_position, n_obs)
+                hk, gk = np.unravel_index(int(np.argmax(value)), a.shape)
+                if value[hk, gk] > best_value:
+                    best_score, best_value = float(a[hk, gk]), float(value[hk, gk])
                     best_heading, best_position = float(hs[hk]), offs[gk].copy()
         if p.least_squares and self.place_cell is not None:
             best_heading, best_position = self._least_squares(
@@ -234,6 +240,15 @@ class GridModule:
             heading_indices=np.asarray(heading_indices),
             heading_activity=act.max(axis=1),
         )
+
+    def _prior(self, offsets: np.ndarray, predicted: np.ndarray, n_obs: int) -> np.ndarray:
+        """Activity lost by grid cells away from the predicted position (see
+        ``GridModuleParams.prediction_weight``): (G,), zeros without a prediction weight."""
+        w = self.params.prediction_weight
+        if w == 0.0:
+            return np.zeros(np.shape(offsets)[0])
+        d = (np.asarray(offsets, float) - np.asarray(predicted, float).reshape(1, 2))
+        return w * n_obs * np.sum(d * d, axis=1) / self.params.spacing**2
 
     def _stencil(self, radius: int) -> np.ndarray:
         """Cell offsets (K, 2) of the (2 radius + 1)^2 square around a cell, row-major (cached:

@@ -8,6 +8,11 @@
   The prediction of grid cell g is the place cell's context translated by -m_g (Sec. 4.4).
   Eq. 5 as printed sums over all pairs; grid cells "only compute similarity", so we read it as
   summing pairs of the same type (a cue of one colour does not confirm a cue of another).
+- Eq. 5 with nearest pairing (``pairing="nearest"``, an extension for dense range data, issue 7):
+  each observed cue counts once, with its nearest stored cue of the same type,
+  G[H, g] = sum_i max_j f2(|R(phi_H) p_i - (c_j - m_g)|). With cues sampled along every wall
+  (a laser scan), the sum over pairs grows with the density of the stored samples, which is
+  highest where the place cell was recorded: it would pull every estimate back towards there.
 
 These functions are the specification. The model reaches them through the scorer classes below,
 so that a fast implementation (issue 5) can sit behind the same seam and be tested against them.
@@ -17,7 +22,7 @@ Shapes: observed cues (N,), (N, 2); stored cues (M,), (M, 2); headings (H,); off
 from __future__ import annotations
 
 import itertools
-from typing import Protocol
+from typing import Literal, Protocol
 
 import numpy as np
 
@@ -65,8 +70,13 @@ def grid_activity_reference(
     headings: np.ndarray,
     offsets: np.ndarray,
     alpha_prime: float,
+    pairing: Pairing = "sum",
 ) -> np.ndarray:
-    """Eq. 5 for every (head direction, grid cell) pair of Eq. 2: shape (H, G)."""
+    """Eq. 5 for every (head direction, grid cell) pair of Eq. 2: shape (H, G).
+
+    ``pairing="nearest"``: each observed cue with its nearest stored cue only (module docstring).
+    """
+    _check_pairing(pairing)
     headings = np.asarray(headings, float)
     offsets = np.asarray(offsets, float).reshape(-1, 2)
     out = np.zeros((headings.shape[0], offsets.shape[0]))
@@ -78,8 +88,23 @@ def grid_activity_reference(
             # the observed cue as seen from grid cell g versus the stored cue: R p_i + m_g - c_j
             diff = seen[h][None, :, None, :] + offsets[:, None, None, :] - stored[None, None]
             dist = np.sqrt(np.sum(diff * diff, axis=-1))  # (G, n, m)
-            out[h] += np.sum(f2(dist, alpha_prime), axis=(1, 2))
+            if pairing == "nearest":
+                out[h] += np.sum(np.max(f2(dist, alpha_prime), axis=2), axis=1)
+            else:
+                out[h] += np.sum(f2(dist, alpha_prime), axis=(1, 2))
     return out
+
+
+Pairing = Literal["sum", "nearest"]
+"""How Eq. 5 pairs the cues: every same-type pair ("sum", as printed) or each observed cue with its
+nearest stored cue ("nearest")."""
+
+
+def _check_pairing(pairing: str) -> None:
+    if pairing not in ("sum", "nearest"):
+        from predinav.model.params import ParameterError
+
+        raise ParameterError(f"unknown Eq. 5 pairing {pairing!r}: use 'sum' or 'nearest'")
 
 
 class GridScorer(Protocol):
@@ -95,16 +120,21 @@ class GridScorer(Protocol):
 class ReferenceGridScorer:
     """The plain Eq. 5 evaluation behind the GridScorer seam."""
 
-    def __init__(self, pc_types: np.ndarray, pc_xy: np.ndarray, alpha_prime: float) -> None:
+    def __init__(
+        self, pc_types: np.ndarray, pc_xy: np.ndarray, alpha_prime: float, pairing: Pairing = "sum"
+    ) -> None:
+        _check_pairing(pairing)
         self.pc_types = np.asarray(pc_types)
         self.pc_xy = np.asarray(pc_xy, float)
         self.alpha_prime = float(alpha_prime)
+        self.pairing = pairing
 
     def __call__(
         self, obs_types: np.ndarray, obs_xy: np.ndarray, headings: np.ndarray, offsets: np.ndarray
     ) -> np.ndarray:
         return grid_activity_reference(
-            obs_types, obs_xy, self.pc_types, self.pc_xy, headings, offsets, self.alpha_prime
+            obs_types, obs_xy, self.pc_types, self.pc_xy, headings, offsets, self.alpha_prime,
+            self.pairing,
         )
 
 
@@ -178,10 +208,14 @@ class NumpyGridScorer:
     """Vectorised, windowed Eq. 5 behind the GridScorer seam; the stored context is grouped by
     type once, when the place cell becomes active (Sec. 3.3: predictions are computed once)."""
 
-    def __init__(self, pc_types: np.ndarray, pc_xy: np.ndarray, alpha_prime: float) -> None:
+    def __init__(
+        self, pc_types: np.ndarray, pc_xy: np.ndarray, alpha_prime: float, pairing: Pairing = "sum"
+    ) -> None:
+        _check_pairing(pairing)
         pc_types = np.asarray(pc_types)
         pc_xy = np.asarray(pc_xy, float).reshape(-1, 2)
         self.alpha_prime = float(alpha_prime)
+        self.pairing = pairing
         self.by_type: dict[int, np.ndarray] = {
             int(t): np.ascontiguousarray(pc_xy[pc_types == t]) for t in np.unique(pc_types)
         }
@@ -222,6 +256,14 @@ class NumpyGridScorer:
                 kx = dx[hh, ii, jj][:, None] + offsets[None, :, 0]  # (K, G)
                 ky = dy[hh, ii, jj][:, None] + offsets[None, :, 1]
                 vals = f2(np.sqrt(kx * kx + ky * ky), self.alpha_prime)
+                if self.pairing == "nearest":
+                    # the best stored partner of each (heading, observed cue), per grid cell
+                    best = np.zeros((step * seen.shape[0], n_g))
+                    np.maximum.at(best, hh * seen.shape[0] + ii, vals)
+                    per_h = best.reshape(step, seen.shape[0], n_g).sum(axis=1)  # (step, G)
+                    rows = min(step, n_h - start)
+                    out[start * n_g : (start + rows) * n_g] += per_h[:rows].ravel()
+                    continue
                 index = ((hh + start)[:, None] * n_g + cols[None, :]).ravel()
                 out += np.bincount(index, weights=vals.ravel(), minlength=n_h * n_g)
         return out.reshape(n_h, n_g)
@@ -231,22 +273,25 @@ _SCORER_KEYS = itertools.count()
 
 
 def make_grid_scorer(
-    kind: str, pc_types: np.ndarray, pc_xy: np.ndarray, alpha_prime: float
+    kind: str, pc_types: np.ndarray, pc_xy: np.ndarray, alpha_prime: float,
+    pairing: Pairing = "sum",
 ) -> GridScorer:
     """The scorer of one place cell's stored context for ``kind`` in 'reference', 'numpy', 'fast'.
 
     'fast' lives in ``predinav.model.fast_kernels`` (issue 5), imported only when asked for.
     """
+    _check_pairing(pairing)
     if kind == "reference":
-        return ReferenceGridScorer(pc_types, pc_xy, alpha_prime)
+        return ReferenceGridScorer(pc_types, pc_xy, alpha_prime, pairing)
     if kind == "numpy":
-        return NumpyGridScorer(pc_types, pc_xy, alpha_prime)
+        return NumpyGridScorer(pc_types, pc_xy, alpha_prime, pairing)
     if kind == "fast":
         from predinav.model import fast_kernels  # noqa: PLC0415 - optional, compiled on first use
 
         # a key never reused (an id() can be, once a scorer is freed), for the shared field cache
         return fast_kernels.make_grid_scorer(
-            pc_types, pc_xy, alpha_prime, key=("make_grid_scorer", next(_SCORER_KEYS))
+            pc_types, pc_xy, alpha_prime, key=("make_grid_scorer", next(_SCORER_KEYS)),
+            nearest=pairing == "nearest",
         )
     from predinav.model.params import ParameterError
 

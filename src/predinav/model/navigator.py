@@ -18,6 +18,7 @@ One step:
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from enum import StrEnum
 
@@ -211,18 +212,32 @@ class Navigator:
             self._t = int(step)
 
     # the step ---------------------------------------------------------------------------------
-    def step(self, context: Context | tuple[np.ndarray, np.ndarray]) -> Estimate:
-        """Process one observed context and return the estimate (see the module docstring)."""
-        ctx = _as_context(context)
-        if self.params.max_cue_distance is not None and len(ctx):
-            ctx = ctx.subset(np.hypot(ctx.xy[:, 0], ctx.xy[:, 1]) <= self.params.max_cue_distance)
+    def step(
+        self,
+        context: Context | tuple[np.ndarray, np.ndarray],
+        store: Context | Callable[[], Context] | None = None,
+    ) -> Estimate:
+        """Process one observed context and return the estimate (see the module docstring).
+
+        ``store``: what a place cell created at this step stores, if not ``context`` itself: a
+        denser rendering of the same view (a Context, or a function giving one, called only when
+        a place cell is created). A range sensor's surfaces are best remembered densely and
+        evenly sampled, and matched by their beams (issue 7).
+        """
+        ctx = self._limited(_as_context(context))
         self._t += 1
         self._context = ctx
+        stored_ctx: Context | Callable[[], Context] = ctx if store is None else store
+        limit = self.params.match_max_distance
+        if limit is not None and len(ctx):
+            ctx = ctx.subset(np.hypot(ctx.xy[:, 0], ctx.xy[:, 1]) <= limit)
         previous = self._active
         if self._active is None:
             if ctx.is_empty:
                 return self._estimate((Event.NO_ESTIMATE,), 0.0, None, previous)
-            pc = self._create(ctx, self._heading, np.zeros(2), ((0, 0),) * len(self.modules))
+            pc = self._create(
+                self._stored(stored_ctx), self._heading, np.zeros(2), ((0, 0),) * len(self.modules)
+            )
             self._activate(pc.id)
             return self._estimate((Event.CREATED,), 1.0, pc.id, previous)
 
@@ -235,9 +250,16 @@ class Navigator:
         if not ctx.is_empty:
             hd = self.head_direction
             idx, angles = hd.window(pred_head, hd.params.tracking_window_deg)
-            match = self.primary.localise(
-                ctx.types, ctx.xy, angles, idx, pred_pos, self.primary.params.tracking_radius
-            )
+            radius = self.primary.params.tracking_radius
+            match = self.primary.localise(ctx.types, ctx.xy, angles, idx, pred_pos, radius)
+            ratio = hd.params.wide_search_ratio
+            last = self._match.quality if self._match is not None else 0.0
+            if ratio > 0.0 and (match is None or match.quality < ratio * last):
+                wide = self.primary.localise(
+                    ctx.types, ctx.xy, hd.angles, np.arange(hd.params.n_cells), pred_pos, radius
+                )
+                if wide is not None and (match is None or wide.score > match.score):
+                    match = wide
         if match is None:
             # keep the prediction and say so
             self._pos, self._heading = pred_pos, float(wrap_angle(pred_head))
@@ -258,8 +280,9 @@ class Navigator:
             float(wrap_angle(new_head - self._heading)) if b >= 1.0 else self._omega + b * r_head
         )
         speed = float(np.hypot(*vel))
-        if speed > spacing:  # a jump is not a movement to repeat
-            vel *= spacing / speed
+        max_speed = spacing if self.params.max_speed is None else self.params.max_speed
+        if speed > max_speed:  # a jump is not a movement to repeat
+            vel *= max_speed / speed
         max_turn = np.deg2rad(self.head_direction.params.tracking_window_deg) / 2
         self._vel = vel
         self._omega = float(np.clip(omega, -max_turn, max_turn))
@@ -273,17 +296,36 @@ class Navigator:
         events += self._track_neighbours(ctx, match.quality)
 
         # Sec. 4.5-4.6: border cell -> recognise or create
+        renew = (
+            match.quality < self.params.renew_quality
+            and Event.SWITCHED not in events
+            and previous == self._active
+        )
         if self.primary.is_border(self._pos):
             rec = self._recognise(ctx, match.quality) if self.params.graph.recognition else None
             if rec is not None:
                 events.append(Event.RECOGNISED)
                 linked = rec
             else:
-                linked = self._create_at_border(ctx)
+                linked = self._create_at_border(self._stored(stored_ctx))
                 events.append(Event.CREATED)
+        elif renew:
+            # the view has left the active place cell's context: a new one where the agent is
+            linked = self._create_at_border(self._stored(stored_ctx))
+            events.append(Event.CREATED)
         return self._estimate(tuple(events), match.quality, linked, previous)
 
     # parts of the step ---------------------------------------------------------------------------
+    def _limited(self, ctx: Context) -> Context:
+        """The context without the cues beyond ``max_cue_distance``."""
+        if self.params.max_cue_distance is not None and len(ctx):
+            ctx = ctx.subset(np.hypot(ctx.xy[:, 0], ctx.xy[:, 1]) <= self.params.max_cue_distance)
+        return ctx
+
+    def _stored(self, store: Context | Callable[[], Context]) -> Context:
+        """The context a new place cell stores (a ``store`` function is called now)."""
+        return self._limited(_as_context(store if isinstance(store, Context) else store()))
+
     def _estimate(
         self,
         events: tuple[Event, ...],

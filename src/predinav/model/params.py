@@ -54,6 +54,11 @@ class HeadDirectionParams:
     drift accumulated since the candidate was recorded has to be searched (about 1-3 degrees
     around the loop). Measured: at 20 degrees, 1 closure in 20 runs of ``loop`` took a rotated
     alias (9 degrees off, 1.2 BU); at 6 degrees none did, with the same closure rate (20/20)."""
+    wide_search_ratio: float = 0.0
+    """When the tracking match's quality falls below this fraction of the previous step's, every
+    head direction cell is searched again around the predicted position, and the better match
+    is kept: a turn faster than the tracking window, or a turn the prediction missed (a real
+    robot turns on the spot between two scans). 0: never (the simulated agents turn smoothly)."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.n_cells, int) or self.n_cells < 4:
@@ -62,6 +67,11 @@ class HeadDirectionParams:
             )
         _non_negative("HeadDirectionParams", "tracking_window_deg", self.tracking_window_deg)
         _non_negative("HeadDirectionParams", "recognition_window_deg", self.recognition_window_deg)
+        if not 0.0 <= self.wide_search_ratio <= 1.0:
+            raise ParameterError(
+                "HeadDirectionParams.wide_search_ratio must be in [0, 1], "
+                f"got {self.wide_search_ratio!r}"
+            )
         if self.tracking_window_deg > 180 or self.recognition_window_deg > 180:
             raise ParameterError("HeadDirectionParams windows must be at most 180 degrees")
 
@@ -157,6 +167,17 @@ class GridModuleParams:
     least_squares_iterations: int = 3
     kernel: KernelKind = "fast"
     """The implementation of Eq. 5 used by this module (see ``KernelKind``)."""
+    pairing: Literal["sum", "nearest"] = "sum"
+    """How Eq. 5 pairs cues: "sum" over every same-type pair (as printed), or "nearest": each
+    observed cue with its nearest stored cue only. For dense range data (cues along every wall,
+    issue 7) "nearest" keeps the score from growing with the density of the stored samples,
+    which is highest where the place cell was recorded and would pull estimates back there."""
+    prediction_weight: float = 0.0
+    """Weight of the path-integration prediction in Eq. 2's competition (0: the paper's pure
+    argmax): a grid cell at distance d from the predicted position loses
+    ``prediction_weight * n_observed * (d / spacing)^2`` of activity. Where the view leaves the
+    position undetermined (along a corridor with no features) the prediction then decides,
+    instead of whichever cell of an even tie comes first."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.size, int) or self.size < 5 or self.size % 2 == 0:
@@ -178,6 +199,12 @@ class GridModuleParams:
                     "GridModuleParams.refine_levels items must be 4 positive numbers "
                     f"(heading span, heading step, position span, position step), got {level!r}"
                 )
+        if self.pairing not in ("sum", "nearest"):
+            raise ParameterError(
+                f"GridModuleParams.pairing must be 'sum' or 'nearest', got {self.pairing!r}"
+            )
+        _non_negative("GridModuleParams", "prediction_weight", self.prediction_weight)
+
         if self.kernel not in ("reference", "numpy", "fast"):
             raise ParameterError(
                 "GridModuleParams.kernel must be 'reference', 'numpy' or 'fast', "
@@ -288,14 +315,32 @@ class NavigatorParams:
     max_cue_distance: float | None = None
     """Cues farther than this (BU) are not used (None: all). Depth precision falls with distance
     (tanh depth, Sec. 5.1), so the farthest cues carry the largest errors."""
+    match_max_distance: float | None = None
+    """Cues farther than this (BU) are stored in new place cells but not matched (None: all are
+    matched). A stored context that reaches farther than the matched one leaves no truncation
+    bias: matched cues then find their partners wherever the agent has moved within the module,
+    whereas with equal ranges the far end of a corridor wall matches best at no movement."""
+    renew_quality: float = 0.0
+    """A new place cell is also created, where the agent is, when the grid match quality falls
+    below this (0: never, the paper's model: only border cells create place cells, Sec. 4.5).
+    A real robot turns on the spot: with a 180 degree field of view the view then leaves what
+    the active place cell stored long before a border cell is reached."""
+    max_speed: float | None = None
+    """Largest movement per step the prediction repeats (BU; None: the primary module's spacing).
+    A larger estimated movement is taken for a jump and scaled down."""
 
     def __post_init__(self) -> None:
+        if not 0.0 <= self.renew_quality <= 1.0:
+            raise ParameterError(
+                f"NavigatorParams.renew_quality must be in [0, 1], got {self.renew_quality!r}"
+            )
         if len(self.smoothing) != 2 or not all(0.0 < v <= 1.0 for v in self.smoothing):
             raise ParameterError(
                 f"NavigatorParams.smoothing must be (alpha, beta) in (0, 1], got {self.smoothing!r}"
             )
-        if self.max_cue_distance is not None:
-            _positive("NavigatorParams", "max_cue_distance", self.max_cue_distance)
+        for name in ("max_cue_distance", "match_max_distance", "max_speed"):
+            if getattr(self, name) is not None:
+                _positive("NavigatorParams", name, getattr(self, name))
         if not isinstance(self.grid_modules, tuple) or not self.grid_modules:
             raise ParameterError("NavigatorParams.grid_modules must be a non-empty tuple")
         for m in self.grid_modules:

@@ -19,6 +19,7 @@ the unit of the data.
 
 from __future__ import annotations
 
+import numba as nb
 import numpy as np
 
 from predinav.context import Context, CueType
@@ -40,6 +41,31 @@ def scan_to_context(scan: RangeScan, params: ScanContextParams | None = None) ->
     if angles.size > 1 and angles[1] < angles[0]:  # the detector wants counter-clockwise order
         angles, ranges = angles[::-1], ranges[::-1]
     return detect_geometric_cues(angles, ranges, None, params.cue_params)
+
+
+def _separated(pts: np.ndarray, order: np.ndarray, separation: float) -> np.ndarray:
+    """Greedy suppression: the points of ``order`` (best first) kept when farther than
+    ``separation`` from every point kept before them."""
+    return _separated_kernel(np.ascontiguousarray(pts[:, 0]), np.ascontiguousarray(pts[:, 1]),
+                             np.asarray(order, np.int64), float(separation) ** 2)
+
+
+@nb.njit(cache=True)
+def _separated_kernel(x, y, order, sep2):  # pragma: no cover
+    kept = np.empty(order.shape[0], np.int64)
+    m = 0
+    for k in order:
+        ok = True
+        for j in range(m):
+            dx = x[k] - x[kept[j]]
+            dy = y[k] - y[kept[j]]
+            if dx * dx + dy * dy <= sep2:
+                ok = False
+                break
+        if ok:
+            kept[m] = k
+            m += 1
+    return kept[:m]
 
 
 def _segment_bounds(idx: np.ndarray, pts: np.ndarray, ranges: np.ndarray, dtheta: np.ndarray,
@@ -105,10 +131,7 @@ def geometric_cues(scan: RangeScan, params: ScanContextParams) -> Context:
     corner_idx: list[int] = []
     if cand.size:
         order = cand[np.argsort(-np.abs(turn[cand]), kind="stable")]
-        sep2 = params.corner_min_separation**2
-        for k in order:
-            if all(np.sum((pts[k] - pts[j]) ** 2) > sep2 for j in corner_idx):
-                corner_idx.append(int(k))
+        corner_idx = _separated(pts, order, params.corner_min_separation).tolist()
     if corner_idx:
         ci = np.array(sorted(corner_idx))
         types.append(np.where(turn[ci] > 0, CueType.INNER_CORNER, CueType.OUTER_CORNER))
@@ -153,8 +176,13 @@ def geometric_cues(scan: RangeScan, params: ScanContextParams) -> Context:
 
     # hits sampled along the surfaces, one per hit_spacing of arc length ------------------------
     if params.hit_spacing > 0:
-        hx = _anchored_hits(pts, s, starts, ends, good_seg, anchor, params)
         if params.anchored_hits:
+            hx = _anchored_hits(pts, s, starts, ends, good_seg, anchor, params)
+        if params.anchored_hits:
+            types.append(np.full(hx.shape[0], CueType.HIT))
+            xys.append(hx)
+        elif params.interpolate_hits:
+            hx = _interpolated_hits(pts, s, starts, ends, good_seg, params.hit_spacing)
             types.append(np.full(hx.shape[0], CueType.HIT))
             xys.append(hx)
         else:
@@ -201,4 +229,20 @@ def _anchored_hits(pts: np.ndarray, s: np.ndarray, starts: np.ndarray, ends: np.
             xs = np.interp(target, seg_s, pts[lo:hi + 1, 0])
             ys = np.interp(target, seg_s, pts[lo:hi + 1, 1])
             out.append(np.column_stack([xs, ys]))
+    return np.concatenate(out) if out else np.zeros((0, 2))
+
+
+def _interpolated_hits(pts: np.ndarray, s: np.ndarray, starts: np.ndarray, ends: np.ndarray,
+                       good_seg: np.ndarray, step: float) -> np.ndarray:
+    """HIT positions (H, 2) every ``step`` of arc length along each surface's polyline, between
+    its beams (interpolated): the samples then cover the surface evenly whatever the beams'
+    spacing on it, so that a cue seen from elsewhere finds a stored one wherever it lands on the
+    surface (sampling the beams themselves favours the viewpoint the place cell was made from)."""
+    out: list[np.ndarray] = []
+    for seg in np.flatnonzero(good_seg):
+        a, b = int(starts[seg]), int(ends[seg])
+        seg_s = s[a:b]
+        marks = seg_s[0] + np.arange(0.0, seg_s[-1] - seg_s[0] + 1e-12, step)
+        out.append(np.column_stack([np.interp(marks, seg_s, pts[a:b, 0]),
+                                    np.interp(marks, seg_s, pts[a:b, 1])]))
     return np.concatenate(out) if out else np.zeros((0, 2))

@@ -185,7 +185,11 @@ class ScanContextParams:
     edges, and only on pieces of surface that have one; False, the default: from each
     surface's first beam, which makes them slide with the sensor, but on Killian Court the
     anchored samples are too few: scan-to-scan matching errors, 90th percentile, 0.8 m anchored
-    against 0.25 m not), ``grazing_angle_deg`` (the near end of a depth jump
+    against 0.25 m not), ``interpolate_hits`` (sample HITs evenly along each surface's
+    polyline, interpolating between its beams, rather than taking the first beam of each
+    ``hit_spacing`` of arc length: the beams of a far or oblique surface are farther apart than
+    alpha', and matching sampled beams then favours the place cell's own viewpoint),
+    ``grazing_angle_deg`` (the near end of a depth jump
     is an occluding edge only when its surface meets the beam at more than this angle and the far
     point does not continue that surface: corridor walls seen at grazing incidence break into
     sparse points whose ends move with the sensor).
@@ -205,6 +209,7 @@ class ScanContextParams:
     corner_window: float = 0.4
     corner_min_separation: float = 0.4
     anchored_hits: bool = False
+    interpolate_hits: bool = False
     grazing_angle_deg: float = 20.0
 
     def __post_init__(self) -> None:
