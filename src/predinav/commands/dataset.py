@@ -24,7 +24,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--spacing", type=float, default=None, metavar="M",
                    help="grid spacing in metres (default: that of building_params)")
     p.add_argument("--detector", choices=["perception", "segments"], default=None,
-                   help="cue detector for the scans (default: perception, the simulator's)")
+                   help="cue detector for the matched and stored contexts (default: segments; perception is the simulator's)")
     p.add_argument("--cache-dir", metavar="DIR", default=None,
                    help="where the reference trajectory is cached (default: the user cache)")
     p.add_argument("--quiet", action="store_true", help="no progress line")
@@ -47,7 +47,8 @@ def run(args: argparse.Namespace) -> int:
             raise PredinavError(f"--spacing must be > 0, got {args.spacing}")
         config = replace(config, params=building_params(args.spacing))
     if args.detector is not None:
-        config = replace(config, scan=replace(config.scan, detector=args.detector))
+        store = None if config.store is None else replace(config.store, detector=args.detector)
+        config = replace(config, scan=replace(config.scan, detector=args.detector), store=store)
     print("loading the Killian Court log (the reference is computed once, then cached) ...",
           file=sys.stderr)
     log = load_killian(scans=args.scans, cache_dir=args.cache_dir)

@@ -31,6 +31,49 @@ def anchor(start_pose: np.ndarray, xy: np.ndarray, heading: np.ndarray | float) 
     return np.stack([wx, wy, wrap_angle(h0 + np.asarray(heading, float))], axis=-1)
 
 
+def relaxed_cell_positions(graph: NavigationGraph, origin: int = 0) -> dict[int, np.ndarray]:
+    """The positions of the place cells connected to ``origin`` (relative to it) that agree best
+    with every edge of the graph: linear least squares on p_b - p_a = offset_ab, ``origin`` fixed.
+
+    Without loops this is the chain of edges (what :meth:`GlobalEstimator.cell_positions` gives);
+    with loop closures the shortest sequences jump where they switch from one side of a loop to
+    the other, whereas the least-squares positions spread each loop's disagreement along it. The
+    frames of place cells are allocentric-aligned (head direction cells), so the edges are pure
+    translations and the problem is linear (a graph Laplacian, solved sparse).
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.linalg import spsolve
+
+    if origin not in graph:
+        return {}
+    reach = graph.reach_from(origin)
+    ids = [c for c in sorted(reach) if c != origin]
+    if not ids:
+        return {origin: np.zeros(2)}
+    index = {c: i for i, c in enumerate(ids)}
+    rows: list[int] = []
+    cols: list[int] = []
+    vals: list[float] = []
+    rhs: list[np.ndarray] = []
+    for a, b, off in graph.edges():
+        if a not in reach or b not in reach:
+            continue
+        e = len(rhs)
+        for node, sign in ((b, 1.0), (a, -1.0)):
+            if node != origin:
+                rows.append(e)
+                cols.append(index[node])
+                vals.append(sign)
+        rhs.append(np.asarray(off, float))
+    jac = coo_matrix((vals, (rows, cols)), shape=(len(rhs), len(ids))).tocsr()
+    normal = (jac.T @ jac).tocsc()
+    sol = spsolve(normal, jac.T @ np.asarray(rhs).reshape(-1, 2))
+    sol = np.asarray(sol).reshape(len(ids), 2)
+    out = {origin: np.zeros(2)}
+    out.update({c: sol[i].copy() for c, i in index.items()})
+    return out
+
+
 class GlobalEstimator:
     """World poses from (graph, active place cell, local estimate), anchored at the true start.
 

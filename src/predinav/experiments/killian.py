@@ -2,11 +2,12 @@
 
 Each scan becomes a context (:func:`predinav.sensors.scan_to_context`); the Navigator sees only
 those contexts (no odometry, no poses). For evaluation only, the model's local estimates (pose in
-the active place cell's frame) are chained into a global trajectory through the navigation
-graph's edges from the first place cell, anchored at the reference pose of the first scan
-(:class:`predinav.evaluation.global_estimate.GlobalEstimator`), with the final graph. The
-"online" trajectory chains, instead, each place cell to the one it was created from, at creation:
-what the model's own dead reckoning said at the time (loop closures make it jump back).
+the active place cell's frame) are placed in the world through the final navigation graph: each
+place cell where its edges (loop closures included) agree best, by linear least squares
+(:func:`predinav.evaluation.global_estimate.relaxed_cell_positions`), anchored at the reference
+pose of the first scan. The "online" trajectory chains, instead, each place cell to the one it
+was created from, at creation: what the model's own dead reckoning said at the time (loop
+closures make it jump back).
 
 Loop closures: a RECOGNISED event at scan k, linking place cell c, claims that the agent is at
 the recognised position in c's frame; the scan j < k localised in c whose estimated position is
@@ -42,18 +43,72 @@ ProgressFn = Callable[[int, int], None]
 
 
 def building_params(spacing: float = 0.3) -> NavigatorParams:
-    """The model's parameters for a building, lengths in metres.
+    """The model's parameters for a building seen by a planar laser, lengths in metres.
 
-    The block world's lengths (BU) become metres; the real robot moves about 0.5 m and turns up to
-    35 degrees between two scans (the simulated agent: 0.1 BU and 5 degrees per step), so the
-    heading search window is widened to 40 degrees; a laser's far hits are metric (no tanh), so
-    the context update takes cues up to 10 m.
+    Each choice answers something measured on the log (first 500 scans, then slices of 700 and
+    the whole log; the README's Killian section has the figures):
+
+    - metres for BU, the 11 x 11 module of Sec. 5.1 at 0.3 m (3.3 m wide: about 6 scans), alpha'
+      0.4 m; the robot moves up to 0.84 m and turns up to 172 degrees between two scans;
+    - Eq. 5 with nearest pairing: the scans give dense cues along every wall, and the sum over
+      pairs grows with the density of the stored samples, highest where the place cell was
+      recorded (the estimate lagged 10 % behind the robot with it);
+    - the head direction search: 20 degrees either side of the predicted turn, and all 360
+      cells when the match quality drops by a fifth (27 turns of more than 40 degrees in one
+      scan); Eq. 1 maximised within 6 degrees of the estimate (all cells share one frame);
+    - the prediction: the forward speed along the predicted heading, the velocity smoothed
+      (beta 0.3), and a prediction weight of 0.004: along corridors the view leaves the movement
+      undetermined, and the estimate then follows the prediction;
+    - no context update, but a new place cell whenever the match quality falls below 0.8: the
+      robot turns on the spot and its 180 degree view leaves the place cell's context long before
+      a border cell is reached; cues are matched up to 25 m but stored up to 40 m
+      (:class:`KillianConfig`), so that the far ends of walls do not favour "no movement";
+    - strict recognition (a wrong loop closure is worse than a missed one): the candidate must
+      match within 1 m of its centre, as well as the active place cell (95 %), on 85 % of the
+      cues, and better than itself moved by 1, 2, 4 or 6 m (80 %): corridors alias along their
+      length. No disconnection (Sec. 4.7), which mostly cut correct links here.
     """
-    hd = HeadDirectionParams(tracking_window_deg=40.0)
-    grid = GridModuleParams(spacing=spacing, alpha_prime=spacing * 4.0 / 3.0)
-    pc = PlaceCellParams(alpha=5.0 * spacing, update_max_distance=10.0, merge_radius=spacing)
-    graph = GraphParams(drift_bound=5.0 * spacing, overlap_radius=spacing * 5.0 / 3.0)
-    return NavigatorParams(head_direction=hd, place_cell=pc, grid_modules=(grid,), graph=graph)
+    hd = HeadDirectionParams(
+        tracking_window_deg=20.0, recognition_window_deg=6.0, wide_search_ratio=0.8
+    )
+    grid = GridModuleParams(
+        spacing=spacing, alpha_prime=spacing * 4.0 / 3.0, pairing="nearest",
+        prediction_weight=0.004,
+    )
+    pc = PlaceCellParams(
+        alpha=5.0 * spacing, context_update=False, merge_radius=spacing,
+        update_max_distance=10.0, max_cues=1000,
+    )
+    graph = GraphParams(
+        drift_bound=5.0 * spacing, overlap_radius=spacing * 5.0 / 3.0,
+        activity_window_deg=6.0, disconnect_negative=False, confirm_ratio=0.95,
+        min_overlap=0.85, distinct_shifts=(1.0, 2.0, 4.0, 6.0), distinct_ratio=0.8,
+        recognition_radius=1.0, max_candidates=3,
+    )
+    return NavigatorParams(
+        head_direction=hd, place_cell=pc, grid_modules=(grid,), graph=graph,
+        match_max_distance=25.0, max_speed=1.0, renew_quality=0.8, smoothing=(1.0, 0.3),
+        motion_model="forward",
+    )
+
+
+def observed_scan_params() -> ScanContextParams:
+    """How each scan becomes the context that is matched: surfaces up to 30 m (matched up to
+    25 m, ``building_params``), a HIT every 0.25 m along them, corners and occluding edges."""
+    return ScanContextParams(
+        detector="segments", hit_spacing=0.25, max_cue_range=30.0, interpolate_hits=True
+    )
+
+
+def stored_scan_params() -> ScanContextParams:
+    """How a scan becomes the context a new place cell stores: denser (a HIT every 0.1 m), farther
+    (40 m), every hit kept, and the sparse beams of walls seen at grazing incidence joined into
+    one surface (gaps up to 10 m that continue straight), so that the stored walls reach beyond
+    the matched ones."""
+    return ScanContextParams(
+        detector="segments", hit_spacing=0.1, max_cue_range=40.0, interpolate_hits=True,
+        min_segment_points=1, break_distance=1.5, bridge_gap=10.0,
+    )
 
 
 @dataclass(frozen=True)
@@ -63,11 +118,13 @@ class KillianConfig:
     scans: int | None = None
     """Use the first N scans only (None: the whole log, 3,873 scans)."""
     params: NavigatorParams = field(default_factory=building_params)
-    scan: ScanContextParams = field(default_factory=lambda: ScanContextParams(detector="segments"))
-    """How scans become contexts. The "segments" detector, not the simulator's: on these scans
-    the perception path's HIT cues (every 5th beam of a run) move with the sensor, and matching
-    a scan against the previous one then finds no motion (median error 0.43 m for 0.5 m steps,
-    against 0.065 m with "segments"); it is also 7 times slower (1.9 against 0.27 ms a scan)."""
+    scan: ScanContextParams = field(default_factory=observed_scan_params)
+    """How scans become the matched contexts. The "segments" detector, not the simulator's: on
+    these scans the perception path's HIT cues (every 5th beam of a run) move with the sensor,
+    and matching a scan against the previous one then finds no motion (median error 0.43 m for
+    0.5 m steps, against 0.065 m with "segments"); it is also 7 times slower."""
+    store: ScanContextParams | None = field(default_factory=stored_scan_params)
+    """How scans become the contexts new place cells store (None: the matched ones)."""
     rpe_delta: float = 10.0
     """Segment length (m) of the RPE (issue 7: per 10 m travelled)."""
     closure_distance: float = 2.0
@@ -83,6 +140,7 @@ class KillianConfig:
             "rpe_delta_m": self.rpe_delta,
             "closure_distance_m": self.closure_distance,
             "scan_to_context": asdict(self.scan),
+            "scan_to_stored_context": None if self.store is None else asdict(self.store),
             "model": self.params.to_dict(),
         }
 
@@ -220,11 +278,11 @@ def track_scans(
 
     ``seconds`` counts only the model's work: scans to contexts and Navigator steps.
     """
-    from predinav.evaluation.global_estimate import GlobalEstimator
+    from predinav.evaluation.global_estimate import relaxed_cell_positions
     from predinav.model.navigator import Event, Navigator
     from predinav.sensors.adapter import scan_to_context
 
-    scan_params = scan_params or ScanContextParams()
+    scan_params = scan_params or observed_scan_params()
     nav = Navigator(params or building_params())
     local: list[tuple[float, float, float]] = []
     cells: list[int] = []
@@ -274,7 +332,7 @@ def track_scans(
             progress(k + 1, total)
     local_a = np.array(local, dtype=np.float64).reshape(-1, 3)
     cell_a = np.array(cells, dtype=np.int64)
-    positions = GlobalEstimator(np.zeros(3)).cell_positions(nav.graph) if len(nav.graph) else {}
+    positions = relaxed_cell_positions(nav.graph, 0) if len(nav.graph) else {}
     final = np.full_like(local_a, np.nan)
     for k in range(cell_a.shape[0]):
         if cell_a[k] >= 0 and int(cell_a[k]) in positions:
@@ -309,7 +367,9 @@ def run(
     elif config.scans is not None and config.scans != len(log):
         raise DatasetError(f"config.scans = {config.scans} but the log given has {len(log)} scans")
     n = len(log)
-    tracking = track_scans((log.scan(k) for k in range(n)), config.params, config.scan, progress, n)
+    tracking = track_scans(
+        (log.scan(k) for k in range(n)), config.params, config.scan, progress, n, config.store
+    )
     start = log.reference.poses[0]
 
     def traj(poses: np.ndarray) -> Trajectory:
@@ -437,7 +497,9 @@ __all__ = [
     "KillianResult",
     "Tracking",
     "building_params",
+    "observed_scan_params",
     "run",
+    "stored_scan_params",
     "track_scans",
     "write_outputs",
 ]

@@ -38,6 +38,8 @@ class NavigationGraph:
         self.place_cell_params = place_cell_params or PlaceCellParams()
         self._cells: dict[int, PlaceCell] = {}
         self._adj: dict[int, dict[int, np.ndarray]] = {}
+        self._length: dict[tuple[int, int], float] = {}
+        """Edge lengths by (a, b), both directions (Dijkstra's weights)."""
         self._next_id = 0
         self.version = 0
         """Incremented at every change of nodes or edges (callers cache on it)."""
@@ -89,6 +91,7 @@ class NavigationGraph:
         off = np.asarray(offset, float).reshape(2).copy()
         self._adj[a][b] = off
         self._adj[b][a] = -off
+        self._length[(a, b)] = self._length[(b, a)] = float(np.hypot(off[0], off[1]))
         self.version += 1
 
     def unlink(self, a: int, b: int) -> None:
@@ -97,6 +100,7 @@ class NavigationGraph:
             raise GraphError(f"no edge between place cells {a} and {b}")
         del self._adj[a][b]
         del self._adj[b][a]
+        del self._length[(a, b)], self._length[(b, a)]
         self.version += 1
 
     def has_edge(self, a: int, b: int) -> bool:
@@ -115,21 +119,30 @@ class NavigationGraph:
     def reach_from(self, source: int) -> dict[int, Reach]:
         """Dijkstra on edge lengths from ``source``: every reachable place cell's Reach."""
         self[source]  # noqa: B018
-        best: dict[int, Reach] = {source: Reach(np.zeros(2), 0.0, 0, None)}
+        # (x, y, length, hops, previous) as plain floats while searching: the same sums in the
+        # same order as with arrays, without an array per relaxed edge
+        best: dict[int, tuple[float, float, float, int, int | None]] = {
+            source: (0.0, 0.0, 0.0, 0, None)
+        }
         heap: list[tuple[float, int, int]] = [(0.0, 0, source)]
         done: set[int] = set()
+        lengths = self._length
         while heap:
             dist, _, node = heapq.heappop(heap)
             if node in done:
                 continue
             done.add(node)
-            here = best[node]
+            hx, hy, _, hops, _ = best[node]
             for nb, off in self._adj[node].items():
-                nd = dist + float(np.hypot(off[0], off[1]))
-                if nb not in best or nd < best[nb].length - 1e-12:
-                    best[nb] = Reach(here.position + off, nd, here.hops + 1, node)
+                nd = dist + lengths[(node, nb)]
+                old = best.get(nb)
+                if old is None or nd < old[2] - 1e-12:
+                    best[nb] = (hx + float(off[0]), hy + float(off[1]), nd, hops + 1, node)
                     heapq.heappush(heap, (nd, nb, nb))
-        return best
+        return {
+            k: Reach(np.array([x, y]), length, hops, prev)
+            for k, (x, y, length, hops, prev) in best.items()
+        }
 
     def shortest_path(self, a: int, b: int) -> list[int] | None:
         """The shortest sequence of place cells from a to b (both included), or None."""

@@ -64,10 +64,10 @@ class GridModule:
         self.params = params or GridModuleParams()
         p = self.params
         if scorer_factory is None:
-            kind, pairing = p.kernel, p.pairing
+            kind, pairing, resolution = p.kernel, p.pairing, p.field_resolution
 
             def scorer_factory(types: np.ndarray, xy: np.ndarray, alpha: float) -> GridScorer:
-                return kernels.make_grid_scorer(kind, types, xy, alpha, pairing)
+                return kernels.make_grid_scorer(kind, types, xy, alpha, pairing, resolution)
 
         self._factory = scorer_factory
         th = np.deg2rad(p.orientation_deg)

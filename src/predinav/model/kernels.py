@@ -275,10 +275,12 @@ _SCORER_KEYS = itertools.count()
 def make_grid_scorer(
     kind: str, pc_types: np.ndarray, pc_xy: np.ndarray, alpha_prime: float,
     pairing: Pairing = "sum",
+    field_resolution: float | None = None,
 ) -> GridScorer:
     """The scorer of one place cell's stored context for ``kind`` in 'reference', 'numpy', 'fast'.
 
-    'fast' lives in ``predinav.model.fast_kernels`` (issue 5), imported only when asked for.
+    'fast' lives in ``predinav.model.fast_kernels`` (issue 5), imported only when asked for;
+    ``field_resolution`` is the raster step of its nearest-pairing fields (None: its default).
     """
     _check_pairing(pairing)
     if kind == "reference":
@@ -291,7 +293,7 @@ def make_grid_scorer(
         # a key never reused (an id() can be, once a scorer is freed), for the shared field cache
         return fast_kernels.make_grid_scorer(
             pc_types, pc_xy, alpha_prime, key=("make_grid_scorer", next(_SCORER_KEYS)),
-            nearest=pairing == "nearest",
+            nearest=pairing == "nearest", nearest_resolution=field_resolution,
         )
     from predinav.model.params import ParameterError
 

@@ -244,8 +244,14 @@ class Navigator:
         events: list[Event] = []
         linked: int | None = None
         spacing = self.primary.params.spacing
-        pred_pos = self._pos + (self._vel if self.params.extrapolate else 0.0)
         pred_head = self._heading + (self._omega if self.params.extrapolate else 0.0)
+        if not self.params.extrapolate:
+            pred_pos = self._pos.copy()
+        elif self.params.motion_model == "forward":
+            forward = float(np.hypot(*self._vel))
+            pred_pos = self._pos + forward * np.array([np.cos(pred_head), np.sin(pred_head)])
+        else:
+            pred_pos = self._pos + self._vel
         match = None
         if not ctx.is_empty:
             hd = self.head_direction
@@ -276,6 +282,13 @@ class Navigator:
         new_pos = pred_pos + a * r_pos
         new_head = pred_head + a * r_head
         vel = (new_pos - self._pos) if b >= 1.0 else self._vel + b * r_pos
+        if self.params.motion_model == "forward":
+            # the movement's component along the heading, never backwards (see NavigatorParams)
+            ahead = np.array([np.cos(new_head), np.sin(new_head)])
+            moved = float(np.dot(new_pos - self._pos, ahead))
+            last = float(np.hypot(*self._vel))
+            forward = max(0.0, moved if b >= 1.0 else last + b * (moved - last))
+            vel = forward * ahead
         omega = (
             float(wrap_angle(new_head - self._heading)) if b >= 1.0 else self._omega + b * r_head
         )
@@ -321,6 +334,13 @@ class Navigator:
         if self.params.max_cue_distance is not None and len(ctx):
             ctx = ctx.subset(np.hypot(ctx.xy[:, 0], ctx.xy[:, 1]) <= self.params.max_cue_distance)
         return ctx
+
+    def _activity_angles(self) -> np.ndarray:
+        """The head directions Eq. 1 is maximised over (``GraphParams.activity_window_deg``)."""
+        window = self.params.graph.activity_window_deg
+        if window is None:
+            return self.head_direction.angles
+        return self.head_direction.window(self._heading, window)[1]
 
     def _stored(self, store: Context | Callable[[], Context]) -> Context:
         """The context a new place cell stores (a ``store`` function is called now)."""
@@ -420,7 +440,7 @@ class Navigator:
                 # new sequence grows from it (Sec. 5.3: "moving back the reverse way")
                 continue
             if gp.disconnect_negative:
-                act, _ = self.graph[nb].activity(ctx, self.head_direction.angles)
+                act, _ = self.graph[nb].activity(ctx, self._activity_angles())
                 if act < 0.0:
                     self.graph.unlink(self._active, nb)
                     events.append(Event.LINK_REMOVED)
@@ -462,14 +482,17 @@ class Navigator:
         hdp = self.params.head_direction
         reach = self.graph.reach_from(self._active)
         candidates: list[tuple[float, int, np.ndarray, float]] = []
-        angles = self.head_direction.angles
-        for cid, r in reach.items():
-            if cid == self._active or r.hops < gp.min_hops:
-                continue
-            expected = self._pos - r.position  # the agent in the candidate's frame
-            bound = gp.drift_bound + gp.drift_per_bu * r.length
-            if float(np.max(np.abs(expected))) > self.primary.params.extent + bound:
-                continue
+        angles = self._activity_angles()
+        ids = [c for c, r in reach.items() if c != self._active and r.hops >= gp.min_hops]
+        if not ids:
+            return None
+        # the gate, for all place cells at once: the agent's expected position in each
+        positions = np.array([reach[c].position for c in ids]).reshape(-1, 2)
+        bounds = gp.drift_bound + gp.drift_per_bu * np.array([reach[c].length for c in ids])
+        expected_all = self._pos[None, :] - positions
+        gated = np.max(np.abs(expected_all), axis=1) <= self.primary.params.extent + bounds
+        for k in np.flatnonzero(gated):
+            cid, expected, bound = ids[k], expected_all[k], float(bounds[k])
             act, _ = self.graph[cid].activity(ctx, angles)  # Eq. 1
             if act >= gp.recognition_threshold:
                 candidates.append((act, cid, expected, bound))
@@ -487,6 +510,8 @@ class Navigator:
             overlap, quality = self._overlap_quality(ctx, self.graph[cid], m)
             if overlap < gp.min_overlap or quality < gp.confirm_min_quality:
                 continue
+            if gp.distinct_shifts and not self._distinct(module, ctx, m):
+                continue
             # a maximum on the edge of the heading window is no maximum: the true alignment may
             # lie outside the window, and the best one inside is then an alias
             if abs(m.coarse_heading - hs[0]) < 1e-9 or abs(m.coarse_heading - hs[-1]) < 1e-9:
@@ -495,6 +520,10 @@ class Navigator:
                 quality >= gp.confirm_ratio * current_quality
                 and float(np.hypot(*(m.position - expected))) <= bound
                 and not module.is_border(m.position)
+                and (
+                    gp.recognition_radius is None
+                    or float(np.hypot(*m.position)) <= gp.recognition_radius
+                )
             )
             # where this match puts the agent, in the active place cell's frame
             implied = reach[cid].position + m.position
@@ -510,6 +539,8 @@ class Navigator:
                 for other, _, _, _, p in matched
                 if other != cid and float(np.hypot(*(p - implied))) <= gp.support_radius
             )
+            if support < gp.min_support:
+                continue
             key = (support, quality)
             if best is None or key > best[0]:
                 best = (key, cid, m)
@@ -523,6 +554,14 @@ class Navigator:
         self._activate(cid)
         return cid
 
+    def _distinct(self, module: GridModule, ctx: Context, m: ModuleMatch) -> bool:
+        """Whether the match beats itself shifted by each ``distinct_shifts`` in 8 directions."""
+        gp = self.params.graph
+        shifts = np.asarray(gp.distinct_shifts, dtype=np.float64)
+        probes = m.position + (shifts[:, None, None] * _EIGHT_DIRECTIONS[None]).reshape(-1, 2)
+        around = module.score(ctx.types, ctx.xy, np.array([m.heading]), probes)[0]
+        return bool(np.max(around) < gp.distinct_ratio * m.score)
+
     def _overlap_quality(
         self, ctx: Context, pc: PlaceCell, match: ModuleMatch
     ) -> tuple[float, float]:
@@ -534,6 +573,12 @@ class Navigator:
         d2 = np.sum((seen[:, None, :] - pc.xy[None, :, :]) ** 2, axis=-1)  # (N, M)
         covered = int(np.count_nonzero(d2.min(axis=1) <= self.params.graph.overlap_radius**2))
         return covered / seen.shape[0], match.score / max(covered, 1)
+
+
+_EIGHT_DIRECTIONS = np.array(
+    [[np.cos(a), np.sin(a)] for a in np.arange(8) * (np.pi / 4.0)]
+)
+"""Unit vectors every 45 degrees (the distinctness probes of recognition)."""
 
 
 def _transformed_xy(xy: np.ndarray, angle: float, offset: np.ndarray) -> np.ndarray:

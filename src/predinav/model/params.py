@@ -172,6 +172,9 @@ class GridModuleParams:
     observed cue with its nearest stored cue only. For dense range data (cues along every wall,
     issue 7) "nearest" keeps the score from growing with the density of the stored samples,
     which is highest where the place cell was recorded and would pull estimates back there."""
+    field_resolution: float | None = None
+    """Raster step (BU) of the compiled kernel's score fields for the nearest pairing (None:
+    alpha' / 8). A look-up is within ``field_resolution / (sqrt(2) alpha')`` of the exact f2."""
     prediction_weight: float = 0.0
     """Weight of the path-integration prediction in Eq. 2's competition (0: the paper's pure
     argmax): a grid cell at distance d from the predicted position loses
@@ -204,6 +207,8 @@ class GridModuleParams:
                 f"GridModuleParams.pairing must be 'sum' or 'nearest', got {self.pairing!r}"
             )
         _non_negative("GridModuleParams", "prediction_weight", self.prediction_weight)
+        if self.field_resolution is not None:
+            _positive("GridModuleParams", "field_resolution", self.field_resolution)
 
         if self.kernel not in ("reference", "numpy", "fast"):
             raise ParameterError(
@@ -256,6 +261,21 @@ class GraphParams:
     support_radius: float = 0.5
     """Candidates whose matches put the agent within this distance (BU) of each other support
     each other; the most supported confirmed candidate is linked (then the best match)."""
+    min_support: int = 0
+    """A candidate is linked only if at least this many other confirmed candidates put the agent
+    within ``support_radius`` of where it does (0: the best supported one is linked, Sec. 4.6 as
+    we read it). Where place cells are dense (a laser's, renewed every few scans) the cells
+    around a true loop closure agree, and a lone alias is refused."""
+    distinct_shifts: tuple[float, ...] = ()
+    """A candidate's match must be distinct: the same view shifted by each of these distances
+    (BU) in any of 8 directions must score below ``distinct_ratio`` of it (empty: no test).
+    Along a corridor every place looks alike, and an alias a door or two away matches as well
+    as the truth."""
+    distinct_ratio: float = 0.9
+    recognition_radius: float | None = None
+    """A candidate is linked only if the match puts the agent within this distance (BU) of the
+    candidate's centre (None: anywhere inside its module, not at a border cell). A place is
+    recognised best where it was recorded; farther away, less of the view is shared."""
     min_hops: int = 3
     """Candidates nearer than this many edges are already tracked by switching (Sec. 4.7)."""
     switch_hysteresis: float = 0.1
@@ -266,6 +286,11 @@ class GraphParams:
     other way cannot track the agent (180 degree field of view)."""
     disconnect_negative: bool = True
     """Disconnect a neighbour whose activity is negative when approached (Sec. 4.7)."""
+    activity_window_deg: float | None = None
+    """Eq. 1's maximum over head directions, for recognition and disconnection, is taken within
+    this half-width of the estimated heading (None: over all head direction cells, Sec. 4.3).
+    All place cells share the head direction cells' allocentric frame, so only the heading drift
+    has to be searched; with dense contexts (a laser's) Eq. 4 over 360 headings is costly."""
 
     def __post_init__(self) -> None:
         for name in ("recognition", "disconnect_negative"):
@@ -284,6 +309,8 @@ class GraphParams:
                 f"GraphParams.min_overlap must be in [0, 1], got {self.min_overlap!r}"
             )
         _positive("GraphParams", "drift_bound", self.drift_bound)
+        if self.activity_window_deg is not None:
+            _positive("GraphParams", "activity_window_deg", self.activity_window_deg)
         _non_negative("GraphParams", "drift_per_bu", self.drift_per_bu)
         _non_negative("GraphParams", "switch_hysteresis", self.switch_hysteresis)
         _positive("GraphParams", "support_radius", self.support_radius)
@@ -291,6 +318,18 @@ class GraphParams:
         if not isinstance(self.max_candidates, int) or self.max_candidates < 1:
             raise ParameterError(
                 f"GraphParams.max_candidates must be an int >= 1, got {self.max_candidates!r}"
+            )
+        if self.recognition_radius is not None:
+            _positive("GraphParams", "recognition_radius", self.recognition_radius)
+        for shift in self.distinct_shifts:
+            _positive("GraphParams", "distinct_shifts", shift)
+        if not 0.0 < self.distinct_ratio <= 1.0:
+            raise ParameterError(
+                f"GraphParams.distinct_ratio must be in (0, 1], got {self.distinct_ratio!r}"
+            )
+        if not isinstance(self.min_support, int) or self.min_support < 0:
+            raise ParameterError(
+                f"GraphParams.min_support must be an int >= 0, got {self.min_support!r}"
             )
         if not isinstance(self.min_hops, int) or self.min_hops < 1:
             raise ParameterError(f"GraphParams.min_hops must be an int >= 1, got {self.min_hops!r}")
@@ -309,6 +348,12 @@ class NavigatorParams:
     """Predict the next pose by repeating the last estimated movement (path integration from the
     model's own estimates; interpretation, "Tracking is predictive"). Off: predict no movement."""
 
+    motion_model: Literal["velocity", "forward"] = "velocity"
+    """How the prediction extrapolates: "velocity" repeats the last estimated movement (a vector
+    in the allocentric frame); "forward" repeats the last forward speed along the predicted
+    heading, never backwards: a robot or a walker moves where it faces, and along a corridor,
+    where the view leaves the movement undetermined, a small backward error would otherwise be
+    repeated and grow."""
     smoothing: tuple[float, float] = (1.0, 1.0)
     """(alpha, beta) of an alpha-beta filter of the pose around the prediction: alpha = 1 takes
     each step's measurement as it is (Eq. 2); beta = 1 takes the last movement as the velocity."""
@@ -330,6 +375,11 @@ class NavigatorParams:
     A larger estimated movement is taken for a jump and scaled down."""
 
     def __post_init__(self) -> None:
+        if self.motion_model not in ("velocity", "forward"):
+            raise ParameterError(
+                "NavigatorParams.motion_model must be 'velocity' or 'forward', "
+                f"got {self.motion_model!r}"
+            )
         if not 0.0 <= self.renew_quality <= 1.0:
             raise ParameterError(
                 f"NavigatorParams.renew_quality must be in [0, 1], got {self.renew_quality!r}"

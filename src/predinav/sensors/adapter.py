@@ -68,6 +68,20 @@ def _separated_kernel(x, y, order, sep2):  # pragma: no cover
     return kept[:m]
 
 
+def _collinear_gaps(pts: np.ndarray, gap: np.ndarray, params: ScanContextParams) -> np.ndarray:
+    """Gaps (n-1,) up to ``bridge_gap`` long that continue the polyline straight on both sides:
+    the sparse beams of a wall seen at grazing incidence, one surface rather than many."""
+    d = np.diff(pts, axis=0)
+    u = d / np.maximum(gap, 1e-12)[:, None]  # (n-1, 2) unit directions of the gaps
+    cos_max = np.cos(np.radians(params.bridge_angle_deg))
+    straight = np.zeros(gap.shape[0], dtype=bool)
+    cos_prev = np.sum(u[1:] * u[:-1], axis=1)  # between gap k-1 and gap k, for k >= 1
+    ok_prev = np.concatenate([[False], cos_prev >= cos_max])
+    ok_next = np.concatenate([cos_prev >= cos_max, [False]])
+    straight = ok_prev & ok_next
+    return straight & (gap <= params.bridge_gap)
+
+
 def _segment_bounds(idx: np.ndarray, pts: np.ndarray, ranges: np.ndarray, dtheta: np.ndarray,
                     params: ScanContextParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Starts, ends (exclusive) of the surfaces and the per-gap break mask (n-1,)."""
@@ -77,6 +91,8 @@ def _segment_bounds(idx: np.ndarray, pts: np.ndarray, ranges: np.ndarray, dtheta
     near = np.minimum(ranges[:-1], ranges[1:])
     thresh = params.break_distance + 2.0 * near * dtheta
     brk = (np.diff(idx) > 2) | (gap > thresh)
+    if params.bridge_gap > 0 and n >= 3:
+        brk &= ~_collinear_gaps(pts, gap, params)
     starts = np.concatenate([[0], np.flatnonzero(brk) + 1])
     ends = np.concatenate([starts[1:], [n]])
     return starts, ends, brk

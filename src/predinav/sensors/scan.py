@@ -210,6 +210,8 @@ class ScanContextParams:
     corner_min_separation: float = 0.4
     anchored_hits: bool = False
     interpolate_hits: bool = False
+    bridge_gap: float = 0.0
+    bridge_angle_deg: float = 5.0
     grazing_angle_deg: float = 20.0
 
     def __post_init__(self) -> None:
