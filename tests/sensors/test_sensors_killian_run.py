@@ -10,22 +10,24 @@ import pytest
 from predinav.evaluation.trajectory import ate, read_tum, rpe
 from predinav.experiments.killian import KillianConfig, _recall, run, write_outputs
 from predinav.sensors.killian import load_killian
-from predinav.sensors.scan import ScanContextParams
 
 N = 120
 KEYS = {"rpe_trans_pct", "rpe_rot_deg_per_m", "ate_rmse_m"}
 
 
 @pytest.fixture(scope="module")
-def log(tmp_path_factory):
-    return load_killian(scans=N, cache_dir=tmp_path_factory.mktemp("cache"),
-                        method="gauss-newton")
+def cache(tmp_path_factory):
+    return tmp_path_factory.mktemp("cache")
+
+
+@pytest.fixture(scope="module")
+def log(cache):
+    return load_killian(scans=N, cache_dir=cache, method="gauss-newton")
 
 
 @pytest.fixture(scope="module")
 def result(log):
-    config = KillianConfig(scans=N, scan=ScanContextParams(detector="segments"))
-    return run(config, log=log)
+    return run(KillianConfig(scans=N), log=log)
 
 
 def test_summary_has_the_keys_of_issue_7(result, log) -> None:
@@ -131,3 +133,19 @@ def test_cli_dataset_killian(tmp_path, log, result, monkeypatch, capsys) -> None
     assert (tmp_path / "k" / "est.tum").is_file() and (tmp_path / "k" / "killian.png").is_file()
     assert cli.main(["dataset", "killian", "--scans", "1"]) == 1
     assert "--scans must be at least 2" in capsys.readouterr().err
+
+
+def test_the_model_tracks_the_first_300_scans_from_the_scans_alone(cache) -> None:
+    """The figures of issue 7 on a slice: 3.1 %, 0.26 deg/m, 0.65 m and 1 true closure of 1
+    measured (the whole log: see the README)."""
+    log = load_killian(scans=300, cache_dir=cache, method="gauss-newton")
+    result = run(KillianConfig(scans=300), log=log)
+    s = result.summary()
+    assert s["no_estimate_scans"] == 0 and s["estimated_scans"] == 300
+    assert s["model"]["rpe_trans_pct"] < 6.0
+    assert s["model"]["rpe_rot_deg_per_m"] < 0.6
+    assert s["model"]["ate_rmse_m"] < 2.0
+    ratio = result.estimate.path_length / log.reference.path_length
+    assert 0.97 < ratio < 1.03  # the movement along corridors is not lost
+    lc = s["model"]["loop_closures"]
+    assert lc["found"] == lc["true_positive"]  # every closure found is true

@@ -7,8 +7,13 @@ import pytest
 from sensors_scan_world import cast, rectangle
 
 from predinav.evaluation.global_estimate import anchor
-from predinav.experiments.killian import building_params, track_scans
-from predinav.sensors import RangeSensorModel, ScanContextParams
+from predinav.experiments.killian import (
+    building_params,
+    observed_scan_params,
+    stored_scan_params,
+    track_scans,
+)
+from predinav.sensors import RangeSensorModel
 
 ANGLES = np.radians(np.arange(-90.0, 90.0, 1.0))
 # a 14 x 8 m room with four pillars: corners to see from everywhere
@@ -30,13 +35,14 @@ def test_model_tracks_a_walk_through_a_room_from_scans_alone(step: float) -> Non
     rng = np.random.default_rng(0)
     scans = [sensor.measure(ANGLES, cast(WALLS, tuple(p), ANGLES), rng, timestamp=float(k))
              for k, p in enumerate(poses)]
-    tracking = track_scans(scans, building_params(0.3), ScanContextParams(detector="segments"))
+    tracking = track_scans(scans, building_params(0.3), observed_scan_params(),
+                           store_params=stored_scan_params())
     assert tracking.no_estimate == 0
     assert len(tracking.place_cells) >= 3  # 10 m of walk: several place cells, linked
     est = tracking.world(poses[0])
     assert np.isfinite(est).all()
     err = np.hypot(*(est[:, :2] - poses[:, :2]).T)
-    assert err.max() < 0.1 + 0.4 * step  # 0.10 m (0.25 m steps) and 0.21 m (0.5 m) measured
+    assert err.max() < 0.15  # 0.054 m (0.25 m steps) and 0.052 m (0.5 m) measured
     dh = np.degrees(np.abs((est[:, 2] - poses[:, 2] + np.pi) % (2 * np.pi) - np.pi))
     assert dh.max() < 8.0
     # the online chain agrees with the final graph when nothing was recognised

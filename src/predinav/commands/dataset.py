@@ -24,7 +24,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--spacing", type=float, default=None, metavar="M",
                    help="grid spacing in metres (default: that of building_params)")
     p.add_argument("--detector", choices=["perception", "segments"], default=None,
-                   help="cue detector for the matched and stored contexts (default: segments; perception is the simulator's)")
+                   help="cue detector for the matched and stored contexts (default: "
+                   "segments; perception is the simulator's)")
     p.add_argument("--cache-dir", metavar="DIR", default=None,
                    help="where the reference trajectory is cached (default: the user cache)")
     p.add_argument("--quiet", action="store_true", help="no progress line")

@@ -1126,9 +1126,10 @@ class FastGridScorer:
       many headings, each bounded again (a smaller turn: a finer pyramid level) before it is
       evaluated (2; ``block`` for one level).
     nearest: Eq. 5 with nearest pairing (``kernels.py``). Searches of more than
-      ``nearest_exact_max_entries`` entries (64: all but single look-ups) then read a :class:`MaxField` (bilinear, within
-      ``MaxField.bound_per_cue`` per observed cue of the exact score, which the entry chosen by
-      the caller's argmax is not re-scored to); smaller ones are exact.
+      ``nearest_exact_max_entries`` entries (64: all but single look-ups) then read a
+      :class:`MaxField` (bilinear, within ``MaxField.bound_per_cue`` per observed cue of the
+      exact score; the entry the caller's argmax chooses is not re-scored); smaller ones are
+      exact.
     nearest_resolution: raster step of the nearest pairing's fields (None: alpha' / 8).
     """
 

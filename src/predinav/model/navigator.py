@@ -259,7 +259,9 @@ class Navigator:
             radius = self.primary.params.tracking_radius
             match = self.primary.localise(ctx.types, ctx.xy, angles, idx, pred_pos, radius)
             ratio = hd.params.wide_search_ratio
-            last = self._match.quality if self._match is not None else 0.0
+            # no match yet (the place cell was just made from the last view) or none last step
+            # (lost): compare with a perfect match
+            last = self._match.quality if self._match is not None else 1.0
             if ratio > 0.0 and (match is None or match.quality < ratio * last):
                 wide = self.primary.localise(
                     ctx.types, ctx.xy, hd.angles, np.arange(hd.params.n_cells), pred_pos, radius

@@ -74,15 +74,19 @@ def plot_killian(
             label="model (online)",
         )
     if len(result.estimate):
-        ax.plot(*result.estimate.xy.T, color=ESTIMATE_COLOUR, lw=1.0, label="model (scans only)")
+        ax.plot(
+            *result.estimate.xy.T, color=ESTIMATE_COLOUR, lw=1.0, zorder=3,
+            label="model (scans only)",
+        )
     if result.place_cells:
         cells = np.array(list(result.place_cells.values()))
         ax.scatter(
             cells[:, 0],
             cells[:, 1],
-            s=6,
+            s=6 if len(cells) < 300 else 1.0,  # thousands of cells must not hide the track
             c=PLACE_CELL_COLOUR,
-            zorder=3,
+            linewidths=0,
+            zorder=2,
             label=f"place cells ({len(cells)})",
         )
     if result.closures.shape[0]:
