@@ -5,14 +5,22 @@ pose estimate in the active place cell's frame. It never sees ground truth and n
 simulator: contexts are its only input, so real sensors can feed it as well.
 
 One step:
-1. predict the pose by repeating the last estimated movement (Sec. 3.3, "predictive");
+1. predict the pose by repeating the last estimated movement (Sec. 3.3, "predictive"), or the
+   last forward speed along the heading (``NavigatorParams.motion_model``);
 2. localise around the active place cell: Eq. 2 over a window of head direction cells around the
    predicted heading and of grid cells around the predicted cell, 3 x 3 barycenter, refinement;
+   when the match quality drops, optionally again over every head direction cell
+   (``HeadDirectionParams.wide_search_ratio``);
 3. add newly seen cues to the active place cell's context (Sec. 4.4; switchable, Sec. 5.5);
 4. switch to a neighbour place cell that is closer, or disconnect it if its activity is negative
    (Sec. 4.7);
 5. at a border cell (Sec. 4.5), recognise a known place cell (Sec. 4.6: gated by the estimated
-   position, confirmed by the grid match) or create a new one, linked to the active one.
+   position, confirmed by the grid match) or create a new one, linked to the active one; with
+   ``NavigatorParams.renew_quality``, also create one where the view has left the active place
+   cell's context (a real robot turning on the spot, issue 7).
+
+The defaults are the paper's model; the options for real range sensors are off by default
+(``predinav.experiments.killian.building_params`` turns them on for a laser in a building).
 """
 
 from __future__ import annotations
@@ -384,7 +392,8 @@ class Navigator:
         return self.graph.add_place_cell(stored.types, stored.xy, grid_cells)
 
     def _create_at_border(self, ctx: Context) -> int:
-        """Sec. 4.5: a new place cell at the border cell reached, which becomes the centre."""
+        """Sec. 4.5: a new place cell at the border cell reached, which becomes the centre (or,
+        renewing, at the lattice cell the agent is in)."""
         cell = self.primary.nearest_cell(self._pos)
         centre = self.primary.cells_to_offsets(cell[None])[0]
         residual = self._pos - centre
