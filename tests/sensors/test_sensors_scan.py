@@ -145,5 +145,9 @@ def test_scan_context_params_validation() -> None:
         ScanContextParams(max_cue_range=-1.0)
     with pytest.raises(ScanError, match="detector"):
         ScanContextParams(detector="magic")  # type: ignore[arg-type]
+    with pytest.raises(ScanError, match="bridge_gap"):
+        ScanContextParams(bridge_gap=-1.0)
+    with pytest.raises(ScanError, match="bridge_angle_deg"):
+        ScanContextParams(bridge_angle_deg=0.0)
     p = ScanContextParams(max_cue_range=12.0, corner_angle_deg=50.0)
     assert p.cue_params.max_range == 12.0 and p.cue_params.corner_min_angle_deg == 50.0

@@ -74,7 +74,6 @@ def _collinear_gaps(pts: np.ndarray, gap: np.ndarray, params: ScanContextParams)
     d = np.diff(pts, axis=0)
     u = d / np.maximum(gap, 1e-12)[:, None]  # (n-1, 2) unit directions of the gaps
     cos_max = np.cos(np.radians(params.bridge_angle_deg))
-    straight = np.zeros(gap.shape[0], dtype=bool)
     cos_prev = np.sum(u[1:] * u[:-1], axis=1)  # between gap k-1 and gap k, for k >= 1
     ok_prev = np.concatenate([[False], cos_prev >= cos_max])
     ok_next = np.concatenate([cos_prev >= cos_max, [False]])
@@ -194,7 +193,6 @@ def geometric_cues(scan: RangeScan, params: ScanContextParams) -> Context:
     if params.hit_spacing > 0:
         if params.anchored_hits:
             hx = _anchored_hits(pts, s, starts, ends, good_seg, anchor, params)
-        if params.anchored_hits:
             types.append(np.full(hx.shape[0], CueType.HIT))
             xys.append(hx)
         elif params.interpolate_hits:

@@ -189,7 +189,10 @@ class ScanContextParams:
     polyline, interpolating between its beams, rather than taking the first beam of each
     ``hit_spacing`` of arc length: the beams of a far or oblique surface are farther apart than
     alpha', and matching sampled beams then favours the place cell's own viewpoint),
-    ``grazing_angle_deg`` (the near end of a depth jump
+    ``bridge_gap`` (0: off; gaps between neighbouring hits, missed beams included, up to this
+    long do not break a surface when the polyline runs straight across them, within
+    ``bridge_angle_deg`` on both sides: the sparse beams of a wall seen at grazing incidence
+    then stay one surface), ``grazing_angle_deg`` (the near end of a depth jump
     is an occluding edge only when its surface meets the beam at more than this angle and the far
     point does not continue that surface: corridor walls seen at grazing incidence break into
     sparse points whose ends move with the sensor).
@@ -224,10 +227,15 @@ class ScanContextParams:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ScanError(f"ScanContextParams.{name} must be > 0, got {value!r}")
-        for name in ("hit_spacing", "corner_min_separation"):
+        for name in ("hit_spacing", "corner_min_separation", "bridge_gap"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ScanError(f"ScanContextParams.{name} must be >= 0, got {value!r}")
+        if not (0 < self.bridge_angle_deg < 90):
+            raise ScanError(
+                f"ScanContextParams.bridge_angle_deg must be in (0, 90), got "
+                f"{self.bridge_angle_deg!r}"
+            )
         if not (0 <= self.grazing_angle_deg < 90):
             raise ScanError(
                 f"ScanContextParams.grazing_angle_deg must be in [0, 90), got "
