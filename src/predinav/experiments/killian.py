@@ -22,6 +22,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
+from functools import partial
 from os import PathLike
 from pathlib import Path
 
@@ -295,13 +296,8 @@ def track_scans(
     cpu_time = 0.0
     for k, scan in enumerate(scans):
         t0, c0 = time.perf_counter(), time.process_time()
-        if store_params is None:
-            est = nav.step(scan_to_context(scan, scan_params))
-        else:
-            est = nav.step(
-                scan_to_context(scan, scan_params),
-                store=lambda s=scan: scan_to_context(s, store_params),
-            )
+        store = None if store_params is None else partial(scan_to_context, scan, store_params)
+        est = nav.step(scan_to_context(scan, scan_params), store=store)
         model_time += time.perf_counter() - t0
         cpu_time += time.process_time() - c0
         if Event.NO_ESTIMATE in est.events:

@@ -498,6 +498,17 @@ def _rasterise(sx, sy, ix0, iy0, nx, ny, r, alpha_p):  # pragma: no cover
     return f, e
 
 
+def _raster_box(sx: np.ndarray, sy: np.ndarray, margin: float, r: float
+                ) -> tuple[int, int, int, int]:
+    """The raster covering cues (sx, sy) with ``margin`` around them, on nodes of step r: the
+    index of its first node (ix0, iy0) and its size in nodes (nx, ny)."""
+    ix0 = int(math.floor((sx.min() - margin) / r)) - 1
+    iy0 = int(math.floor((sy.min() - margin) / r)) - 1
+    ix1 = int(math.ceil((sx.max() + margin) / r)) + 1
+    iy1 = int(math.ceil((sy.max() + margin) / r)) + 1
+    return ix0, iy0, ix1 - ix0 + 1, iy1 - iy0 + 1
+
+
 class ScoreField:
     """The score fields of one place cell: per stored type, F_t and its error bound E_t, stored as
     phase planes for a lattice step of ``step`` nodes (see the module docstring).
@@ -526,12 +537,9 @@ class ScoreField:
         for t in range(n_t):
             sl = slice(cues.t_start[t], cues.t_end[t])
             sx, sy = cues.x[sl], cues.y[sl]
-            ix0 = int(math.floor((sx.min() - margin) / r)) - 1
-            iy0 = int(math.floor((sy.min() - margin) / r)) - 1
-            ix1 = int(math.ceil((sx.max() + margin) / r)) + 1
-            iy1 = int(math.ceil((sy.max() + margin) / r)) + 1
-            big_x = -(-(ix1 - ix0 + 1) // k)
-            big_y = -(-(iy1 - iy0 + 1) // k)
+            ix0, iy0, nx, ny = _raster_box(sx, sy, margin, r)
+            big_x = -(-nx // k)
+            big_y = -(-ny // k)
             f, kc = _rasterise(sx, sy, ix0, iy0, big_x * k, big_y * k, r, float(alpha_prime))
             # (Y, py, X, px) -> (py, px, Y, X)
             f = f.reshape(big_y, k, big_x, k).transpose(1, 3, 0, 2).ravel()
@@ -992,10 +1000,7 @@ class MaxField:
         for t in range(n_t):
             sl = slice(cues.t_start[t], cues.t_end[t])
             sx, sy = cues.x[sl], cues.y[sl]
-            ix0 = int(math.floor((sx.min() - margin) / r)) - 1
-            iy0 = int(math.floor((sy.min() - margin) / r)) - 1
-            nx = int(math.ceil((sx.max() + margin) / r)) + 2 - ix0
-            ny = int(math.ceil((sy.max() + margin) / r)) + 2 - iy0
+            ix0, iy0, nx, ny = _raster_box(sx, sy, margin, r)
             f = _rasterise_max(sx, sy, ix0, iy0, nx, ny, r, float(alpha_prime))
             self.ix0[t], self.iy0[t], self.n_x[t], self.n_y[t] = ix0, iy0, nx, ny
             self.start[t] = pos

@@ -22,9 +22,11 @@ Shapes: observed cues (N,), (N, 2); stored cues (M,), (M, 2); headings (H,); off
 from __future__ import annotations
 
 import itertools
-from typing import Literal, Protocol
+from typing import Protocol
 
 import numpy as np
+
+from predinav.model.params import Pairing
 
 
 def f1(distance: np.ndarray, alpha: float) -> np.ndarray:
@@ -93,11 +95,6 @@ def grid_activity_reference(
             else:
                 out[h] += np.sum(f2(dist, alpha_prime), axis=(1, 2))
     return out
-
-
-Pairing = Literal["sum", "nearest"]
-"""How Eq. 5 pairs the cues: every same-type pair ("sum", as printed) or each observed cue with its
-nearest stored cue ("nearest")."""
 
 
 def _check_pairing(pairing: str) -> None:

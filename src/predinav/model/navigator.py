@@ -235,7 +235,9 @@ class Navigator:
         ctx = self._limited(_as_context(context))
         self._t += 1
         self._context = ctx
-        stored_ctx: Context | Callable[[], Context] = ctx if store is None else store
+        stored_ctx: Context | Callable[[], Context] = (
+            ctx if store is None else self._limited(store) if isinstance(store, Context) else store
+        )
         limit = self.params.match_max_distance
         if limit is not None and len(ctx):
             ctx = ctx.subset(np.hypot(ctx.xy[:, 0], ctx.xy[:, 1]) <= limit)
@@ -291,7 +293,6 @@ class Navigator:
         r_head = float(wrap_angle(match.heading - pred_head))
         new_pos = pred_pos + a * r_pos
         new_head = pred_head + a * r_head
-        vel = (new_pos - self._pos) if b >= 1.0 else self._vel + b * r_pos
         if self.params.motion_model == "forward":
             # the movement's component along the heading, never backwards (see NavigatorParams)
             ahead = np.array([np.cos(new_head), np.sin(new_head)])
@@ -299,6 +300,8 @@ class Navigator:
             last = float(np.hypot(*self._vel))
             forward = max(0.0, moved if b >= 1.0 else last + b * (moved - last))
             vel = forward * ahead
+        else:
+            vel = (new_pos - self._pos) if b >= 1.0 else self._vel + b * r_pos
         omega = (
             float(wrap_angle(new_head - self._heading)) if b >= 1.0 else self._omega + b * r_head
         )
@@ -354,7 +357,7 @@ class Navigator:
 
     def _stored(self, store: Context | Callable[[], Context]) -> Context:
         """The context a new place cell stores (a ``store`` function is called now)."""
-        return self._limited(_as_context(store if isinstance(store, Context) else store()))
+        return store if isinstance(store, Context) else self._limited(_as_context(store()))
 
     def _estimate(
         self,

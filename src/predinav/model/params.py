@@ -23,6 +23,10 @@ KernelKind = Literal["reference", "numpy", "fast"]
 vectorised windowed NumPy one, or the compiled kernels of ``fast_kernels.py`` (default: the same
 argmax and scores to 1e-9 on the model's windowed searches, about three times faster)."""
 
+Pairing = Literal["sum", "nearest"]
+"""How Eq. 5 pairs the cues: every same-type pair ("sum", as printed) or each observed cue with its
+nearest stored cue ("nearest"; see ``GridModuleParams.pairing``)."""
+
 
 def _positive(owner: str, name: str, value: float) -> None:
     if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
@@ -167,7 +171,7 @@ class GridModuleParams:
     least_squares_iterations: int = 3
     kernel: KernelKind = "fast"
     """The implementation of Eq. 5 used by this module (see ``KernelKind``)."""
-    pairing: Literal["sum", "nearest"] = "sum"
+    pairing: Pairing = "sum"
     """How Eq. 5 pairs cues: "sum" over every same-type pair (as printed), or "nearest": each
     observed cue with its nearest stored cue only. For dense range data (cues along every wall,
     issue 7) "nearest" keeps the score from growing with the density of the stored samples,
