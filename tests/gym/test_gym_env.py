@@ -72,7 +72,7 @@ def test_observation_is_the_padded_context_and_the_estimate(loop):
     obs, info = env.reset(seed=5)
     for _ in range(20):
         obs, *_, info = env.step(0)
-    ctx = env.state.observation.context
+    ctx = env.session.observation.context
     n = len(ctx)
     assert 0 < n <= 64
     assert int(obs["cue_count"]) == n == int(obs["cue_mask"].sum())
@@ -80,7 +80,7 @@ def test_observation_is_the_padded_context_and_the_estimate(loop):
     assert np.all(obs["cue_types"][n:] == -1)
     np.testing.assert_allclose(obs["cue_xy"][:n], ctx.xy, rtol=1e-6, atol=1e-5)
     assert np.all(obs["cue_xy"][n:] == 0)
-    est = env.state.estimate
+    est = env.session.estimate
     np.testing.assert_allclose(obs["estimate"], [*est.position, est.heading], atol=1e-5)
     assert obs["estimate_valid"][0] == 1
     assert env.observation_space.contains(obs)
@@ -92,7 +92,7 @@ def test_observation_is_the_padded_context_and_the_estimate(loop):
 def test_too_many_cues_keeps_the_nearest(loop):
     env = BlockWorldEnv(loop, max_cues=5)
     obs, _ = env.reset(seed=0)
-    ctx = env.state.observation.context
+    ctx = env.session.observation.context
     assert len(ctx) > 5
     dist = np.hypot(ctx.xy[:, 0], ctx.xy[:, 1])
     kept = np.hypot(obs["cue_xy"][:, 0], obs["cue_xy"][:, 1])

@@ -160,7 +160,7 @@ def test_cues_beyond_the_matching_range_are_stored_but_not_matched() -> None:
     near = _seen_from(room, 0.0, 0.0, 0.0)
     near = near[np.hypot(*near.T) <= 5.0]
     far = np.column_stack([np.linspace(8.0, 12.0, 40), np.linspace(-3.0, 3.0, 40)])
-    params = replace(_params(0.0), match_max_distance=6.0)
+    params = replace(_params(0.0), max_match_distance=6.0)
     nav = Navigator(params)
     nav.step(_ctx(np.concatenate([near, far])))
     assert len(nav.graph[0]) == near.shape[0] + far.shape[0]
@@ -213,7 +213,7 @@ def test_eq1_is_maximised_within_the_activity_window() -> None:
     [
         (NavigatorParams, {"renew_quality": 1.5}, "renew_quality"),
         (NavigatorParams, {"motion_model": "ballistic"}, "motion_model"),
-        (NavigatorParams, {"match_max_distance": 0.0}, "match_max_distance"),
+        (NavigatorParams, {"max_match_distance": 0.0}, "max_match_distance"),
         (NavigatorParams, {"max_speed": -1.0}, "max_speed"),
         (HeadDirectionParams, {"wide_search_ratio": 2.0}, "wide_search_ratio"),
         (GridModuleParams, {"prediction_weight": -1.0}, "prediction_weight"),

@@ -19,7 +19,7 @@ from predinav.experiments.homing import homing_config, homing_run
 from predinav.experiments.repeat import TaskConfig, build_graph, goal_run, repeat_run
 from predinav.experiments.robustness import robustness_run
 from predinav.experiments.shortcut import shortcut_run
-from predinav.tasks import Outcome
+from predinav.tasks import Controller, Outcome
 
 HERE = Path(__file__).parent
 CORRIDOR = str(HERE / "corridor_tasks.toml")
@@ -122,7 +122,7 @@ def test_goal_follows_the_shortest_sequence(u_shape) -> None:
     assert run.figures["final_error_bu"] <= 0.6
 
 
-class _Spinner:
+class _Spinner(Controller):
     """A controller that only turns in place: the estimate never moves."""
 
     name = "spin"

@@ -91,20 +91,43 @@ def test_trajectory_deviation_matches_brute_force() -> None:
     assert np.all(trajectory_deviation(ref, ref) < 1e-9)
 
 
-def test_inhibit_switching_filters_and_restores_the_graph() -> None:
-    from predinav.model.navigator import Navigator
+def test_inhibit_switching_restricts_tracking_through_the_navigator_hook() -> None:
+    """The restriction is the Navigator's declared hook: the graph is left as it is, the
+    tracking step sees only the allowed neighbours, and the hook is restored afterwards."""
+    from predinav import Context
+    from predinav.model.navigator import Event, Navigator
 
     nav = Navigator()
+    rng = np.random.default_rng(3)
+    cues = rng.uniform(-4, 4, size=(40, 2))
+    types = rng.integers(0, 4, size=40).astype(np.int8)
+    nav.step(Context(types, cues))  # place cell 0 at the origin
     g = nav.graph
-    for _ in range(3):
-        g.add_place_cell(np.zeros(1, np.int8), np.zeros((1, 2)))
-    g.link(0, 1, np.array([1.5, 0.0]))
-    g.link(0, 2, np.array([-1.5, 0.0]))
-    with inhibit_switching(nav, lambda a: {2}):
-        assert set(g.neighbours(0)) == {2}
-        assert set(g.reach_from(0)) == {0, 1, 2}  # Eq. 3 still sees the whole graph
-    assert set(g.neighbours(0)) == {1, 2}
-    assert "neighbours" not in vars(g)
+    # a neighbour 0.6 BU ahead storing the same cues in its own frame
+    g.add_place_cell(types, cues - np.array([0.6, 0.0]))
+    g.link(0, 1, np.array([0.6, 0.0]))
+    seen = Context(types, cues - np.array([0.5, 0.0]))  # the agent moved 0.5 BU ahead
+
+    restricted = Navigator()
+    restricted.step(Context(types, cues))
+    restricted.graph.add_place_cell(types, cues - np.array([0.6, 0.0]))
+    restricted.graph.link(0, 1, np.array([0.6, 0.0]))
+    calls: list[int] = []
+
+    def nothing(active: int) -> set[int]:
+        calls.append(active)
+        return set()
+
+    with inhibit_switching(restricted, nothing):
+        assert restricted.switch_filter is nothing
+        est_r = restricted.step(seen)
+        assert set(restricted.graph.neighbours(0)) == {1}  # the graph itself is untouched
+    assert restricted.switch_filter is None
+    assert calls == [0]
+    est = nav.step(seen)
+    assert Event.SWITCHED in est.events and est.place_cell == 1
+    assert Event.SWITCHED not in est_r.events and est_r.place_cell == 0
+    assert "neighbours" not in vars(g) and "neighbours" not in vars(restricted.graph)
 
 
 def test_controllers_do_not_import_the_simulator() -> None:

@@ -16,10 +16,23 @@ from typing import ClassVar
 
 import numpy as np
 
-from predinav.evaluation.global_estimate import GlobalEstimator, PoseErrors, pose_errors
+from predinav.evaluation.global_estimate import PoseErrors, pose_errors
 from predinav.model.graph import NavigationGraph
-from predinav.model.navigator import Estimate, Event, Navigator
+from predinav.model.navigator import Estimate, Navigator
 from predinav.model.params import NavigatorParams, ParameterError
+from predinav.session import Recognition, true_origin
+
+__all__ = [
+    "ExperimentConfig",
+    "ExplorationRecord",
+    "Recognition",
+    "explore",
+    "exploration_record",
+    "resolve_scenario",
+    "stderr_progress",
+    "true_origin",
+    "vision_params",
+]
 
 ProgressFn = Callable[[int], None]
 
@@ -69,24 +82,6 @@ class ExperimentConfig:
         return [self.seed + k for k in range(self.runs)]
 
 
-@dataclass(frozen=True)
-class Recognition:
-    """One recognition (Sec. 4.6) and whether it was right, judged with ground truth."""
-
-    step: int
-    from_cell: int
-    to_cell: int
-    error_bu: float
-    """Distance between the true position and where the recognised cell's frame puts the agent
-    (the cell's origin taken at its creation's true pose): small when the closure is right."""
-
-    @property
-    def correct(self) -> bool:
-        """Within 1 BU: the agent was where the recognised place cell says (a wrong closure is
-        one block or more away)."""
-        return self.error_bu <= 1.0
-
-
 @dataclass
 class ExplorationRecord:
     """Everything one exploration run produced, per step (T steps). Picklable."""
@@ -134,16 +129,6 @@ class ExplorationRecord:
         return None
 
 
-def _true_origin(gt: np.ndarray, local: np.ndarray) -> np.ndarray:
-    """Where a place cell's origin lies in the world, given the true pose and the local estimate
-    at one step: the agent stands at ``local[:2]`` in the cell's frame, whose axes are turned by
-    the true heading minus the estimated one."""
-    rot = gt[2] - local[2]
-    c, s = np.cos(rot), np.sin(rot)
-    px, py = local[0], local[1]
-    return np.array([gt[0] - (c * px - s * py), gt[1] - (s * px + c * py)])
-
-
 def explore(
     scenario,
     *,
@@ -162,78 +147,41 @@ def explore(
     saved map, placed at the route's start); ``on_step(navigator, estimate)`` is called after
     every step (e.g. a map writer's ``after_step``).
     """
+    from predinav.session import RouteDriver, Session
     from predinav.sim import Simulation
 
     if isinstance(scenario, str | Path):
         scenario = resolve_scenario(str(scenario))
     sim = Simulation(scenario, vision if vision is not None else vision_params(), seed)
-    follower = sim.route_follower()
     if navigator is not None and params is not None:
         raise ValueError("explore takes params or a navigator, not both")
-    nav = Navigator(params) if navigator is None else navigator
-    start = sim.true_pose
-    start_pose = np.array([start.x, start.y, start.heading])
-    glob = GlobalEstimator(start_pose)
-    gts: list[np.ndarray] = []
-    locs: list[np.ndarray] = []
-    cells: list[int] = []
-    globs: list[np.ndarray] = []
-    quals: list[float] = []
-    events: list[tuple[str, ...]] = []
-    origins: dict[int, np.ndarray] = {}
-    recognitions: list[Recognition] = []
+    session = Session(sim, navigator, params=params)
+    if on_step is not None:
+        session.add_hook(lambda s, est: on_step(s.navigator, est))
+    if progress is not None:
+        session.add_hook(lambda s, est: progress(s.steps))
     t0 = time.perf_counter()
-    step = 0
-    while True:
-        obs = sim.observe()
-        est = nav.step(obs.context)
-        if on_step is not None:
-            on_step(nav, est)
-        pose = sim.true_pose
-        gt = np.array([pose.x, pose.y, pose.heading])
-        loc = np.array([est.position[0], est.position[1], est.heading])
-        if Event.CREATED in est.events and est.place_cell is not None:
-            origins[est.place_cell] = _true_origin(gt, loc)
-        if Event.RECOGNISED in est.events and est.linked is not None:
-            origin = origins[est.linked]
-            where = _true_origin(gt, loc)
-            recognitions.append(
-                Recognition(
-                    step,
-                    int(est.previous_place_cell) if est.previous_place_cell is not None else -1,
-                    int(est.linked),
-                    float(np.hypot(*(where - origin))),
-                )
-            )
-        gts.append(gt)
-        locs.append(loc)
-        cells.append(-1 if est.place_cell is None else est.place_cell)
-        globs.append(glob(nav.graph, est.place_cell, est.position, est.heading))
-        quals.append(est.quality)
-        events.append(tuple(str(e) for e in est.events))
-        step += 1
-        if progress is not None:
-            progress(step)
-        if max_steps is not None and step >= max_steps:
-            break
-        command = follower.next_command(pose)
-        if command is None:
-            break
-        sim.apply(command)
+    session.run(RouteDriver(sim), max_steps=max_steps)
+    return exploration_record(session, scenario.label, seed, time.perf_counter() - t0)
+
+
+def exploration_record(session, label: str, seed: int, elapsed_s: float) -> ExplorationRecord:
+    """The ExplorationRecord of a finished session (its truth log and graph)."""
+    log = session.log
     return ExplorationRecord(
-        scenario=scenario.label,
+        scenario=label,
         seed=int(seed),
-        start_pose=start_pose,
-        ground_truth=np.array(gts),
-        local=np.array(locs),
-        place_cell=np.array(cells, dtype=int),
-        global_estimate=np.array(globs),
-        quality=np.array(quals),
-        events=events,
-        graph=nav.graph,
-        cell_true_origin=origins,
-        recognitions=recognitions,
-        elapsed_s=time.perf_counter() - t0,
+        start_pose=session.start_pose.copy(),
+        ground_truth=log.ground_truth,
+        local=log.local,
+        place_cell=log.place_cell,
+        global_estimate=log.global_estimate,
+        quality=log.quality,
+        events=list(log.events),
+        graph=session.navigator.graph,
+        cell_true_origin=dict(log.cell_true_origin),
+        recognitions=list(log.recognitions),
+        elapsed_s=elapsed_s,
     )
 
 

@@ -78,7 +78,7 @@ def building_params(spacing: float = 0.3) -> NavigatorParams:
     )
     pc = PlaceCellParams(
         alpha=5.0 * spacing, context_update=False, merge_radius=spacing,
-        update_max_distance=10.0, max_cues=1000,
+        max_update_distance=10.0, max_cues=1000,
     )
     graph = GraphParams(
         drift_bound=5.0 * spacing, overlap_radius=spacing * 5.0 / 3.0,
@@ -88,7 +88,7 @@ def building_params(spacing: float = 0.3) -> NavigatorParams:
     )
     return NavigatorParams(
         head_direction=hd, place_cell=pc, grid_modules=(grid,), graph=graph,
-        match_max_distance=25.0, max_speed=1.0, renew_quality=0.8, smoothing=(1.0, 0.3),
+        max_match_distance=25.0, max_speed=1.0, renew_quality=0.8, smoothing=(1.0, 0.3),
         motion_model="forward",
     )
 

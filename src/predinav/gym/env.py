@@ -20,9 +20,10 @@ from predinav.context import N_CUE_TYPES
 from predinav.errors import PredinavError
 from predinav.model.navigator import Event
 from predinav.model.params import NavigatorParams
+from predinav.session import DRIVES, Session, drive_commands
 from predinav.sim.scenario import Scenario, load_scenario
+from predinav.sim.simulation import Simulation
 from predinav.sim.vision import VisionParams
-from predinav.viewer.state import DRIVES, Mode, ViewerState, drive_commands
 
 Reward = Literal["exploration", "tracking", "none"]
 
@@ -109,9 +110,19 @@ class BlockWorldEnv(gym.Env):
                 "estimate_valid": spaces.Box(0, 1, (1,), np.int8),
             }
         )
-        self.state: ViewerState | None = None
+        self.session: Session | None = None
+        """The episode's run loop (simulation, Navigator, truth log)."""
         self._app = None
         self._last_blocked = False
+
+    @property
+    def state(self) -> Session | None:
+        """Former name of ``session`` (deprecated): the episode's run loop."""
+        import warnings
+
+        warnings.warn("BlockWorldEnv.state is now BlockWorldEnv.session", DeprecationWarning,
+                      stacklevel=2)  # fmt: skip
+        return self.session
 
     # the Gymnasium API ---
     def reset(
@@ -122,13 +133,9 @@ class BlockWorldEnv(gym.Env):
         if self._app is not None:
             self._app.close()
             self._app = None
-        self.state = ViewerState(
-            self.scenario,
-            seed=np.random.default_rng(self.np_random.integers(0, 2**63)),
-            vision=self.vision,
-            params=self.params,
-            mode=Mode.MANUAL,
-        )
+        rng = np.random.default_rng(self.np_random.integers(0, 2**63))
+        self.session = Session(Simulation(self.scenario, self.vision, rng), params=self.params)
+        self.session.perceive()
         self._last_blocked = False
         if self.render_mode == "human":
             self.render()
@@ -136,19 +143,18 @@ class BlockWorldEnv(gym.Env):
 
     def step(self, action: int) -> tuple[dict[str, np.ndarray], float, bool, bool, dict]:
         """Press one arrow key for one step: the agent moves, sees, and the model steps."""
-        if self.state is None:
+        if self.session is None:
             raise PredinavError("call reset() before step()")
         if not self.action_space.contains(action):
             raise PredinavError(
                 f"action must be an int in 0..3 (up, down, left, right), got {action!r}"
             )
-        st = self.state
+        st = self.session
         drive = DRIVES[int(action)]
         self._last_blocked = False
         for command in drive_commands({drive}, st.sim.agent.speed, st.sim.agent.turn_rate):
-            self._last_blocked |= st.sim.apply(command).blocked
-        st.refresh()
-        est = st.estimate
+            self._last_blocked |= st.apply(command).blocked
+        est = st.perceive()
         if self.reward_kind == "exploration":
             reward = float(sum(e is Event.CREATED for e in est.events))
         elif self.reward_kind == "tracking":
@@ -165,19 +171,19 @@ class BlockWorldEnv(gym.Env):
         if self.render_mode is None:
             gym.logger.warn("render() was called without a render_mode (see gymnasium.make)")
             return None
-        if self.state is None:
+        if self.session is None:
             raise PredinavError("call reset() before render()")
         if self._app is None:
             from predinav.viewer.app import App
 
-            self._app = App(
-                self.state,
+            self._app = App.for_session(
+                self.session,
+                self.scenario,
                 headless=self.render_mode == "rgb_array",
                 fps=self.metadata["render_fps"],
                 size=self.render_size,
             )
         app = self._app
-        app.state = self.state
         app.render()
         if self.render_mode == "human":
             app.pump()
@@ -191,7 +197,7 @@ class BlockWorldEnv(gym.Env):
 
     # observation ---
     def _observation(self) -> dict[str, np.ndarray]:
-        st = self.state
+        st = self.session
         assert st is not None
         ctx = st.observation.context
         n_seen = len(ctx)
@@ -222,7 +228,7 @@ class BlockWorldEnv(gym.Env):
         }
 
     def _info(self) -> dict[str, Any]:
-        st = self.state
+        st = self.session
         assert st is not None
         p = st.true_pose
         err_bu, err_deg = st.errors()

@@ -136,8 +136,9 @@ class GridModule:
         self.place_cell = place_cell
         self._ensure_scorer()
 
-    def _ensure_scorer(self) -> GridScorer:
-        pc = self.place_cell
+    def _ensure_scorer(self, place_cell: PlaceCell | None = None) -> GridScorer:
+        """The scorer of ``place_cell``'s context (default: the loaded place cell)."""
+        pc = self.place_cell if place_cell is None else place_cell
         if pc is None:
             raise RuntimeError("GridModule.localise called before any place cell was loaded")
         key = (pc.id, pc.version)
@@ -152,10 +153,15 @@ class GridModule:
         return scorer
 
     def score(
-        self, obs_types: np.ndarray, obs_xy: np.ndarray, headings: np.ndarray, offsets: np.ndarray
+        self,
+        obs_types: np.ndarray,
+        obs_xy: np.ndarray,
+        headings: np.ndarray,
+        offsets: np.ndarray,
+        place_cell: PlaceCell | None = None,
     ) -> np.ndarray:
-        """Eq. 5 activities (H, G) against the loaded place cell."""
-        return self._ensure_scorer()(obs_types, obs_xy, headings, offsets)
+        """Eq. 5 activities (H, G) against ``place_cell`` (default: the loaded place cell)."""
+        return self._ensure_scorer(place_cell)(obs_types, obs_xy, headings, offsets)
 
     # Eq. 2 ---------------------------------------------------------------------------------------
     def localise(
@@ -166,15 +172,19 @@ class GridModule:
         heading_indices: np.ndarray,
         predicted_position: np.ndarray,
         radius: int | None,
+        place_cell: PlaceCell | None = None,
     ) -> ModuleMatch | None:
         """The best (head direction, grid cell) pair, its barycenter and the refined pose.
 
         ``headings`` (H,) are the head direction cells searched (their ``heading_indices``);
         only grid cells within toric Chebyshev distance ``radius`` of the cell of
-        ``predicted_position`` compete (``None``: the whole module). Returns None when nothing
-        matches (every activity is zero).
+        ``predicted_position`` compete (``None``: the whole module). ``place_cell`` is the context
+        matched against (default: the loaded place cell): matching a neighbour or a recognition
+        candidate leaves the module's own state as it is. Returns None when nothing matches
+        (every activity is zero).
         """
         p = self.params
+        pc = self.place_cell if place_cell is None else place_cell
         n_obs = int(np.asarray(obs_types).shape[0])
         if n_obs == 0:
             return None
@@ -188,7 +198,7 @@ class GridModule:
             # of the torus alias with the 1 BU period of block walls and make the estimate jump
             # across the module; the border event re-centres the module before that matters.
             window = centre_cell + self._stencil(radius)
-        score = self._ensure_scorer()  # the same place cell throughout: fetched once
+        score = self._ensure_scorer(pc)  # the same place cell throughout: fetched once
         window_offsets = self.cells_to_offsets(window)
         act = score(obs_types, obs_xy, headings, window_offsets)  # (H, W)
         prior = self._prior(window_offsets, predicted_position, n_obs)  # (W,)
@@ -219,9 +229,9 @@ class GridModule:
                 if value[hk, gk] > best_value:
                     best_score, best_value = float(a[hk, gk]), float(value[hk, gk])
                     best_heading, best_position = float(hs[hk]), offs[gk].copy()
-        if p.least_squares and self.place_cell is not None:
+        if p.least_squares and pc is not None:
             best_heading, best_position = self._least_squares(
-                obs_types, obs_xy, best_heading, best_position
+                pc, obs_types, obs_xy, best_heading, best_position
             )
             best_score = float(
                 score(obs_types, obs_xy, np.array([best_heading]), best_position[None])[0, 0]
@@ -229,7 +239,7 @@ class GridModule:
         wrapped = self.wrap(best_cell)
         best_cell_t = (int(wrapped[0]), int(wrapped[1]))
         return ModuleMatch(
-            place_cell=self.place_cell.id if self.place_cell is not None else -1,
+            place_cell=pc.id if pc is not None else -1,
             heading=best_heading,
             position=np.asarray(best_position, float),
             score=best_score,
@@ -279,12 +289,16 @@ class GridModule:
         return grid
 
     def _least_squares(
-        self, obs_types: np.ndarray, obs_xy: np.ndarray, heading: float, position: np.ndarray
+        self,
+        pc: PlaceCell,
+        obs_types: np.ndarray,
+        obs_xy: np.ndarray,
+        heading: float,
+        position: np.ndarray,
     ) -> tuple[float, np.ndarray]:
         """Weighted rigid alignment of the matched pairs (each observed cue with its nearest
         stored cue of the same type within alpha', weight f2), a few Gauss-Newton-free
         Procrustes iterations from the refined pose."""
-        pc = self.place_cell
         stored_t, stored = pc.types, pc.xy
         ap = self.params.alpha_prime
         obs_types = np.asarray(obs_types)

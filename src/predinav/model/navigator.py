@@ -4,20 +4,21 @@
 pose estimate in the active place cell's frame. It never sees ground truth and never imports the
 simulator: contexts are its only input, so real sensors can feed it as well.
 
-One step:
-1. predict the pose by repeating the last estimated movement (Sec. 3.3, "predictive"), or the
-   last forward speed along the heading (``NavigatorParams.motion_model``);
-2. localise around the active place cell: Eq. 2 over a window of head direction cells around the
-   predicted heading and of grid cells around the predicted cell, 3 x 3 barycenter, refinement;
-   when the match quality drops, optionally again over every head direction cell
-   (``HeadDirectionParams.wide_search_ratio``);
-3. add newly seen cues to the active place cell's context (Sec. 4.4; switchable, Sec. 5.5);
-4. switch to a neighbour place cell that is closer, or disconnect it if its activity is negative
-   (Sec. 4.7);
-5. at a border cell (Sec. 4.5), recognise a known place cell (Sec. 4.6: gated by the estimated
-   position, confirmed by the grid match) or create a new one, linked to the active one; with
-   ``NavigatorParams.renew_quality``, also create one where the view has left the active place
-   cell's context (a real robot turning on the spot, issue 7).
+A step reads as four stages, each a method of its own:
+1. ``_predict``: the pose after repeating the last estimated movement (Sec. 3.3, "predictive"),
+   or the last forward speed along the heading (``NavigatorParams.motion_model``);
+2. ``_measure``: Eq. 2 around the prediction in the active place cell, over a window of head
+   direction cells and of grid cells, 3 x 3 barycenter, refinement; when the match quality
+   drops, optionally again over every head direction cell (``wide_search_ratio``);
+3. ``_filter``: an alpha-beta filter of the measured pose around the prediction, and the movement
+   the next prediction repeats;
+4. ``_upkeep``: newly seen cues join the active place cell's context (Sec. 4.4; the runtime switch
+   ``context_update``, off in Sec. 5.5); a closer neighbour becomes active, or is disconnected if
+   its activity is negative (Sec. 4.7; ``inhibit_switching`` restricts which); at a border cell
+   (Sec. 4.5) a known place cell is recognised (Sec. 4.6: gated by the estimated position,
+   confirmed by the grid match; the runtime switch ``recognition``) or a new one is created,
+   linked to the active one; with ``NavigatorParams.renew_quality``, also where the view has
+   left the active place cell's context (a real robot turning on the spot).
 
 The defaults are the paper's model; the options for real range sensors are off by default
 (``predinav.experiments.killian.building_params`` turns them on for a laser in a building).
@@ -26,7 +27,8 @@ The defaults are the paper's model; the options for real range sensors are off b
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from enum import StrEnum
 
@@ -37,8 +39,11 @@ from predinav.errors import ContextError
 from predinav.model.graph import NavigationGraph
 from predinav.model.grid_module import GridModule, ModuleMatch, ScorerFactory
 from predinav.model.head_direction import HeadDirectionCells, wrap_angle
-from predinav.model.params import NavigatorParams
+from predinav.model.params import NavigatorParams, ParameterError
 from predinav.model.place_cell import PlaceCell
+
+SwitchFilter = Callable[[int], "set[int] | None"]
+"""Given the active place cell, the neighbours tracking may switch to (None: all of them)."""
 
 
 class Event(StrEnum):
@@ -105,6 +110,10 @@ class Navigator:
         self._match: ModuleMatch | None = None
         self.module_matches: tuple[ModuleMatch | None, ...] = tuple(None for _ in self.modules)
         """Each module's latest match (the primary one drives the estimate)."""
+        self._context_update = bool(self.params.place_cell.context_update)
+        self._recognition = bool(self.params.graph.recognition)
+        self._switch_filter: SwitchFilter | None = None
+        self._hd_activity: tuple[int, np.ndarray] | None = None
 
     # read-only state --------------------------------------------------------------------------
     @property
@@ -159,13 +168,17 @@ class Navigator:
 
     @property
     def head_direction_activity(self) -> np.ndarray:
-        """Activity (N_H,) of every head direction cell at the estimated position, for display."""
+        """Activity (N_H,) of every head direction cell at the estimated position, for display:
+        Eq. 5 at all N_H headings, computed on first request after a step and kept for it."""
         hd = self.head_direction
         if self._active is None or self._context.is_empty:
             return np.zeros(hd.params.n_cells)
-        act = self.primary.score(self._context.types, self._context.xy, hd.angles, self._pos[None])
-        hd.activity = act[:, 0]
-        return hd.activity.copy()
+        if self._hd_activity is None or self._hd_activity[0] != self._t:
+            act = self.primary.score(
+                self._context.types, self._context.xy, hd.angles, self._pos[None]
+            )
+            self._hd_activity = (self._t, act[:, 0].copy())
+        return self._hd_activity[1].copy()
 
     def place_cell_activities(self, ids: list[int] | None = None) -> dict[int, float]:
         """Eq. 1 activity of place cells (all by default) for the last context."""
@@ -219,18 +232,58 @@ class Navigator:
         if step is not None:
             self._t = int(step)
 
+    # runtime switches and hooks ------------------------------------------------------------------
+    @property
+    def context_update(self) -> bool:
+        """Whether the active place cell adds newly seen cues to its context (end of Sec. 4.4).
+        Starts as ``params.place_cell.context_update``; Sec. 5.5 switches it off during a run."""
+        return self._context_update
+
+    @context_update.setter
+    def context_update(self, enabled: bool) -> None:
+        self._context_update = _as_switch("context_update", enabled)
+
+    @property
+    def recognition(self) -> bool:
+        """Whether border cells try to recognise a known place cell (Sec. 4.6) before creating
+        one. Starts as ``params.graph.recognition``."""
+        return self._recognition
+
+    @recognition.setter
+    def recognition(self, enabled: bool) -> None:
+        self._recognition = _as_switch("recognition", enabled)
+
+    @property
+    def switch_filter(self) -> SwitchFilter | None:
+        """The restriction of tracking switches in force (``inhibit_switching``), or None."""
+        return self._switch_filter
+
+    @contextmanager
+    def inhibit_switching(self, allowed: SwitchFilter | None) -> Iterator[None]:
+        """While active, tracking (Sec. 4.7) may switch only to the neighbours that
+        ``allowed(active place cell)`` returns (None from it, or ``allowed=None``: all of them).
+        Sec. 4.8: in repeat mode "the system will only consider the next place cell of the
+        sequence, inhibiting other neighbors". Eq. 3 and recognition still see the whole graph."""
+        before = self._switch_filter
+        self._switch_filter = allowed
+        try:
+            yield
+        finally:
+            self._switch_filter = before
+
     # the step ---------------------------------------------------------------------------------
     def step(
         self,
         context: Context | tuple[np.ndarray, np.ndarray],
         store: Context | Callable[[], Context] | None = None,
     ) -> Estimate:
-        """Process one observed context and return the estimate (see the module docstring).
+        """Process one observed context and return the estimate: predict, measure, filter,
+        upkeep (see the module docstring).
 
         ``store``: what a place cell created at this step stores, if not ``context`` itself: a
         denser rendering of the same view (a Context, or a function giving one, called only when
         a place cell is created). A range sensor's surfaces are best remembered densely and
-        evenly sampled, and matched by their beams (issue 7).
+        evenly sampled, and matched by their beams.
         """
         ctx = self._limited(_as_context(context))
         self._t += 1
@@ -238,22 +291,39 @@ class Navigator:
         stored_ctx: Context | Callable[[], Context] = (
             ctx if store is None else self._limited(store) if isinstance(store, Context) else store
         )
-        limit = self.params.match_max_distance
-        if limit is not None and len(ctx):
-            ctx = ctx.subset(np.hypot(ctx.xy[:, 0], ctx.xy[:, 1]) <= limit)
+        ctx = _within(ctx, self.params.max_match_distance)
         previous = self._active
         if self._active is None:
-            if ctx.is_empty:
-                return self._estimate((Event.NO_ESTIMATE,), 0.0, None, previous)
-            pc = self._create(
-                self._stored(stored_ctx), self._heading, np.zeros(2), ((0, 0),) * len(self.modules)
-            )
-            self._activate(pc.id)
-            return self._estimate((Event.CREATED,), 1.0, pc.id, previous)
+            return self._first_place_cell(ctx, stored_ctx)
+        pred_pos, pred_head = self._predict()
+        match = self._measure(ctx, pred_pos, pred_head)
+        if match is None:
+            # keep the prediction and say so
+            self._pos, self._heading = pred_pos, float(wrap_angle(pred_head))
+            self._match = None
+            return self._estimate((Event.NO_ESTIMATE,), 0.0, None, previous)
+        self._filter(match, pred_pos, pred_head)
+        self._secondary_modules(ctx)
+        events, linked = self._upkeep(ctx, match.quality, stored_ctx, previous)
+        return self._estimate(tuple(events), match.quality, linked, previous)
 
-        events: list[Event] = []
-        linked: int | None = None
-        spacing = self.primary.params.spacing
+    # the stages of a step ----------------------------------------------------------------------
+    def _first_place_cell(
+        self, ctx: Context, stored_ctx: Context | Callable[[], Context]
+    ) -> Estimate:
+        """The first view with cues creates the first place cell, where the agent stands."""
+        if ctx.is_empty:
+            return self._estimate((Event.NO_ESTIMATE,), 0.0, None, None)
+        pc = self._create(
+            self._stored(stored_ctx), self._heading, np.zeros(2), ((0, 0),) * len(self.modules)
+        )
+        self._activate(pc.id)
+        return self._estimate((Event.CREATED,), 1.0, pc.id, None)
+
+    def _predict(self) -> tuple[np.ndarray, float]:
+        """Predict: the pose after repeating the last estimated movement (Sec. 3.3), or the last
+        forward speed along the heading (``motion_model="forward"``); no movement without
+        ``extrapolate``."""
         pred_head = self._heading + (self._omega if self.params.extrapolate else 0.0)
         if not self.params.extrapolate:
             pred_pos = self._pos.copy()
@@ -262,32 +332,36 @@ class Navigator:
             pred_pos = self._pos + forward * np.array([np.cos(pred_head), np.sin(pred_head)])
         else:
             pred_pos = self._pos + self._vel
-        match = None
-        if not ctx.is_empty:
-            hd = self.head_direction
-            idx, angles = hd.window(pred_head, hd.params.tracking_window_deg)
-            radius = self.primary.params.tracking_radius
-            match = self.primary.localise(ctx.types, ctx.xy, angles, idx, pred_pos, radius)
-            ratio = hd.params.wide_search_ratio
-            # no match yet (the place cell was just made from the last view) or none last step
-            # (lost): compare with a perfect match
-            last = self._match.quality if self._match is not None else 1.0
-            if ratio > 0.0 and (match is None or match.quality < ratio * last):
-                wide = self.primary.localise(
-                    ctx.types, ctx.xy, hd.angles, np.arange(hd.params.n_cells), pred_pos, radius
-                )
-                if wide is not None and (match is None or wide.score > match.score):
-                    match = wide
-        if match is None:
-            # keep the prediction and say so
-            self._pos, self._heading = pred_pos, float(wrap_angle(pred_head))
-            self._match = None
-            return self._estimate((Event.NO_ESTIMATE,), 0.0, None, previous)
+        return pred_pos, pred_head
 
+    def _measure(self, ctx: Context, pred_pos: np.ndarray, pred_head: float) -> ModuleMatch | None:
+        """Measure: Eq. 2 around the prediction in the active place cell, over the tracking
+        windows of head direction and grid cells; when the quality drops by more than
+        ``wide_search_ratio``, again over every head direction cell."""
+        if ctx.is_empty:
+            return None
+        hd = self.head_direction
+        idx, angles = hd.window(pred_head, hd.params.tracking_window_deg)
+        radius = self.primary.params.tracking_radius
+        match = self.primary.localise(ctx.types, ctx.xy, angles, idx, pred_pos, radius)
+        ratio = hd.params.wide_search_ratio
+        # no match yet (the place cell was just made from the last view) or none last step
+        # (lost): compare with a perfect match
+        last = self._match.quality if self._match is not None else 1.0
+        if ratio > 0.0 and (match is None or match.quality < ratio * last):
+            wide = self.primary.localise(
+                ctx.types, ctx.xy, hd.angles, np.arange(hd.params.n_cells), pred_pos, radius
+            )
+            if wide is not None and (match is None or wide.score > match.score):
+                match = wide
+        return match
+
+    def _filter(self, match: ModuleMatch, pred_pos: np.ndarray, pred_head: float) -> None:
+        """Filter: an alpha-beta filter of the measured pose around the prediction (alpha = 1:
+        the measurement as it is, Eq. 2; below 1, successive noisy views are averaged), and the
+        movement the next prediction repeats, clamped to a plausible speed and turn."""
         self._match = match
         self.head_direction.record(match.heading_indices, match.heading_activity)
-        # an alpha-beta filter of the measured pose around the prediction (alpha = 1: the
-        # measurement as it is, Eq. 2; below 1, successive noisy views are averaged)
         a, b = self.params.smoothing
         r_pos = match.position - pred_pos
         r_head = float(wrap_angle(match.heading - pred_head))
@@ -306,6 +380,7 @@ class Navigator:
             float(wrap_angle(new_head - self._heading)) if b >= 1.0 else self._omega + b * r_head
         )
         speed = float(np.hypot(*vel))
+        spacing = self.primary.params.spacing
         max_speed = spacing if self.params.max_speed is None else self.params.max_speed
         if speed > max_speed:  # a jump is not a movement to repeat
             vel *= max_speed / speed
@@ -314,21 +389,26 @@ class Navigator:
         self._omega = float(np.clip(omega, -max_turn, max_turn))
         self._pos = new_pos
         self._heading = float(wrap_angle(new_head))
-        self._secondary_modules(ctx)
 
-        self._update_context(ctx, match.quality)
-
-        # Sec. 4.7: a closer neighbour becomes active, or is disconnected
-        events += self._track_neighbours(ctx, match.quality)
-
-        # Sec. 4.5-4.6: border cell -> recognise or create
+    def _upkeep(
+        self,
+        ctx: Context,
+        quality: float,
+        stored_ctx: Context | Callable[[], Context],
+        previous: int | None,
+    ) -> tuple[list[Event], int | None]:
+        """Upkeep of the map: the context update (Sec. 4.4), a switch to a closer neighbour
+        (Sec. 4.7), and at a border cell a recognition or a new place cell (Sec. 4.5-4.6)."""
+        self._update_context(ctx, quality)
+        events = self._track_neighbours(ctx, quality)
+        linked: int | None = None
         renew = (
-            match.quality < self.params.renew_quality
+            quality < self.params.renew_quality
             and Event.SWITCHED not in events
             and previous == self._active
         )
         if self.primary.is_border(self._pos):
-            rec = self._recognise(ctx, match.quality) if self.params.graph.recognition else None
+            rec = self._recognise(ctx, quality) if self._recognition else None
             if rec is not None:
                 events.append(Event.RECOGNISED)
                 linked = rec
@@ -339,14 +419,12 @@ class Navigator:
             # the view has left the active place cell's context: a new one where the agent is
             linked = self._create_at_border(self._stored(stored_ctx))
             events.append(Event.CREATED)
-        return self._estimate(tuple(events), match.quality, linked, previous)
+        return events, linked
 
-    # parts of the step ---------------------------------------------------------------------------
+    # parts of the stages -------------------------------------------------------------------------
     def _limited(self, ctx: Context) -> Context:
         """The context without the cues beyond ``max_cue_distance``."""
-        if self.params.max_cue_distance is not None and len(ctx):
-            ctx = ctx.subset(np.hypot(ctx.xy[:, 0], ctx.xy[:, 1]) <= self.params.max_cue_distance)
-        return ctx
+        return _within(ctx, self.params.max_cue_distance)
 
     def _activity_angles(self) -> np.ndarray:
         """The head directions Eq. 1 is maximised over (``GraphParams.activity_window_deg``)."""
@@ -425,13 +503,13 @@ class Navigator:
     def _update_context(self, ctx: Context, quality: float) -> None:
         """End of Sec. 4.4: newly seen cues, moved into the active place cell's frame."""
         pcp = self.params.place_cell
-        if not pcp.context_update or quality < pcp.update_min_quality:
+        if not self._context_update or quality < pcp.update_min_quality:
             return
-        near = np.hypot(ctx.xy[:, 0], ctx.xy[:, 1]) <= pcp.update_max_distance
-        if not np.any(near):
+        near = _within(ctx, pcp.max_update_distance)
+        if near.is_empty:
             return
-        moved = _transformed_xy(ctx.xy[near], self._heading, self._pos)
-        self.active_place_cell.add_cues(ctx.types[near], moved)
+        moved = _transformed_xy(near.xy, self._heading, self._pos)
+        self.active_place_cell.add_cues(near.types, moved)
 
     def _track_neighbours(self, ctx: Context, current_quality: float) -> list[Event]:
         """Sec. 4.7: the nearest neighbour nearer than the active place cell becomes active, if
@@ -439,6 +517,10 @@ class Navigator:
         gp = self.params.graph
         events: list[Event] = []
         neighbours = self.graph.neighbours(self._active)
+        if self._switch_filter is not None:
+            keep = self._switch_filter(self._active)
+            if keep is not None:
+                neighbours = {k: v for k, v in neighbours.items() if k in keep}
         if not neighbours:
             return events
         here = float(np.hypot(*self._pos))
@@ -475,14 +557,13 @@ class Navigator:
         """Track the view in another place cell around an expected position (the tracking
         windows), and the match quality on the cues its context covers."""
         module = self.primary
-        active_pc = self.active_place_cell
         pc = self.graph[cell_id]
-        module.load(pc)
         idx, hs = self.head_direction.window(
             self._heading, self.params.head_direction.tracking_window_deg
         )
-        m = module.localise(ctx.types, ctx.xy, hs, idx, expected, module.params.tracking_radius)
-        module.load(active_pc)
+        m = module.localise(
+            ctx.types, ctx.xy, hs, idx, expected, module.params.tracking_radius, place_cell=pc
+        )
         if m is None:
             return None
         overlap, quality = self._overlap_quality(ctx, pc, m)
@@ -512,19 +593,20 @@ class Navigator:
                 candidates.append((act, cid, expected, bound))
         candidates.sort(key=lambda c: (-c[0], c[1]))
         module = self.primary
-        active_pc = self.active_place_cell
         # confirm each candidate by the grid match against its context (Sec. 4.4)
         matched: list[tuple[int, ModuleMatch, float, bool, np.ndarray]] = []
         for _act, cid, expected, bound in candidates[: gp.max_candidates]:
-            module.load(self.graph[cid])
+            candidate = self.graph[cid]
             idx, hs = self.head_direction.window(self._heading, hdp.recognition_window_deg)
-            m = module.localise(ctx.types, ctx.xy, hs, idx, expected, radius=None)
+            m = module.localise(
+                ctx.types, ctx.xy, hs, idx, expected, radius=None, place_cell=candidate
+            )
             if m is None:
                 continue
-            overlap, quality = self._overlap_quality(ctx, self.graph[cid], m)
+            overlap, quality = self._overlap_quality(ctx, candidate, m)
             if overlap < gp.min_overlap or quality < gp.confirm_min_quality:
                 continue
-            if gp.distinct_shifts and not self._distinct(module, ctx, m):
+            if gp.distinct_shifts and not self._distinct(module, ctx, m, candidate):
                 continue
             # a maximum on the edge of the heading window is no maximum: the true alignment may
             # lie outside the window, and the best one inside is then an alias
@@ -558,7 +640,6 @@ class Navigator:
             key = (support, quality)
             if best is None or key > best[0]:
                 best = (key, cid, m)
-        module.load(active_pc)
         if best is None:
             return None
         _, cid, m = best
@@ -568,12 +649,15 @@ class Navigator:
         self._activate(cid)
         return cid
 
-    def _distinct(self, module: GridModule, ctx: Context, m: ModuleMatch) -> bool:
-        """Whether the match beats itself shifted by each ``distinct_shifts`` in 8 directions."""
+    def _distinct(
+        self, module: GridModule, ctx: Context, m: ModuleMatch, place_cell: PlaceCell
+    ) -> bool:
+        """Whether the match in ``place_cell`` beats itself shifted by each ``distinct_shifts``
+        in 8 directions."""
         gp = self.params.graph
         shifts = np.asarray(gp.distinct_shifts, dtype=np.float64)
         probes = m.position + (shifts[:, None, None] * _EIGHT_DIRECTIONS[None]).reshape(-1, 2)
-        around = module.score(ctx.types, ctx.xy, np.array([m.heading]), probes)[0]
+        around = module.score(ctx.types, ctx.xy, np.array([m.heading]), probes, place_cell)[0]
         return bool(np.max(around) < gp.distinct_ratio * m.score)
 
     def _overlap_quality(
@@ -604,6 +688,22 @@ def _transformed_xy(xy: np.ndarray, angle: float, offset: np.ndarray) -> np.ndar
     c, s = np.cos(angle), np.sin(angle)
     rot = np.array([[c, -s], [s, c]])
     return xy @ rot.T + offset
+
+
+def _within(ctx: Context, limit: float | None) -> Context:
+    """The cues of ``ctx`` at most ``limit`` BU from the agent (all of them for None): the one
+    distance filter behind ``max_cue_distance``, ``max_match_distance`` and
+    ``max_update_distance``."""
+    if limit is None or not len(ctx):
+        return ctx
+    return ctx.subset(np.hypot(ctx.xy[:, 0], ctx.xy[:, 1]) <= limit)
+
+
+def _as_switch(name: str, value: object) -> bool:
+    """A runtime switch must be a bool (a truthy string would silently switch it on)."""
+    if not isinstance(value, bool | np.bool_):
+        raise ParameterError(f"Navigator.{name} must be True or False, got {value!r}")
+    return bool(value)
 
 
 def _as_context(context: object) -> Context:

@@ -7,9 +7,11 @@ Lengths are in block units (BU), angles in degrees unless the name says otherwis
 
 from __future__ import annotations
 
+import functools
 import math
+import warnings
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 from predinav.errors import PredinavError
 
@@ -26,6 +28,48 @@ argmax and scores to 1e-9 on the model's windowed searches, about three times fa
 Pairing = Literal["sum", "nearest"]
 """How Eq. 5 pairs the cues: every same-type pair ("sum", as printed) or each observed cue with its
 nearest stored cue ("nearest"; see ``GridModuleParams.pairing``)."""
+
+
+def renamed_fields(**old_to_new: str):
+    """Class decorator: a frozen dataclass keeps accepting (and reading) its fields' former names,
+    with a DeprecationWarning, so that scripts written against them go on working. The mapping is
+    kept as ``__renamed_fields__`` for readers of saved parameters (``store.params_json``)."""
+
+    def wrap(cls: type) -> type:
+        init = cls.__init__
+
+        @functools.wraps(init)
+        def __init__(self, *args: Any, **kwargs: Any) -> None:
+            for old, new in old_to_new.items():
+                if old in kwargs:
+                    if new in kwargs:
+                        raise ParameterError(
+                            f"{cls.__name__}: give {new} or its former name {old}, not both"
+                        )
+                    warnings.warn(
+                        f"{cls.__name__}.{old} is now called {new}",
+                        DeprecationWarning,
+                        stacklevel=2,
+                    )
+                    kwargs[new] = kwargs.pop(old)
+            init(self, *args, **kwargs)
+
+        def former(new: str, old: str) -> property:
+            def get(self: Any) -> Any:
+                warnings.warn(
+                    f"{cls.__name__}.{old} is now called {new}", DeprecationWarning, stacklevel=2
+                )
+                return getattr(self, new)
+
+            return property(get, doc=f"Former name of ``{new}`` (deprecated).")
+
+        cls.__init__ = __init__
+        for old, new in old_to_new.items():
+            setattr(cls, old, former(new, old))
+        cls.__renamed_fields__ = dict(old_to_new)
+        return cls
+
+    return wrap
 
 
 def _positive(owner: str, name: str, value: float) -> None:
@@ -85,6 +129,7 @@ class HeadDirectionParams:
         return 360.0 / self.n_cells
 
 
+@renamed_fields(update_max_distance="max_update_distance")
 @dataclass(frozen=True)
 class PlaceCellParams:
     """Place cells (Sec. 4.3, Eq. 1 and 4) and their context update (end of Sec. 4.4)."""
@@ -101,7 +146,7 @@ class PlaceCellParams:
     merge_radius: float = 0.3
     """A cue seen from a known pose is added only when no stored cue of the same type lies within
     this radius (BU) of it, so that a cue seen again is not stored twice."""
-    update_max_distance: float = 8.0
+    max_update_distance: float = 8.0
     """Only cues nearer than this (BU) to the agent are added: far cues are the least precise
     (tanh depth, Sec. 5.1) and would carry the largest errors into the stored context."""
     update_min_quality: float = 0.5
@@ -119,7 +164,7 @@ class PlaceCellParams:
     def __post_init__(self) -> None:
         _positive("PlaceCellParams", "alpha", self.alpha)
         _positive("PlaceCellParams", "merge_radius", self.merge_radius)
-        _positive("PlaceCellParams", "update_max_distance", self.update_max_distance)
+        _positive("PlaceCellParams", "max_update_distance", self.max_update_distance)
         _non_negative("PlaceCellParams", "update_min_quality", self.update_min_quality)
         if self.normalisation not in ("max_self", "geometric"):
             raise ParameterError(
@@ -339,6 +384,7 @@ class GraphParams:
             raise ParameterError(f"GraphParams.min_hops must be an int >= 1, got {self.min_hops!r}")
 
 
+@renamed_fields(match_max_distance="max_match_distance")
 @dataclass(frozen=True)
 class NavigatorParams:
     """Everything the Navigator needs; ``grid_modules`` is a tuple so several modules can exist
@@ -364,7 +410,7 @@ class NavigatorParams:
     max_cue_distance: float | None = None
     """Cues farther than this (BU) are not used (None: all). Depth precision falls with distance
     (tanh depth, Sec. 5.1), so the farthest cues carry the largest errors."""
-    match_max_distance: float | None = None
+    max_match_distance: float | None = None
     """Cues farther than this (BU) are stored in new place cells but not matched (None: all are
     matched). A stored context that reaches farther than the matched one leaves no truncation
     bias: matched cues then find their partners wherever the agent has moved within the module,
@@ -392,7 +438,7 @@ class NavigatorParams:
             raise ParameterError(
                 f"NavigatorParams.smoothing must be (alpha, beta) in (0, 1], got {self.smoothing!r}"
             )
-        for name in ("max_cue_distance", "match_max_distance", "max_speed"):
+        for name in ("max_cue_distance", "max_match_distance", "max_speed"):
             if getattr(self, name) is not None:
                 _positive("NavigatorParams", name, getattr(self, name))
         if not isinstance(self.grid_modules, tuple) or not self.grid_modules:

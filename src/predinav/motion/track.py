@@ -12,7 +12,7 @@ import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
@@ -23,6 +23,11 @@ from predinav.motion.sources import (
     foraging_path,
     sargolini_path,
 )
+from predinav.session import Driver
+
+if TYPE_CHECKING:
+    from predinav.session import Session
+    from predinav.sim.agent import Command, MoveResult
 
 MotionKind = Literal["ratinabox", "sargolini"]
 MOTIONS: tuple[str, ...] = ("ratinabox", "sargolini")
@@ -111,7 +116,9 @@ class TrackResult:
             "place_cells": len(self.record.graph),
             "edges": len(self.record.graph.edges()),
             "recognitions": len(self.record.recognitions),
-            "wrong_recognitions": sum(not r.correct for r in self.record.recognitions),
+            "wrong_recognitions": sum(
+                r.judged and not r.correct for r in self.record.recognitions
+            ),
             "mean_error_bu": _r(err.mean_position),
             "rmse_bu": _r(float(np.sqrt(np.nanmean(pos**2))) if pos.size else math.nan),
             "max_error_bu": _r(err.max_position),
@@ -209,9 +216,8 @@ def track_motion(
     ``store.open_or_create_map``) replaces a fresh ``Navigator(params)``; ``on_step(nav, est)``
     is called after every step (e.g. ``writer.after_step``).
     """
-    from predinav.evaluation.global_estimate import GlobalEstimator
-    from predinav.experiments.common import ExplorationRecord, Recognition, resolve_scenario
-    from predinav.model.navigator import Event, Navigator
+    from predinav.experiments.common import exploration_record, resolve_scenario
+    from predinav.session import Session
     from predinav.sim import Pose, Simulation, VisionParams
 
     config = config or TrackConfig()
@@ -229,84 +235,44 @@ def track_motion(
     vision = VisionParams(angle_noise_deg=config.angle_noise_deg, depth_noise=config.depth_noise)
     sim = Simulation(scenario, vision, seed, start=start)
     follower = PathFollower(path[1:], space, scenario.speed, scenario.turn_rate, fp)
-    nav = navigator if navigator is not None else Navigator(params)
-    start_pose = start.as_array()
-    glob = GlobalEstimator(start_pose)
     cap = steps if steps is not None else 10 * len(path) + 100
-    gts = np.full((cap, 3), np.nan)
-    locs = np.full((cap, 3), np.nan)
-    globs = np.full((cap, 3), np.nan)
-    quals = np.zeros(cap)
-    cells = np.full(cap, -1, dtype=int)
-    events: list[tuple[str, ...]] = []
-    origins: dict[int, np.ndarray] = {}
-    recognitions: list = []
-    travelled = 0.0
-    blocked = 0
+    session = Session(sim, navigator, params=None if navigator is not None else params,
+                      capacity=cap)  # fmt: skip
+    if on_step is not None:
+        session.add_hook(lambda s, est: on_step(s.navigator, est))
+    driver = _PathDriver(follower)
     t0 = time.perf_counter()
-    n = 0
-    while n < cap:
-        est = nav.step(sim.observe().context)
-        if on_step is not None:
-            on_step(nav, est)
-        pose = sim.true_pose
-        gt = pose.as_array()
-        loc = np.array([est.position[0], est.position[1], est.heading])
-        if Event.CREATED in est.events and est.place_cell is not None:
-            origins[est.place_cell] = _true_origin(gt, loc)
-        if Event.RECOGNISED in est.events and est.linked is not None and est.linked in origins:
-            where = _true_origin(gt, loc)
-            prev = -1 if est.previous_place_cell is None else int(est.previous_place_cell)
-            recognitions.append(
-                Recognition(
-                    n, prev, int(est.linked), float(np.hypot(*(where - origins[est.linked])))
-                )
-            )
-        gts[n], locs[n] = gt, loc
-        globs[n] = glob(nav.graph, est.place_cell, est.position, est.heading)
-        quals[n] = est.quality
-        cells[n] = -1 if est.place_cell is None else est.place_cell
-        events.append(tuple(str(e) for e in est.events))
-        n += 1
-        command = follower.next_command(pose)
-        if command is None or n >= cap:
-            break
-        moved = sim.apply(command)
-        travelled += abs(moved.distance)
-        if moved.blocked:
-            blocked += 1
-            follower.blocked()
-    record = ExplorationRecord(
-        scenario=f"{scenario.label} ({motion})",
-        seed=int(seed),
-        start_pose=start_pose,
-        ground_truth=gts[:n],
-        local=locs[:n],
-        place_cell=cells[:n],
-        global_estimate=globs[:n],
-        quality=quals[:n],
-        events=events,
-        graph=nav.graph,
-        cell_true_origin=origins,
-        recognitions=recognitions,
-        elapsed_s=time.perf_counter() - t0,
+    session.run(driver, max_steps=cap)
+    record = exploration_record(
+        session, f"{scenario.label} ({motion})", seed, time.perf_counter() - t0
     )
     return TrackResult(
         motion=motion,
         record=record,
         path_bu=path,
-        path_length_bu=travelled,
+        path_length_bu=driver.travelled,
         rat_seconds=rat_total_s * min(follower.index, len(path) - 1) / max(len(path) - 1, 1),
         detours=follower.detours,
         skipped=follower.skipped,
-        blocked=blocked,
+        blocked=driver.blocked,
         source=source,
     )
 
 
-def _true_origin(gt: np.ndarray, local: np.ndarray) -> np.ndarray:
-    """Where a place cell's origin lies in the world, from the true pose and the local estimate
-    (as experiments.common does: the frame is turned by the true minus the estimated heading)."""
-    rot = gt[2] - local[2]
-    c, s = np.cos(rot), np.sin(rot)
-    return np.array([gt[0] - (c * local[0] - s * local[1]), gt[1] - (s * local[0] + c * local[1])])
+class _PathDriver(Driver):
+    """The rat's path as the run loop's driver: the follower's arrow-key commands, told when a
+    forward move was stopped by a block (it then detours)."""
+
+    def __init__(self, follower: PathFollower) -> None:
+        self.follower = follower
+        self.travelled = 0.0
+        self.blocked = 0
+
+    def command(self, session: Session) -> Command | None:
+        return self.follower.next_command(session.true_pose)
+
+    def moved(self, result: MoveResult) -> None:
+        self.travelled += abs(result.distance)
+        if result.blocked:
+            self.blocked += 1
+            self.follower.blocked()

@@ -56,6 +56,9 @@ def _build(tp: Any, data: Any, where: str) -> Any:
     if isinstance(tp, type) and dataclasses.is_dataclass(tp):
         if not isinstance(data, dict):
             raise ParamsJSONError(f"{where} must be an object, got {type(data).__name__}")
+        renamed = getattr(tp, "__renamed_fields__", {})
+        if renamed:  # parameters saved under a field's former name
+            data = {renamed.get(k, k): v for k, v in data.items()}
         hints = typing.get_type_hints(tp)
         names = {f.name for f in dataclasses.fields(tp) if f.init}
         unknown = sorted(set(data) - names)

@@ -1,25 +1,29 @@
-"""Shared parts of the navigation tasks (Sec. 4.8-4.10): parameters, outcomes, steering, the run
-loop, and the few things the tasks need from the model that it does not offer publicly yet.
+"""Shared parts of the navigation tasks (Sec. 4.8-4.10): parameters, outcomes, steering and
+``run_task``.
 
 A controller turns the model's state (the Navigator's estimate, active place cell, graph and last
 context) into one motion command per step, in the simulator's format: ``("turn", radians)`` or
-``("forward", BU)``. It never reads ground truth. The run loop (``run_task``) feeds the
-simulator's views to the Navigator, asks the controller for a command and records, for the
-evaluation only, the true poses. Every run ends with an ``Outcome``.
+``("forward", BU)``. It never reads ground truth. ``run_task`` drives the model through the one
+run loop (``predinav.session``), with the controller as the driver, the controller's restriction
+of tracking switches in force, and a stop when the controller is stuck or out of steps. Every run
+ends with an ``Outcome``.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from contextlib import contextmanager
+from contextlib import AbstractContextManager
 from dataclasses import dataclass, field, replace
 from enum import StrEnum
-from typing import TYPE_CHECKING, Literal, Protocol
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
 from predinav.errors import PredinavError
+from predinav.session import Driver, Session
+from predinav.session import route_sequence as route_sequence
+from predinav.session import true_origin as true_origin
 
 if TYPE_CHECKING:
     from predinav.model.navigator import Estimate, Navigator
@@ -148,15 +152,29 @@ class TaskParams:
         )
 
 
-class Controller(Protocol):
+class Controller:
     """What ``run_task`` drives: one command per step from the model's state, or None when the
-    controller has finished (then ``outcome`` says how)."""
+    controller has finished (then ``outcome`` says how).
 
-    name: str
-    outcome: Outcome | None
-    target: int | None
+    Subclasses implement ``command``; ``allowed_switches`` (which neighbours tracking may switch
+    to, Sec. 4.8) and ``see`` (the polar view of each step, for controllers that avoid what they
+    see) have defaults that restrict nothing and ignore the view.
+    """
 
-    def command(self, nav: Navigator, estimate: Estimate) -> Command | None: ...
+    name: str = "controller"
+    outcome: Outcome | None = None
+    target: int | None = None
+    """The place cell the controller heads for now (None: none)."""
+
+    def command(self, nav: Navigator, estimate: Estimate) -> Command | None:
+        raise NotImplementedError
+
+    def allowed_switches(self, active: int) -> set[int] | None:
+        """The neighbours of ``active`` that tracking may switch to (None: all of them)."""
+        return None
+
+    def see(self, points: np.ndarray) -> None:
+        """The polar view of the step as egocentric points (N, 2) (default: not used)."""
 
 
 # the model's state, read through its public API ---------------------------------------------------
@@ -259,17 +277,14 @@ def avoid(target: np.ndarray, obstacles: np.ndarray | None, params: TaskParams) 
 
 def set_context_update(nav: Navigator, enabled: bool) -> None:
     """Switch the place cells' context update (Sec. 4.4) on or off; Sec. 5.5 turns it off.
-
-    The Navigator reads ``params.place_cell.context_update`` at every step, so replacing its
-    (frozen) parameters is enough; no internal state is touched."""
-    pc = replace(nav.params.place_cell, context_update=bool(enabled))
-    nav.params = replace(nav.params, place_cell=pc)
+    The Navigator's runtime switch ``context_update``; its parameters are not touched."""
+    nav.context_update = bool(enabled)
 
 
 def set_recognition(nav: Navigator, enabled: bool) -> None:
-    """Switch the recognition of known place cells at border cells (Sec. 4.6) on or off, the same
-    way as ``set_context_update``."""
-    nav.params = replace(nav.params, graph=replace(nav.params.graph, recognition=bool(enabled)))
+    """Switch the recognition of known place cells at border cells (Sec. 4.6) on or off: the
+    Navigator's runtime switch ``recognition``."""
+    nav.recognition = bool(enabled)
 
 
 def place_agent(nav: Navigator, cell_id: int, position: np.ndarray, heading: float) -> None:
@@ -281,47 +296,15 @@ def place_agent(nav: Navigator, cell_id: int, position: np.ndarray, heading: flo
     nav.set_pose(cell_id, np.asarray(position, float), float(heading))
 
 
-@contextmanager
-def inhibit_switching(nav: Navigator, allowed: Callable[[int], set[int] | None] | None):
+def inhibit_switching(
+    nav: Navigator, allowed: Callable[[int], set[int] | None] | None
+) -> AbstractContextManager[None]:
     """While active, the Navigator's tracking (Sec. 4.7) may switch only to the neighbours that
-    ``allowed(active place cell)`` returns (None: all of them). Sec. 4.8: in repeat mode "the
-    system will only consider the next place cell of the sequence, inhibiting other neighbors";
-    Sec. 4.9: homing tracks on its new, parallel sequence.
-
-    Workaround: the Navigator has no inhibition hook yet (requested in the tasks report), so this
-    shadows ``nav.graph.neighbours`` on the instance, which only the tracking step calls, for the
-    duration of the block; Eq. 3 (``reach_from``) and recognition still see the whole graph.
+    ``allowed(active place cell)`` returns (None: all of them): ``Navigator.inhibit_switching``.
+    Sec. 4.8: in repeat mode "the system will only consider the next place cell of the
+    sequence, inhibiting other neighbors"; Sec. 4.9: homing tracks on its new, parallel sequence.
     """
-    if allowed is None:
-        yield
-        return
-    graph = nav.graph
-    original = graph.neighbours
-
-    def neighbours(a: int) -> dict[int, np.ndarray]:
-        nb = original(a)
-        keep = allowed(a)
-        return nb if keep is None else {k: v for k, v in nb.items() if k in keep}
-
-    graph.neighbours = neighbours
-    try:
-        yield
-    finally:
-        del graph.neighbours
-
-
-def route_sequence(place_cells: np.ndarray) -> list[int]:
-    """The sequence of place cells an exploration went through: the active place cell per step,
-    without repeats, with back-and-forth switches (A, B, A) collapsed."""
-    seq: list[int] = []
-    for c in np.asarray(place_cells, int):
-        if c < 0 or (seq and seq[-1] == c):
-            continue
-        if len(seq) >= 2 and seq[-2] == c:
-            seq.pop()
-            continue
-        seq.append(int(c))
-    return seq
+    return nav.inhibit_switching(allowed)
 
 
 # the run loop ------------------------------------------------------------------------------
@@ -368,12 +351,63 @@ ProbeFn = Callable[["Navigator", np.ndarray, int], dict | None]
 """Called each step with (navigator, true pose (3,), step); the first non-None result is kept."""
 
 
-def true_origin(gt: np.ndarray, local: np.ndarray) -> np.ndarray:
-    """Where a place cell's origin lies in the world, from the true pose and the model's local
-    estimate at one step (evaluation only): the frame is turned by true minus estimated heading."""
-    rot = gt[2] - local[2]
-    c, s = math.cos(rot), math.sin(rot)
-    return np.array([gt[0] - (c * local[0] - s * local[1]), gt[1] - (s * local[0] + c * local[1])])
+class _TaskDriver(Driver):
+    """A controller as the run loop's driver, with the task's stops: the controller finished,
+    the step budget is spent, or the model's estimate has not moved (stuck)."""
+
+    def __init__(
+        self, controller: Controller, params: TaskParams, probe: ProbeFn | None, nav: Navigator
+    ) -> None:
+        self.controller = controller
+        self.params = params
+        self.probe = probe
+        n = params.max_steps + 1
+        self.targets = np.full(n, -1, dtype=int)
+        self.travel = np.zeros((n, 2))  # the estimate relative to an anchor place cell
+        self.anchor = nav.active_id
+        self.probed: dict | None = None
+        self.outcome = Outcome.BUDGET
+        self.t = 0
+
+    def after_step(self, session: Session, est: Estimate) -> None:
+        """The step hook: the view for controllers that look, the probe, the stuck window."""
+        nav, t = session.navigator, self.t
+        obs = session.observation
+        self.controller.see(
+            view_points(obs.polar_depth, obs.scan.angles, session.sim.vision.depth_scale)
+        )
+        if self.probe is not None and self.probed is None:
+            self.probed = self.probe(nav, session.log.ground_truth[-1].copy(), t)
+        # stuck detection on the model's own estimate, relative to a fixed place cell
+        rel = None if self.anchor is None else nav.place_cell_position(self.anchor)
+        if rel is None:
+            self.anchor = nav.active_id
+            rel = np.zeros(2) if self.anchor is None else nav.place_cell_position(self.anchor)
+            self.travel[: t + 1] = np.nan  # the anchor changed: restart the window
+        self.travel[t] = -rel
+
+    def command(self, session: Session) -> Command | None:
+        p = self.params
+        command = self.controller.command(session.navigator, session.estimate)
+        target = self.controller.target
+        self.targets[self.t] = -1 if target is None else target
+        self.t += 1
+        t = self.t
+        if command is None:
+            self.outcome = self.controller.outcome or Outcome.REACHED
+            return None
+        if t > p.max_steps:
+            self.outcome = Outcome.BUDGET
+            return None
+        if t > p.stuck_window:
+            window = self.travel[t - p.stuck_window : t]
+            ok = window[np.all(np.isfinite(window), axis=1)]
+            if len(ok) == p.stuck_window:
+                span = float(np.max(np.hypot(*(ok - ok[-1]).T)))
+                if span < p.stuck_distance:
+                    self.outcome = Outcome.STUCK
+                    return None
+        return command
 
 
 def run_task(
@@ -387,85 +421,37 @@ def run_task(
     """Drive ``sim`` (a Simulation) with ``controller`` until it finishes, gets stuck or runs out
     of steps. The Navigator sees only the views; the true poses are recorded for evaluation.
     ``on_step(nav, estimate)`` is called after every step (e.g. a map writer's ``after_step``)."""
-    from predinav.model.navigator import Event
-
     params = params or TaskParams()
-    n = params.max_steps + 1
-    gts = np.zeros((n, 3))
-    locs = np.zeros((n, 3))
-    cells = np.full(n, -1, dtype=int)
-    targets = np.full(n, -1, dtype=int)
-    events: list[tuple[str, ...]] = []
-    recognitions: list[tuple[int, int, int]] = []
-    origins: dict[int, np.ndarray] = {}
+    if not isinstance(controller, Controller):
+        raise TaskError(
+            f"run_task needs a tasks.Controller, got {type(controller).__name__}"
+        )
+    session = Session(sim, nav, capacity=params.max_steps + 1)
+    if on_step is not None:
+        session.add_hook(lambda s, est: on_step(s.navigator, est))
+    driver = _TaskDriver(controller, params, probe, nav)
+    session.add_hook(driver.after_step)
     cells_before = len(nav.graph)
-    anchor = nav.active_id
-    travel = np.zeros((n, 2))  # the estimate relative to an anchor place cell (stuck detection)
-    probed: dict | None = None
-    outcome = Outcome.BUDGET
-    t = 0
-    with inhibit_switching(nav, getattr(controller, "allowed_switches", None)):
-        while True:
-            obs = sim.observe()
-            est = nav.step(obs.context)
-            if on_step is not None:
-                on_step(nav, est)
-            see = getattr(controller, "see", None)
-            if see is not None:  # controllers that look at the polar view (shortcuts)
-                see(view_points(obs.polar_depth, obs.scan.angles, sim.vision.depth_scale))
-            pose = sim.true_pose
-            gts[t] = (pose.x, pose.y, pose.heading)
-            locs[t] = (est.position[0], est.position[1], est.heading)
-            cells[t] = -1 if est.place_cell is None else est.place_cell
-            events.append(tuple(str(e) for e in est.events))
-            if Event.CREATED in est.events and est.place_cell is not None:
-                origins[est.place_cell] = true_origin(gts[t], locs[t])
-            if Event.RECOGNISED in est.events and est.linked is not None:
-                prev = -1 if est.previous_place_cell is None else int(est.previous_place_cell)
-                recognitions.append((t, prev, int(est.linked)))
-            if probe is not None and probed is None:
-                probed = probe(nav, gts[t].copy(), t)
-            # stuck detection on the model's own estimate, relative to a fixed place cell
-            rel = None if anchor is None else nav.place_cell_position(anchor)
-            if rel is None:
-                anchor = nav.active_id
-                rel = np.zeros(2) if anchor is None else nav.place_cell_position(anchor)
-                travel[: t + 1] = np.nan  # the anchor changed: restart the window
-            travel[t] = -rel
-            command = controller.command(nav, est)
-            targets[t] = -1 if controller.target is None else controller.target
-            t += 1
-            if command is None:
-                outcome = controller.outcome or Outcome.REACHED
-                break
-            if t > params.max_steps:
-                outcome = Outcome.BUDGET
-                break
-            if t > params.stuck_window:
-                window = travel[t - params.stuck_window : t]
-                ok = window[np.all(np.isfinite(window), axis=1)]
-                if len(ok) == params.stuck_window:
-                    span = float(np.max(np.hypot(*(ok - ok[-1]).T)))
-                    if span < params.stuck_distance:
-                        outcome = Outcome.STUCK
-                        break
-            sim.apply(command)
+    with nav.inhibit_switching(controller.allowed_switches):
+        session.run(driver)
+    log = session.log
+    t = log.n
     return TaskRun(
         task=controller.name,
-        outcome=outcome,
-        ground_truth=gts[:t].copy(),
-        estimate=locs[:t].copy(),
-        place_cell=cells[:t].copy(),
-        target=targets[:t].copy(),
-        events=events,
+        outcome=driver.outcome,
+        ground_truth=log.ground_truth,
+        estimate=log.local,
+        place_cell=log.place_cell,
+        target=driver.targets[:t].copy(),
+        events=list(log.events),
         cells_before=cells_before,
-        recognitions=recognitions,
-        cell_true_origin=origins,
-        probe=probed,
+        recognitions=[(r.step, r.from_cell, r.to_cell) for r in log.recognitions],
+        cell_true_origin=dict(log.cell_true_origin),
+        probe=driver.probed,
     )
 
 
-class Experimenter:
+class Experimenter(Controller):
     """The paper's "manual control" (Sec. 5.1) for exploration: the simulator's RouteFollower
     steering by the TRUE pose, as a person watching the screen would. Not a task controller: it
     is the one place where ground truth drives the agent, and only to build the graph."""

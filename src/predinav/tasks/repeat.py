@@ -23,6 +23,7 @@ import numpy as np
 
 from predinav.tasks.base import (
     Command,
+    Controller,
     Outcome,
     TaskError,
     TaskParams,
@@ -36,7 +37,7 @@ if TYPE_CHECKING:
     from predinav.model.navigator import Estimate, Navigator
 
 
-class RepeatController:
+class RepeatController(Controller):
     """Follow ``sequence`` (place cell ids) from its first cell to its last (Sec. 4.8).
 
     ``start_index`` is the first target (1: the agent stands at the first place cell). The run is
@@ -165,7 +166,7 @@ class _NewCells:
         return isinstance(cell, int) and cell >= self.first
 
 
-class GoalController:
+class GoalController(Controller):
     """Go to a place cell: the graph's shortest sequence from the active place cell, then repeat
     along it (Sec. 4.8). The sequence is planned at the first step and again whenever the graph
     no longer connects the current sequence."""

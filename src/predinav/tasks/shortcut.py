@@ -26,6 +26,7 @@ import numpy as np
 
 from predinav.tasks.base import (
     Command,
+    Controller,
     Outcome,
     TaskError,
     TaskParams,
@@ -39,7 +40,7 @@ if TYPE_CHECKING:
     from predinav.model.navigator import Estimate, Navigator
 
 
-class ShortcutController:
+class ShortcutController(Controller):
     """Reach place cell ``goal`` taking the straight lines the view allows (Sec. 4.10)."""
 
     name = "shortcut"

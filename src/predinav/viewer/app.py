@@ -10,6 +10,7 @@ from __future__ import annotations
 import time
 from dataclasses import replace
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -18,6 +19,10 @@ from predinav.viewer.draw import Renderer
 from predinav.viewer.layout import Layout
 from predinav.viewer.record import Recorder
 from predinav.viewer.state import Drive, Mode, ViewerState
+
+if TYPE_CHECKING:
+    from predinav.session import Session
+    from predinav.sim.scenario import Scenario
 
 DEFAULT_SIZE = (1280, 768)
 
@@ -76,6 +81,13 @@ class App:
         }
 
     # events ---
+
+    @classmethod
+    def for_session(cls, session: Session, scenario: Scenario, **options: Any) -> App:
+        """An App showing an existing run loop (e.g. a Gymnasium environment's episode): the
+        session keeps being stepped by its owner; the App only draws it."""
+        return cls(ViewerState(scenario, session=session), **options)
+
     def handle(self, event) -> None:
         """Apply one pygame event to the state."""
         pg = self.pg

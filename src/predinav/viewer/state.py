@@ -3,9 +3,10 @@
 ``ViewerState`` owns one simulated run (the scenario's world, the agent, the eye) and one
 Navigator. It turns held arrow keys ("manual control", Sec. 5.3), the scenario's scripted route or
 a task controller (Sec. 4.8-4.10) into motion commands, steps the simulation and the model, and
-records the true and estimated trajectories. ``display()`` gathers everything the panels draw into
-one ``DisplayData`` snapshot, read from the model's public state only. Nothing here imports pygame,
-so the logic is tested without a window and the Gymnasium environment reuses it.
+records the true and estimated trajectories. The stepping itself is the one run loop's
+(``predinav.session.Session``): this module adds who drives and what is shown. ``display()``
+gathers everything the panels draw into one ``DisplayData`` snapshot, read from the model's public
+state only. Nothing here imports pygame, so the logic is tested without a window.
 """
 
 from __future__ import annotations
@@ -19,9 +20,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from predinav.errors import PredinavError
-from predinav.evaluation.global_estimate import GlobalEstimator, anchor, pose_errors
+from predinav.evaluation.global_estimate import anchor
 from predinav.model.navigator import Estimate, Navigator
 from predinav.model.params import NavigatorParams
+from predinav.session import DRIVES, Drive, Session, drive_commands, route_sequence
 from predinav.sim.agent import Command, Pose, RouteFollower
 from predinav.sim.scenario import Scenario
 from predinav.sim.simulation import Simulation
@@ -50,33 +52,16 @@ class Mode(StrEnum):
 TASK_MODES = (Mode.REPEAT, Mode.HOMING, Mode.SHORTCUT)
 
 
-class Drive(StrEnum):
-    """The four arrow keys."""
-
-    FORWARD = "forward"
-    BACKWARD = "backward"
-    LEFT = "left"
-    RIGHT = "right"
-
-
-DRIVES: tuple[Drive, ...] = (Drive.FORWARD, Drive.BACKWARD, Drive.LEFT, Drive.RIGHT)
-"""The arrow keys in the order of the Gymnasium environment's actions 0..3 (up, down, left,
-right)."""
-
-
-def drive_commands(held: set[Drive] | frozenset[Drive], speed: float, turn_rate: float) -> list:
-    """The motion commands of one step for the held arrow keys: a turn (left CCW) then a move.
-
-    Opposite keys cancel; nothing held gives no command (the agent, and the model, wait).
-    """
-    turn = (Drive.LEFT in held) - (Drive.RIGHT in held)
-    move = (Drive.FORWARD in held) - (Drive.BACKWARD in held)
-    commands: list[Command] = []
-    if turn:
-        commands.append(("turn", turn * turn_rate))
-    if move:
-        commands.append(("forward", move * speed))
-    return commands
+__all__ = [
+    "DRIVES",
+    "DisplayData",
+    "Drive",
+    "Mode",
+    "TASK_MODES",
+    "ViewerParams",
+    "ViewerState",
+    "drive_commands",
+]
 
 
 @dataclass(frozen=True)
@@ -246,16 +231,23 @@ class ViewerState:
         viewer: ViewerParams | None = None,
         mode: Mode = Mode.MANUAL,
         navigator: Navigator | None = None,
+        session: Session | None = None,
     ) -> None:
         self.scenario = scenario
         self.viewer = viewer or ViewerParams()
-        self.sim = Simulation(scenario, vision, seed)
-        if navigator is not None and params is not None:
-            raise PredinavError("give ViewerState either a navigator or its params, not both")
-        self.navigator = navigator if navigator is not None else Navigator(params)
-        start = self.sim.true_pose
-        self.start_pose = np.array([start.x, start.y, start.heading])
-        self.global_estimator = GlobalEstimator(self.start_pose)
+        if session is None:
+            if navigator is not None and params is not None:
+                raise PredinavError("give ViewerState either a navigator or its params, not both")
+            session = Session(Simulation(scenario, vision, seed), navigator, params=params)
+        elif navigator is not None or params is not None:
+            raise PredinavError("give ViewerState a session, or a navigator or its params")
+        self.session = session
+        """The run loop this state drives and shows (an existing one: e.g. a Gymnasium
+        environment's, to render it)."""
+        self.sim = session.sim
+        self.navigator = session.navigator
+        self.start_pose = session.start_pose
+        self.global_estimator = session.global_estimator
         self.mode = Mode(mode)
         self.held: set[Drive] = set()
         self.paused = False
@@ -273,13 +265,14 @@ class ViewerState:
         self._model_part: dict = {}
         self._place_cache: dict[int, float] = {}
         self._place_cursor = 0
-        self.observation: Observation
-        self.estimate: Estimate
-        self.global_pose = np.full(3, np.nan)
         self.step_count = 0
-        """Steps processed by the model (the first context is step 0)."""
+        """Index of the model's last step (the first context is step 0)."""
         self.map_writer: MapWriter | None = None
-        self._perceive()
+        session.add_hook(self._after_step)
+        if session.started:
+            self._after_step(session, session.estimate)
+        else:
+            self._perceive()
         if self.mode is Mode.ROUTE:
             self.follow_route()
 
@@ -289,15 +282,28 @@ class ViewerState:
         return self.sim.true_pose
 
     @property
+    def observation(self) -> Observation:
+        """The last view (what the model was given, and what the panels draw)."""
+        return self.session.observation
+
+    @property
+    def estimate(self) -> Estimate:
+        """The model's last estimate."""
+        return self.session.estimate
+
+    @property
+    def global_pose(self) -> np.ndarray:
+        """The last estimate in the world, chained from the first place cell (NaN: none)."""
+        return self.session.global_pose
+
+    @property
     def context_update(self) -> bool:
         """Whether place cells add newly seen cues to their context (end of Sec. 4.4)."""
-        return bool(self.navigator.params.place_cell.context_update)
+        return self.navigator.context_update
 
     def errors(self) -> tuple[float, float]:
         """Position (BU) and heading (deg) error of the global estimate against ground truth."""
-        p = self.true_pose
-        err = pose_errors(np.array([[p.x, p.y, p.heading]]), self.global_pose[None])
-        return float(err.position_bu[0]), float(err.heading_deg[0])
+        return self.session.errors()
 
     # controls ---
     def press(self, drive: Drive) -> None:
@@ -320,9 +326,7 @@ class ViewerState:
 
     def set_context_update(self, on: bool) -> None:
         """Switch the place cells' context update (Sec. 5.5 runs with it off)."""
-        from predinav.tasks.base import set_context_update
-
-        set_context_update(self.navigator, bool(on))
+        self.navigator.context_update = bool(on)
         self.message = f"context update {'on' if on else 'off'}"
 
     def toggle_context_update(self) -> None:
@@ -431,35 +435,24 @@ class ViewerState:
         return done
 
     def refresh(self) -> None:
-        """Observe and step the model once, after the agent was moved from outside (as the
-        Gymnasium environment does with ``sim.apply``)."""
+        """Observe and step the model once, after the agent was moved from outside."""
         self._perceive()
 
     def route_sequence(self) -> list[int]:
         """The place cells the agent went through while the arrow keys or the route drove it,
         in order, without repeats and with back-and-forth switches collapsed (what R and H
         follow)."""
-        seq: list[int] = []
-        for c in self._trail.driven_cells:
-            if c < 0 or (seq and seq[-1] == c):
-                continue
-            if len(seq) >= 2 and seq[-2] == c:
-                seq.pop()
-                continue
-            seq.append(int(c))
-        return seq
+        return route_sequence(self._trail.driven_cells)
 
     def _perceive(self) -> None:
-        self.observation = self.sim.observe()
         if self._task is not None:
             with self._task.stepping():
-                self.estimate = self.navigator.step(self.observation.context)
+                self.session.perceive()
         else:
-            self.estimate = self.navigator.step(self.observation.context)
-        est = self.estimate
-        self.global_pose = self.global_estimator(
-            self.navigator.graph, est.place_cell, est.position, est.heading
-        )
+            self.session.perceive()
+
+    def _after_step(self, session: Session, est: Estimate) -> None:
+        """The session's step hook: the map file, the trails."""
         self.step_count = est.step
         if self.map_writer is not None:
             self.map_writer.after_step(self.navigator, est)
@@ -467,7 +460,7 @@ class ViewerState:
         cell = -1 if est.place_cell is None else int(est.place_cell)
         self._trail.add(np.array([p.x, p.y]), self.global_pose[:2], cell, self._task is None)
 
-    # the map file (issue 6, predinav.store) ---
+    # the map file (predinav.store) ---
     def attach_map(self, writer: MapWriter) -> None:
         """Commit every later step to a map (``--map``): new place cells, edges, contexts."""
         self.map_writer = writer

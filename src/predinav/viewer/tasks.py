@@ -1,8 +1,8 @@
 """The viewer's seam to the task controllers (``predinav.tasks``): R repeat, H homing, S shortcut.
 
-The controllers live above the model (issue 4) and read only its public state; the viewer asks
-each for its next command and wraps the model's step in the controller's inhibition of tracking
-switches (Sec. 4.8: only the next place cell of the sequence may become the reference).
+The controllers live above the model and read only its public state; the viewer asks each for
+its next command and wraps the model's step in the controller's inhibition of tracking switches
+(Sec. 4.8: only the next place cell of the sequence may become the reference).
 
 Which sequence R and H use: the place cells the agent went through while it was driven by the
 arrow keys or the scenario's route (``route_sequence``), i.e. the route the user showed it.
@@ -76,9 +76,7 @@ class TaskDriver:
     @contextlib.contextmanager
     def stepping(self) -> Iterator[None]:
         """Around the model's step: the controller's inhibition of tracking switches, if any."""
-        base = importlib.import_module("predinav.tasks.base")
-        allowed = getattr(self.controller, "allowed_switches", None)
-        with base.inhibit_switching(self.state.navigator, allowed):
+        with self.state.navigator.inhibit_switching(self.controller.allowed_switches):
             yield
 
 
@@ -96,15 +94,14 @@ def _nearest_in_sequence(state: ViewerState, sequence: list[int]) -> int:
 
 
 def make_task(mode: Mode, state: ViewerState) -> TaskDriver:
-    """The controller of ``mode`` (repeat, homing, shortcut) driving ``state``'s agent."""
-    from predinav.viewer.state import Mode
-
+    """The controller of ``mode`` (repeat, homing, shortcut) driving ``state``'s agent; ``mode``
+    is the viewer's Mode, a string enum, compared by value."""
     tasks = _tasks()
     if tasks is None:
         raise TaskUnavailable(f"{mode}: the task controllers (predinav.tasks) are not available")
     params = tasks.TaskParams().for_scenario(state.scenario)
     sequence = state.route_sequence()
-    if mode is Mode.SHORTCUT:
+    if mode == "shortcut":
         goal = state.selected_cell
         if goal is None or goal not in state.navigator.graph:
             raise TaskUnavailable("shortcut: click a place cell first (the goal)")
@@ -113,12 +110,12 @@ def make_task(mode: Mode, state: ViewerState) -> TaskDriver:
         controller = tasks.ShortcutController(goal, params)
     elif len(sequence) < 2:
         raise TaskUnavailable(f"{mode}: drive a route first (it has {len(sequence)} place cell)")
-    elif mode is Mode.HOMING:
+    elif mode == "homing":
         k = _nearest_in_sequence(state, sequence)
         if k == 0:
             raise TaskUnavailable("homing: the agent is already at the route's first place cell")
         controller = tasks.HomingController(sequence[: k + 1], params)
-    elif mode is Mode.REPEAT:
+    elif mode == "repeat":
         k = _nearest_in_sequence(state, sequence)
         if k == len(sequence) - 1:
             raise TaskUnavailable(
