@@ -30,6 +30,21 @@ def test_drift_map_is_created_then_continued(tmp_path):
     assert first <= second < 2 * first - 1
 
 
+def test_drift_map_recognises_a_place_cell_loaded_from_the_file(tmp_path):
+    """A map of most of the loop, then the whole route again from it: the new place cells made
+    past the map's end close the loop on place cell 0, which this run did not create, so its
+    true origin is unknown. The recognition is recorded (not judged), nothing raises."""
+    path = tmp_path / "loop.sqlite"
+    base = ["experiment", "drift", "--runs", "1", "--map", str(path)]
+    assert main([*base, "--max-steps", "1200", "--out", str(tmp_path / "a")]) == 0
+    loaded = _cells(path)
+    assert main([*base, "--seed", "1", "--out", str(tmp_path / "b")]) == 0
+    run = json.loads((tmp_path / "b" / "drift.json").read_text())["runs"][0]
+    assert run["place_cells"] > loaded  # the part of the route the map did not have
+    assert run["recognitions"] >= 1
+    assert run["wrong_recognitions"] == 0  # an unjudged recognition is not counted as wrong
+
+
 def test_map_needs_a_single_run(tmp_path, capsys):
     path = tmp_path / "m.sqlite"
     args = ["experiment", "drift", "--runs", "2", "--map", str(path), "--out", str(tmp_path)]
