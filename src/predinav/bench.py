@@ -1,4 +1,4 @@
-"""``predinav bench``: every performance figure of issue 5, measured side by side in one process.
+"""``predinav bench``: every performance figure of predinav, measured side by side in one process.
 
 Sections (the JSON keys):
 

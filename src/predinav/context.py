@@ -30,7 +30,7 @@ class CueType(IntEnum):
     COLOUR_CHANGE = 6
     """A change of colour along a continuous surface, drawn magenta in Figure 8."""
     HIT = 7
-    """A range hit with no colour, for real scanners (issue 7)."""
+    """A range hit with no colour, for real scanners (a laser sees no colour)."""
 
 
 N_CUE_TYPES: int = len(CueType)

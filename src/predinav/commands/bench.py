@@ -1,4 +1,4 @@
-"""``predinav bench [--quick] [--json FILE]``: the performance figures of issue 5, in one run."""
+"""``predinav bench [--quick] [--json FILE]``: every performance figure, in one run."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Gymnasium integration (issue 6): ``predinav/BlockWorld-v0``, registered when this is imported.
+"""Gymnasium integration: ``predinav/BlockWorld-v0``, registered when this is imported.
 
     import gymnasium as gym
     import predinav.gym  # registers the environment

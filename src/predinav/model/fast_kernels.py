@@ -1,6 +1,6 @@
 """Compiled kernels of Eq. 4 and Eq. 5, held to the references of ``kernels.py`` by the tests.
 
-Two kinds of kernel live here (issue 5):
+Two kinds of kernel live here:
 
 - **Exact** ones: Numba loops over cue pairs with the cut-off of f (a pair farther apart than alpha
   adds nothing), for Eq. 4 (:func:`place_cell_activity_fast`), Eq. 5 on a full (H, G) grid

@@ -8,14 +8,14 @@
   The prediction of grid cell g is the place cell's context translated by -m_g (Sec. 4.4).
   Eq. 5 as printed sums over all pairs; grid cells "only compute similarity", so we read it as
   summing pairs of the same type (a cue of one colour does not confirm a cue of another).
-- Eq. 5 with nearest pairing (``pairing="nearest"``, an extension for dense range data, issue 7):
+- Eq. 5 with nearest pairing (``pairing="nearest"``, an extension for dense range data):
   each observed cue counts once, with its nearest stored cue of the same type,
   G[H, g] = sum_i max_j f2(|R(phi_H) p_i - (c_j - m_g)|). With cues sampled along every wall
   (a laser scan), the sum over pairs grows with the density of the stored samples, which is
   highest where the place cell was recorded: it would pull every estimate back towards there.
 
 These functions are the specification. The model reaches them through the scorer classes below,
-so that a fast implementation (issue 5) can sit behind the same seam and be tested against them.
+so that a fast implementation (``fast_kernels.py``) sits behind the same seam, tested against them.
 Shapes: observed cues (N,), (N, 2); stored cues (M,), (M, 2); headings (H,); offsets (G, 2).
 """
 
@@ -276,7 +276,7 @@ def make_grid_scorer(
 ) -> GridScorer:
     """The scorer of one place cell's stored context for ``kind`` in 'reference', 'numpy', 'fast'.
 
-    'fast' lives in ``predinav.model.fast_kernels`` (issue 5), imported only when asked for;
+    'fast' lives in ``predinav.model.fast_kernels`` (it needs Numba), imported only when asked for;
     ``field_resolution`` is the raster step of its nearest-pairing fields (None: its default).
     """
     _check_pairing(pairing)

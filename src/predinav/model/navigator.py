@@ -17,7 +17,7 @@ One step:
 5. at a border cell (Sec. 4.5), recognise a known place cell (Sec. 4.6: gated by the estimated
    position, confirmed by the grid match) or create a new one, linked to the active one; with
    ``NavigatorParams.renew_quality``, also create one where the view has left the active place
-   cell's context (a real robot turning on the spot, issue 7).
+   cell's context (a real robot turning on the spot never reaches a border cell).
 
 The defaults are the paper's model; the options for real range sensors are off by default
 (``predinav.experiments.killian.building_params`` turns them on for a laser in a building).
@@ -230,7 +230,7 @@ class Navigator:
         ``store``: what a place cell created at this step stores, if not ``context`` itself: a
         denser rendering of the same view (a Context, or a function giving one, called only when
         a place cell is created). A range sensor's surfaces are best remembered densely and
-        evenly sampled, and matched by their beams (issue 7).
+        evenly sampled, and matched by their beams.
         """
         ctx = self._limited(_as_context(context))
         self._t += 1

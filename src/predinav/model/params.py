@@ -174,8 +174,8 @@ class GridModuleParams:
     pairing: Pairing = "sum"
     """How Eq. 5 pairs cues: "sum" over every same-type pair (as printed), or "nearest": each
     observed cue with its nearest stored cue only. For dense range data (cues along every wall,
-    issue 7) "nearest" keeps the score from growing with the density of the stored samples,
-    which is highest where the place cell was recorded and would pull estimates back there."""
+    as a laser scan gives) "nearest" keeps the score from growing with the density of the stored
+    samples, which is highest where the place cell was recorded and would pull estimates back."""
     field_resolution: float | None = None
     """Raster step (BU) of the compiled kernel's score fields for the nearest pairing (None:
     alpha' / 8). A look-up is within ``field_resolution / (sqrt(2) alpha')`` of the exact f2."""

@@ -64,7 +64,8 @@ class RecognitionParams:
     n_candidates: how many places the second candidate stage hands to the exact stage (6; on
       the bench's world the exhaustive winner was at most 4th by the second stage).
     window_deg: half-width of the heading window searched around a given heading (20 degrees,
-      as ``HeadDirectionParams.recognition_window_deg``).
+      the window ``stage1_subwindow_deg`` was tuned for; the Navigator does not use this class,
+      and checks its gated candidates within ``HeadDirectionParams.recognition_window_deg``, 6).
     stage1_resolution: radial step of the first candidate stage's polar field, BU (0.25; at 0.5
       the exhaustive winner fell below the 200th rank on the bench's world).
     stage1_subwindow_deg: head directions max-pooled together by the first stage (6: one

@@ -1,4 +1,4 @@
-"""Animal motion as a source of the agent's commands (issue 6), through RatInABox (optional).
+"""Animal motion as a source of the agent's commands, through RatInABox (optional).
 
 - ``track_motion(scenario, motion, steps, seed) -> TrackResult``: the Navigator tracked while the
   agent follows RatInABox's random foraging (``"ratinabox"``) or the real rat of Sargolini et al.

@@ -1,4 +1,4 @@
-"""The Killian Court figure (issue 7): reference, odometry and the model's estimate over the floor
+"""The Killian Court figure: reference, odometry and the model's estimate over the floor
 plan (the scans' hits placed with the reference poses), with the place cells.
 
 Takes optional ``fig``/``ax`` and returns ``(fig, ax)``; nothing here changes the backend.

@@ -1,4 +1,4 @@
-"""A range scan becomes a :class:`~predinav.context.Context` (issue 7): corners and sampled hits.
+"""A range scan becomes a :class:`~predinav.context.Context`: corners and sampled hits.
 
 :func:`scan_to_context` uses the simulator's detector for range data
 (:func:`predinav.perception.detect_geometric_cues`) by default, or the vectorised detector of this

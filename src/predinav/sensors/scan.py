@@ -159,7 +159,7 @@ class RangeSensorModel:
 
 @dataclass(frozen=True)
 class ScanContextParams:
-    """How a range scan becomes a context (issue 7): corners, occluding edges and sampled hits.
+    """How a range scan becomes a context: corners, occluding edges and sampled hits.
 
     Following the interpretation notes (cues are objects, not rays: per-ray cues slide along
     walls), a scan gives punctual cues at the corners of its geometry (INNER_CORNER,
@@ -168,9 +168,9 @@ class ScanContextParams:
 
     ``detector``: "perception" (default) is the simulator's own detector for range data,
     :func:`predinav.perception.detect_geometric_cues` (adaptive breakpoints, Douglas-Peucker
-    pieces, corners at the intersection of fitted lines), as issue 7 asks; "segments" is the
-    vectorised detector of :mod:`predinav.sensors.adapter` (corners from the turn of the surface
-    over a window), several times faster.
+    pieces, corners at the intersection of fitted lines: the same cues as in the simulator);
+    "segments" is the vectorised detector of :mod:`predinav.sensors.adapter` (corners from the
+    turn of the surface over a window), several times faster.
 
     Both: ``max_cue_range`` (hits farther are ignored: far beams of a real scanner graze
     surfaces), ``corner_angle_deg`` (the turn that makes a corner), ``min_segment_points``

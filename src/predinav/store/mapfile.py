@@ -1,4 +1,4 @@
-"""The saved map: a navigation graph in one SQLite file (issue 6).
+"""The saved map: a navigation graph in one SQLite file.
 
 What is in it (schema 1, see ``SCHEMA_SQL``): ``meta`` (magic, schema, the predinav version that
 created and last wrote it, created/updated UTC times, the NavigatorParams as JSON and the
@@ -585,10 +585,9 @@ def navigator_state(nav: Navigator) -> dict[str, Any]:
 def restore_navigator_state(nav: Navigator, state: dict[str, Any]) -> None:
     """Put ``nav`` at a stored pose state (see ``navigator_state``).
 
-    The pose goes through the model's public ``Navigator.set_pose``; the last movement that the
-    prediction repeats and the step counter have no public setter yet, so they are set on the
-    navigator's private attributes (needed only to continue an interrupted run exactly,
-    ``resume="last"``; see the store's report for the hook asked of the model).
+    Everything goes through the model's public ``Navigator.set_pose``: the pose, and the last
+    movement that the prediction repeats and the step counter, so that an interrupted run
+    continues exactly (``resume="last"``).
     """
     active = state.get("active")
     if active is None:

@@ -288,9 +288,9 @@ def inhibit_switching(nav: Navigator, allowed: Callable[[int], set[int] | None] 
     system will only consider the next place cell of the sequence, inhibiting other neighbors";
     Sec. 4.9: homing tracks on its new, parallel sequence.
 
-    Workaround: the Navigator has no inhibition hook yet (requested in the tasks report), so this
-    shadows ``nav.graph.neighbours`` on the instance, which only the tracking step calls, for the
-    duration of the block; Eq. 3 (``reach_from``) and recognition still see the whole graph.
+    The Navigator has no inhibition hook of its own, so this shadows ``nav.graph.neighbours`` on
+    the instance (only the tracking step calls it) for the duration of the block; Eq. 3
+    (``reach_from``) and recognition still see the whole graph.
     """
     if allowed is None:
         yield

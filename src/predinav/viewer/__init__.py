@@ -1,4 +1,4 @@
-"""The interactive viewer (issue 6): watch the cells work and drive the agent with the arrow keys.
+"""The interactive viewer: watch the cells work and drive the agent with the arrow keys.
 
 - ``ViewerState``: the logic (no pygame): drivers, stepping, what is shown (``DisplayData``).
 - ``App``: the pygame window (or off-screen surface) over a state; ``run_viewer`` for the CLI.

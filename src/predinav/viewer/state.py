@@ -467,7 +467,7 @@ class ViewerState:
         cell = -1 if est.place_cell is None else int(est.place_cell)
         self._trail.add(np.array([p.x, p.y]), self.global_pose[:2], cell, self._task is None)
 
-    # the map file (issue 6, predinav.store) ---
+    # the map file (predinav.store) ---
     def attach_map(self, writer: MapWriter) -> None:
         """Commit every later step to a map (``--map``): new place cells, edges, contexts."""
         self.map_writer = writer

@@ -1,6 +1,6 @@
 """The viewer's seam to the task controllers (``predinav.tasks``): R repeat, H homing, S shortcut.
 
-The controllers live above the model (issue 4) and read only its public state; the viewer asks
+The controllers live above the model (it knows no tasks) and read its public state; the viewer asks
 each for its next command and wraps the model's step in the controller's inhibition of tracking
 switches (Sec. 4.8: only the next place cell of the sequence may become the reference).
 
