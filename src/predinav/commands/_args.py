@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-# The simulator's perception-noise defaults (VisionParams, interpretation.md "The visual system"),
+# The simulator's perception-noise defaults (VisionParams; docs/interpretation.md, "The visual
+# system"),
 # repeated here so that ``--help`` need not import the simulator; a test holds them equal.
 ANGLE_NOISE_DEG = 0.5
 DEPTH_NOISE = 0.01

@@ -1,4 +1,5 @@
-"""The global estimate, for display and evaluation only (interpretation, "The navigation graph").
+"""The global estimate, for display and evaluation only (``docs/interpretation.md``, "The global
+estimate").
 
 The model only knows poses in the active place cell's frame. To compare it with ground truth, the
 edges of the graph are chained from the first place cell (through the shortest sequence, Sec. 4.8)

@@ -32,7 +32,8 @@ def resolve_scenario(spec: str):
 
 
 def vision_params(angle_noise_deg: float = 0.5, depth_noise: float = 0.01):
-    """The simulator's VisionParams with the given perception noise (interpretation defaults)."""
+    """The simulator's VisionParams with the given perception noise (defaults in
+    ``docs/interpretation.md``, "The visual system")."""
     from predinav.sim import VisionParams
 
     return VisionParams(angle_noise_deg=angle_noise_deg, depth_noise=depth_noise)
@@ -41,7 +42,7 @@ def vision_params(angle_noise_deg: float = 0.5, depth_noise: float = 0.01):
 @dataclass(frozen=True)
 class ExperimentConfig:
     """What every experiment of Sec. 5 shares: where, how many runs, the seeds, the perception
-    noise (defaults of the simulator's VisionParams, interpretation.md) and the model's
+    noise (defaults of the simulator's VisionParams, ``docs/interpretation.md``) and the model's
     parameters. Run k uses seed ``seed + k``."""
 
     scenario: str = "loop"

@@ -6,7 +6,8 @@ associated with the active place cell; the prediction of cell g is the place cel
 translated by -m_g, compared with the observed context rotated by each head direction (Eq. 5).
 The pair (head direction, grid cell) of highest activity is the coarse pose (Eq. 2); the position is
 the weighted barycenter of that cell and its eight neighbours (Sec. 5.1), then refined jointly
-with the heading (interpretation). Border cells are at toric Chebyshev distance N//2 (Sec. 4.5).
+with the heading (``docs/interpretation.md``, "Grid cells"). Border cells are at toric
+Chebyshev distance N//2 (Sec. 4.5).
 """
 
 from __future__ import annotations

@@ -491,7 +491,8 @@ class Navigator:
         return m, quality
 
     def _recognise(self, ctx: Context, current_quality: float) -> int | None:
-        """Sec. 4.6 with gating and confirmation (interpretation): returns the linked id or None."""
+        """Sec. 4.6, gated and confirmed (``docs/interpretation.md``, "Recognition"): the linked id
+        or None."""
         gp = self.params.graph
         hdp = self.params.head_direction
         reach = self.graph.reach_from(self._active)

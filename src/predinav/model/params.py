@@ -1,7 +1,7 @@
 """The model's parameters: one frozen, validated dataclass per component (Sec. 4-5 of the paper).
 
 Defaults are the paper's where it gives them (cited to the section) and our reading of it
-(``shared/design/interpretation.md``) where it does not. Override with ``dataclasses.replace``.
+(``docs/interpretation.md``) where it does not. Override with ``dataclasses.replace``.
 Lengths are in block units (BU), angles in degrees unless the name says otherwise.
 """
 
@@ -42,12 +42,13 @@ def _non_negative(owner: str, name: str, value: float) -> None:
 class HeadDirectionParams:
     """Head direction cells (Sec. 4.2): N_H cells covering [0, 2 pi) uniformly.
 
-    Tracking searches ``tracking_window_deg`` either side of the predicted heading (interpretation,
-    "Tracking is predictive"); recognition and relocalisation search all ``n_cells``.
+    Tracking searches ``tracking_window_deg`` either side of the predicted heading
+    (``docs/interpretation.md``, "Predictive tracking"); recognition and relocalisation search
+    all ``n_cells``.
     """
 
     n_cells: int = 360
-    """Number of head direction cells, one per degree (interpretation, Sec. 4.2)."""
+    """Number of head direction cells, one per degree (Sec. 4.2; ``docs/interpretation.md``)."""
     tracking_window_deg: float = 12.0
     """Half-width of the searched heading window around the predicted heading while tracking.
     It must cover one step of turning (the scenarios turn 5 degrees per step) plus the error of
@@ -94,7 +95,7 @@ class PlaceCellParams:
     image units per BU this is 1.5 BU, so a place field covers a 3.3 BU module (Sec. 5.1)."""
     normalisation: Literal["max_self", "geometric"] = "max_self"
     """How Eq. 4 is brought into [-1, 1] (Sec. 4.3): divide by the larger of the two contexts'
-    self-similarities ("max_self", the interpretation's default) or by their geometric mean;
+    self-similarities ("max_self", see ``docs/interpretation.md``) or by their geometric mean;
     both give exactly 1 for identical contexts. The result is clipped to [-1, 1]."""
     context_update: bool = True
     """Add newly seen cues to the active place cell's context (Sec. 4.4). Sec. 5.5 turns it off."""
@@ -114,7 +115,8 @@ class PlaceCellParams:
     average_cap: int = 20
     """Observations a stored cue's running mean gives weight to (later ones weigh 1/cap)."""
     max_cues: int = 400
-    """Size cap of a stored context (interpretation, Sec. 4.3)."""
+    """Size cap of a stored context: the context update adds cues at every step, and the cost of
+    Eq. 4 and 5 grows with them (the paper sets no cap)."""
 
     def __post_init__(self) -> None:
         _positive("PlaceCellParams", "alpha", self.alpha)
@@ -155,7 +157,8 @@ class GridModuleParams:
     """While tracking, only grid cells within this toric Chebyshev distance of the predicted cell
     compete (Sec. 3.3, 4.7: "only elements close to the predicted position")."""
     refinement: bool = True
-    """Fine joint refinement of heading and position around the coarse maximum (interpretation):
+    """Fine joint refinement of heading and position around the coarse maximum (the paper's
+    interpolation, Sec. 4.4; ``docs/interpretation.md``, "Grid cells"):
     the heading error made at each new place cell is what accumulates."""
     refine_levels: tuple[tuple[float, float, float, float], ...] = (
         (1.0, 0.25, 0.15, 0.05),
@@ -350,7 +353,8 @@ class NavigatorParams:
     graph: GraphParams = field(default_factory=GraphParams)
     extrapolate: bool = True
     """Predict the next pose by repeating the last estimated movement (path integration from the
-    model's own estimates; interpretation, "Tracking is predictive"). Off: predict no movement."""
+    model's own estimates; ``docs/interpretation.md``, "Predictive tracking"). Off: predict no
+    movement."""
 
     motion_model: Literal["velocity", "forward"] = "velocity"
     """How the prediction extrapolates: "velocity" repeats the last estimated movement (a vector

@@ -2,7 +2,8 @@
 
 A place cell stores its context in its own allocentric-aligned frame: the cues observed from a
 known pose, rotated by the estimated heading and centred on the place cell's position. All place
-cells share the orientation frame kept by the head direction cells (interpretation, Sec. 4.3).
+cells share the orientation frame kept by the head direction cells (``docs/interpretation.md``,
+"Place cells").
 """
 
 from __future__ import annotations

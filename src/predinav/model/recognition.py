@@ -56,7 +56,7 @@ class RecognitionParams:
     """Parameters of place recognition.
 
     alpha: f1's alpha of Eq. 4 in BU (1.5, as ``PlaceCellParams.alpha``: the paper's 15 at 10
-      image units per BU, interpretation.md).
+      image units per BU, ``docs/interpretation.md``, "Units and frames").
     normalisation: as ``PlaceCellParams.normalisation``: divide Eq. 4 by the larger of the two
       self-similarities ("max_self") or by their geometric mean ("geometric"); clipped to [-1, 1].
     n_headings: head direction cells searched by Eq. 1 (360, one per degree, Sec. 4.2; the

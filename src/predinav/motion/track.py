@@ -33,9 +33,9 @@ class TrackConfig:
     """What a tracking run uses besides the scenario, the motion and the seed."""
 
     angle_noise_deg: float = 0.5
-    """Perception noise on bearings (interpretation default)."""
+    """Perception noise on bearings (``docs/interpretation.md``, "The visual system")."""
     depth_noise: float = 0.01
-    """Multiplicative perception noise on depths (interpretation default)."""
+    """Multiplicative perception noise on depths (the same default)."""
     follower: FollowerParams = field(default_factory=FollowerParams)
     foraging: ForagingParams = field(default_factory=ForagingParams)
     start_s: float = 0.0

@@ -1,4 +1,5 @@
-"""Cue detection from per-ray data: the objects of a context (Sec. 5.1, interpretation.md).
+"""Cue detection from per-ray data: the objects of a context (Sec. 5.1; ``docs/interpretation.md``,
+"Cue types").
 
 Cues are objects, not rays (rays sliding along a wall would make motion along it invisible).
 Everything here works from what a sensor reports per ray, never from a map:
@@ -46,7 +47,7 @@ _HIT = int(CueType.HIT)
 
 @dataclass(frozen=True)
 class CueParams:
-    """Parameters of cue detection (Sec. 5.1; interpretation.md "The visual system").
+    """Parameters of cue detection (Sec. 5.1; ``docs/interpretation.md``, "Cue types").
 
     Face path: ``min_rays_per_face`` (a face seen by fewer rays gives no face cue; 1 = every face
     the eye sees), ``face_length`` (BU, a block's side), ``point_tolerance`` (BU, when two face

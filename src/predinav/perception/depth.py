@@ -1,4 +1,5 @@
-"""The depth model and perception noise of the visual system (Sec. 5.1, interpretation.md).
+"""The depth model and perception noise of the visual system (Sec. 5.1;
+``docs/interpretation.md``, "The visual system").
 
 Depth is perceived as d' = tanh(d / depth_scale), quantised to ``depth_levels`` equal steps of
 [0, 1) (a value is read back at the centre of its step), then turned back into a distance:

@@ -221,7 +221,7 @@ def _anchored_hits(pts: np.ndarray, s: np.ndarray, starts: np.ndarray, ends: np.
     anchored end (interpolating along the polyline), so that the samples stay on the same spots
     of the wall when the sensor moves. A piece with no anchored end (a stretch of wall that only
     ends where the field of view or the range ends) gives no HIT: its samples would slide with
-    the sensor (the aperture problem, interpretation notes).
+    the sensor (the aperture problem, ``docs/interpretation.md``, "Cue types").
     """
     out: list[np.ndarray] = []
     step = params.hit_spacing

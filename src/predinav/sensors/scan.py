@@ -5,7 +5,7 @@ counter-clockwise from straight ahead, the egocentric frame of :mod:`predinav.co
 range along each beam. The paper's simulated eye (180 degrees at 1 degree, Sec. 5.1) has exactly
 the geometry of the common scanners (SICK LMS 200 on the MIT Killian Court robot).
 
-Unlike the simulated eye (tanh depth, quantised, Sec. 5.1 and the interpretation notes), a laser
+Unlike the simulated eye (tanh depth, quantised, Sec. 5.1 and ``docs/interpretation.md``), a laser
 measures metric range with a roughly constant noise: :class:`RangeSensorModel` is that model
 (Gaussian range noise with an absolute and a relative part, a maximum range beyond which a beam
 reports no hit). Lengths are in the unit of the data (metres for real logs); nothing here assumes
@@ -161,10 +161,10 @@ class RangeSensorModel:
 class ScanContextParams:
     """How a range scan becomes a context: corners, occluding edges and sampled hits.
 
-    Following the interpretation notes (cues are objects, not rays: per-ray cues slide along
-    walls), a scan gives punctual cues at the corners of its geometry (INNER_CORNER,
-    OUTER_CORNER), at the near side of depth jumps (OUTER_CORNER) and HIT cues subsampled along
-    the surfaces. Lengths in the data's unit (metres for Killian Court).
+    As in the simulator (``docs/interpretation.md``, "Cue types": cues are objects, not rays,
+    since per-ray cues slide along walls), a scan gives punctual cues at the corners of its
+    geometry (INNER_CORNER, OUTER_CORNER), at the near side of depth jumps (OUTER_CORNER) and
+    HIT cues subsampled along the surfaces. Lengths in the data's unit (metres for Killian Court).
 
     ``detector``: "perception" (default) is the simulator's own detector for range data,
     :func:`predinav.perception.detect_geometric_cues` (adaptive breakpoints, Douglas-Peucker

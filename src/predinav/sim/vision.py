@@ -2,8 +2,8 @@
 
 ``Eye.observe`` casts the rays (exact grid traversal), extracts the cues from the ray data
 (``predinav.perception``), then passes each cue through seeded noise and the tanh depth model.
-Defaults follow the paper (180 degrees, one ray per degree) and interpretation.md ("The visual
-system": 0.5 degree bearing noise, 1 % depth noise; noise-free is the value 0, never a default).
+Defaults follow the paper (180 degrees, one ray per degree) and ``docs/interpretation.md`` ("The
+visual system": 0.5 degree bearing noise, 1 % depth noise; noise-free is 0, never a default).
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ class VisionParams:
       looks at ``-fov/2 + (k + 1/2) fov / n_rays`` (egocentric, CCW, 0 = ahead).
     - ``max_range``: BU; nothing farther is seen (50 BU exceeds every bundled world).
     - ``depth_scale``, ``depth_levels``: perceived depth d' = tanh(d / depth_scale) quantised to
-      ``depth_levels`` steps (Sec. 5.1 writes tanh(d) in image units; interpretation.md). With
+      ``depth_levels`` steps (Sec. 5.1 writes tanh(d) in image units; we keep a scale in BU). With
       10 BU and 256 levels the depth resolution is 0.04 BU at 3 BU, 0.1 BU at 10 BU, 0.6 BU at
       20 BU, 3.9 BU at 30 BU, and every depth beyond about 35 BU reads as 34.7 BU.
     - ``angle_noise_deg``: standard deviation of each cue's bearing noise, 0.5 degree.

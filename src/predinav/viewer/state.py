@@ -87,8 +87,8 @@ class ViewerParams:
     - ``max_steps_per_frame``: the cap of ``+``.
     - ``place_activity_window_deg``: half-width of the heading window around the estimated
       heading over which each place cell's Eq. 1 activity is shown. All place cells share the
-      head direction cells' frame (interpretation, "Place cells"), so the relevant rotation is
-      the estimated heading; the window keeps the panel cheap with hundreds of place cells.
+      head direction cells' frame (docs/interpretation.md, "Place cells"), so the relevant rotation
+      is the estimated heading; the window keeps the panel cheap with hundreds of place cells.
     - ``place_activity_budget``: at most this many place cells' activities are recomputed per
       drawn step (the active one and its neighbours first, the others in turn; the rest keep
       their last value), so that the panel stays cheap with hundreds of place cells.
