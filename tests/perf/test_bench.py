@@ -1,10 +1,18 @@
-"""``predinav bench --quick --json`` in-process: every key of issue 5 is there, the fast search
-agrees with the reference. No timing is asserted (machines are noisy)."""
+"""``predinav bench --quick --json`` in-process: every key is there, the fast search agrees with
+the reference, the RatInABox anchor is measured beside the step. No timing is asserted (machines
+are noisy)."""
 
 import json
 import math
+import sys
 
+import numpy as np
+import pytest
+
+from predinav.bench import BenchConfig, bench_step, format_table
+from predinav.bench.peers import RATINABOX_MISSING, ratinabox_rate, ratio_to_peer
 from predinav.cli import main
+from predinav.errors import PredinavError
 
 
 def test_bench_quick_json_has_every_key(tmp_path, capsys):
@@ -19,6 +27,11 @@ def test_bench_quick_json_has_every_key(tmp_path, capsys):
     assert kernel["argmax_agrees"] is True
     assert kernel["speedup"] == kernel["reference_ms"] / kernel["fast_ms"]
     assert data["step"]["steps_per_s"] > 0 and 0 < data["step"]["model_share"] <= 1
+    # the RatInABox anchor, measured in the same run (the test extras install RatInABox)
+    peer = data["peers"]["ratinabox_steps_per_s"]
+    assert peer > 0 and data["peers"]["ratinabox_updates"] == BenchConfig.quick().ratinabox_updates
+    assert data["step"]["ratio_to_ratinabox"] == data["step"]["steps_per_s"] / peer
+    assert "ratio to ratinabox" in table and "ratinabox updates per s" in table
     assert set(data["recognition"]) == {"100", "1000", "10000"}
     for n, rec in data["recognition"].items():
         assert rec["query_ms"] > 0, n
@@ -28,3 +41,48 @@ def test_bench_quick_json_has_every_key(tmp_path, capsys):
     assert data["cache"]["second_process_ms"] > 0
     for key in ("cpu", "cores", "python", "numpy", "numba"):
         assert data["machine"][key]
+
+
+def test_tiny_step_and_ratinabox_anchor_give_a_positive_ratio():
+    cfg = BenchConfig(steps=3, ratinabox_updates=20)
+    step = bench_step(cfg)
+    before = np.random.get_state()  # noqa: NPY002 - RatInABox's generator must be given back
+    peers = ratinabox_rate(cfg.ratinabox_updates, cfg.seed)
+    after = np.random.get_state()  # noqa: NPY002
+    assert before[0] == after[0] and np.array_equal(before[1], after[1]) and before[2:] == after[2:]
+    assert peers["ratinabox_steps_per_s"] > 0 and peers["ratinabox_updates"] == 20
+    ratio = ratio_to_peer(step["steps_per_s"], peers["ratinabox_steps_per_s"])
+    assert ratio > 0 and ratio == step["steps_per_s"] / peers["ratinabox_steps_per_s"]
+
+
+def test_without_ratinabox_the_anchor_is_null_with_a_note(monkeypatch):
+    monkeypatch.setitem(sys.modules, "ratinabox", None)  # import ratinabox now raises
+    peers = ratinabox_rate(10, 0)
+    assert peers["ratinabox_steps_per_s"] is None and peers["note"] == RATINABOX_MISSING
+    assert ratio_to_peer(500.0, peers["ratinabox_steps_per_s"]) is None
+    assert ratio_to_peer(500.0, 250.0) == 2.0
+
+
+def test_the_table_says_n_a_without_a_peer():
+    kernel = dict.fromkeys(
+        ("reference_ms", "fast_ms", "fast_full_ms", "fast_first_call_ms", "speedup",
+         "max_score_diff"), 1.0)  # fmt: skip
+    kernel["argmax_agrees"] = True
+    result = {
+        "machine": dict.fromkeys(("cpu", "cores", "load_average", "python", "numpy", "numba"), "x"),
+        "kernel": kernel,
+        "step": {"steps_per_s": 500.0, "model_share": 0.9, "ratio_to_ratinabox": None},
+        "peers": {"ratinabox_steps_per_s": None, "note": RATINABOX_MISSING},
+        "recognition": {},
+        "memory": {"bytes_per_place_cell": 1.0, "peak_traced_bytes_10000": 1.0},
+        "cache": {},
+    }
+    table = format_table(result)
+    assert table.count("n/a") == 2 and RATINABOX_MISSING in table
+
+
+def test_bench_config_rejects_non_positive_counts():
+    with pytest.raises(PredinavError, match="ratinabox_updates"):
+        BenchConfig(ratinabox_updates=0)
+    with pytest.raises(PredinavError, match="steps"):
+        BenchConfig(steps=-1)

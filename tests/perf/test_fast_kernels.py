@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from predinav.bench.pruning import PruningGridScorer
 from predinav.model import kernels
 from predinav.model.fast_kernels import (
     FastGridScorer,
@@ -12,10 +13,10 @@ from predinav.model.fast_kernels import (
     KernelError,
     grid_activity_fast,
     grid_activity_pairs,
-    make_grid_scorer,
     place_cell_activity_fast,
     self_similarity_fast,
 )
+from predinav.model.params import ParameterError
 
 ALPHA_P = 0.4
 
@@ -211,12 +212,18 @@ def test_field_cache_is_bounded_and_reused():
 
 def test_factory_and_errors():
     t, xy = np.array([0, 1]), np.array([[0.0, 0.0], [1.0, 1.0]])
-    assert isinstance(make_grid_scorer(t, xy, ALPHA_P), FastGridScorer)
-    assert isinstance(make_grid_scorer(t, xy, ALPHA_P, "reference"), kernels.ReferenceGridScorer)
-    with pytest.raises(KernelError, match="kernel"):
-        make_grid_scorer(t, xy, ALPHA_P, "magic")
-    with pytest.raises(KernelError, match="options"):
-        make_grid_scorer(t, xy, ALPHA_P, "reference", resolution=0.1)
+    fast = kernels.make_grid_scorer("fast", t, xy, ALPHA_P)
+    assert isinstance(fast, FastGridScorer) and not fast.nearest
+    assert isinstance(kernels.make_grid_scorer("reference", t, xy, ALPHA_P),
+                      kernels.ReferenceGridScorer)  # fmt: skip
+    assert isinstance(kernels.make_grid_scorer("numpy", t, xy, ALPHA_P), kernels.NumpyGridScorer)
+    # the pairing and the field resolution reach the fast scorer
+    near = kernels.make_grid_scorer("fast", t, xy, ALPHA_P, "nearest", 0.05)
+    assert near.nearest and near.nearest_resolution == 0.05
+    # each scorer of the factory has its own field-cache key
+    assert kernels.make_grid_scorer("fast", t, xy, ALPHA_P).key != fast.key
+    with pytest.raises(ParameterError, match="kernel"):
+        kernels.make_grid_scorer("magic", t, xy, ALPHA_P)
     with pytest.raises(KernelError, match="resolution"):
         FastGridScorer(t, xy, ALPHA_P, resolution=1.0)
     with pytest.raises(KernelError, match="must match"):
@@ -235,10 +242,30 @@ def test_branch_and_bound_keeps_the_argmax_and_bounds_every_entry(source):
     headings = np.deg2rad(np.arange(0.0, 360.0, 2.0))
     offsets = _module()
     ref = kernels.grid_activity_reference(ot, oxy, pt, pxy, headings, offsets, ALPHA_P)
-    scorer = FastGridScorer(pt, pxy, ALPHA_P, cache=FieldCache(2), prune=True)
+    scorer = PruningGridScorer(pt, pxy, ALPHA_P, cache=FieldCache(2))
     got = scorer(ot, oxy, headings, offsets)
     assert 0 < scorer.last_evaluated_blocks < math.ceil(headings.size / scorer.block)
     best = np.unravel_index(np.argmax(got), got.shape)
     assert ref[best] >= ref.max() - 1e-9
     assert got[best] == pytest.approx(ref.max(), abs=1e-9)
     assert np.all(np.abs(got - ref) <= scorer.last_bound + 1e-4)
+
+
+def test_pruning_scorer_is_the_fast_scorer_where_it_does_not_prune():
+    # small searches, non-lattice offsets and the nearest pairing go through FastGridScorer
+    rng = np.random.default_rng(41)
+    pt, pxy = _random_context(rng, 40)
+    ot, oxy = _random_context(rng, 25)
+    headings = np.deg2rad(np.arange(0.0, 360.0, 3.0))
+    scattered = rng.uniform(-1.5, 1.5, (121, 2))
+    for offsets, hh in ((_module(), headings[:10]), (scattered, headings)):
+        plain = FastGridScorer(pt, pxy, ALPHA_P, cache=FieldCache(2))(ot, oxy, hh, offsets)
+        pruned = PruningGridScorer(pt, pxy, ALPHA_P, cache=FieldCache(2))(ot, oxy, hh, offsets)
+        assert np.array_equal(plain, pruned)
+    plain = FastGridScorer(pt, pxy, ALPHA_P, nearest=True)(ot, oxy, headings, _module())
+    pruned = PruningGridScorer(pt, pxy, ALPHA_P, nearest=True)(ot, oxy, headings, _module())
+    assert np.array_equal(plain, pruned)
+    with pytest.raises(KernelError, match="block"):
+        PruningGridScorer(pt, pxy, ALPHA_P, block=1)
+    with pytest.raises(KernelError, match="sub_block"):
+        PruningGridScorer(pt, pxy, ALPHA_P, block=4, sub_block=5)

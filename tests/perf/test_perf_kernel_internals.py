@@ -8,8 +8,9 @@ import math
 import numpy as np
 import pytest
 
+from predinav.bench.pruning import PruningGridScorer
 from predinav.model import kernels
-from predinav.model.fast_kernels import FastGridScorer, FieldCache
+from predinav.model.fast_kernels import FieldCache
 from predinav.model.recognition import _polar_sums, _pooled_field, _reach_end
 
 ALPHA = 1.5
@@ -104,8 +105,8 @@ def test_two_level_branch_and_bound_keeps_the_exact_argmax(sub_block):
     ref = kernels.grid_activity_reference(
         observed.types, observed.xy, stored.types, stored.xy, headings, offsets, 0.4
     )
-    scorer = FastGridScorer(stored.types, stored.xy, 0.4, cache=FieldCache(2), prune=True,
-                            sub_block=sub_block)  # fmt: skip
+    scorer = PruningGridScorer(stored.types, stored.xy, 0.4, cache=FieldCache(2),
+                               sub_block=sub_block)  # fmt: skip
     got = scorer(observed.types, observed.xy, headings, offsets)
     best = np.unravel_index(np.argmax(got), got.shape)
     assert ref[best] >= ref.max() - 1e-9
@@ -113,7 +114,7 @@ def test_two_level_branch_and_bound_keeps_the_exact_argmax(sub_block):
     assert np.all(np.abs(got - ref) <= scorer.last_bound + 1e-4)
     assert 0 < scorer.last_evaluated_headings <= scorer.block * scorer.last_evaluated_blocks
     if sub_block < scorer.block:
-        one_level = FastGridScorer(stored.types, stored.xy, 0.4, cache=FieldCache(2),
-                                   prune=True, sub_block=scorer.block)  # fmt: skip
+        one_level = PruningGridScorer(stored.types, stored.xy, 0.4, cache=FieldCache(2),
+                                      sub_block=scorer.block)  # fmt: skip
         one_level(observed.types, observed.xy, headings, offsets)
         assert scorer.last_evaluated_headings <= one_level.last_evaluated_headings

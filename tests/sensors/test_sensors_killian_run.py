@@ -81,7 +81,9 @@ def test_recall_counts_loop_edges_joined_by_true_closures() -> None:
 
 
 def test_write_outputs(result, tmp_path) -> None:
-    files = write_outputs(result, tmp_path / "out")
+    files = write_outputs(result, tmp_path / "data")
+    # the experiment writes the data only; the figure is the CLI's
+    assert "figure" not in files and not (tmp_path / "data" / "killian.png").exists()
     s = json.loads(files["json"].read_text())
     assert s["scans"] == N and set(s["model"]) >= KEYS
     est = read_tum(files["est"])
@@ -93,6 +95,13 @@ def test_write_outputs(result, tmp_path) -> None:
     assert len(odo) == N
     from PIL import Image
 
+    from predinav.commands.dataset import write_outputs as write_with_figure
+
+    files = write_with_figure(result, tmp_path / "out")
+    assert files["figure"] == tmp_path / "out" / "killian.png"
+    assert {f.name for f in (tmp_path / "data").iterdir()} | {"killian.png"} == {
+        f.name for f in (tmp_path / "out").iterdir()
+    }
     img = np.asarray(Image.open(files["figure"]).convert("RGB")).astype(int)
     assert img.shape[0] > 500 and img.shape[1] > 500
     # the three trajectories' colours are drawn

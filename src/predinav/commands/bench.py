@@ -1,4 +1,4 @@
-"""``predinav bench [--quick] [--json FILE]``: the performance figures of issue 5, in one run."""
+"""``predinav bench [--quick] [--json FILE]``: the performance figures, in one run."""
 
 from __future__ import annotations
 
@@ -14,8 +14,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Measure, in one process: the reference and the fast grid search (360 x 121 "
         "on contexts of 'loop'), the full step over 2,000 exploration steps, place recognition "
         "for 100, 1,000 and 10,000 stored place cells (query time, recall@1 against the "
-        "exhaustive search), memory per place cell, and Numba's on-disk cache. Prints a table; "
-        "--json writes every figure.",
+        "exhaustive search), memory per place cell, Numba's on-disk cache, and, beside the step "
+        "rate, RatInABox's Agent.update() rate (the ratio of the two compares machines whose "
+        "absolute speeds differ). Prints a table; --json writes every figure.",
     )
     p.add_argument(
         "--quick",

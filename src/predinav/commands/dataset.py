@@ -4,6 +4,12 @@ from __future__ import annotations
 
 import argparse
 import sys
+from os import PathLike
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from predinav.experiments.killian import KillianResult
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -36,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from predinav.errors import PredinavError
-    from predinav.experiments.killian import KillianConfig, building_params, write_outputs
+    from predinav.experiments.killian import KillianConfig, building_params
     from predinav.experiments.killian import run as run_killian
     from predinav.sensors.killian import load_killian
 
@@ -73,3 +79,18 @@ def run(args: argparse.Namespace) -> int:
           f"{precision}, recall {lc['recall']:.3f}")
     print(f"wrote {', '.join(str(p) for p in files.values())}")
     return 0
+
+
+def write_outputs(result: KillianResult, out: str | PathLike[str]) -> dict[str, Path]:
+    """The experiment's files (the trajectories and killian.json) and the figure, killian.png."""
+    import matplotlib.pyplot as plt
+
+    from predinav.experiments.killian import write_outputs as write_data
+    from predinav.plotting.killian import plot_killian
+
+    files = write_data(result, out)
+    fig, _ = plot_killian(result)
+    files["figure"] = Path(out) / "killian.png"
+    fig.savefig(files["figure"], dpi=150)
+    plt.close(fig)
+    return files

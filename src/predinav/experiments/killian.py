@@ -437,7 +437,8 @@ def _recall(log: KillianLog, true_closures: np.ndarray, distance: float) -> floa
 
 
 def write_outputs(result: KillianResult, out: str | PathLike[str]) -> dict[str, Path]:
-    """Write est.tum, ref.tum, odometry.tum, est-online.tum, killian.json and killian.png."""
+    """Write est.tum, ref.tum, odometry.tum, est-online.tum and killian.json (the figure,
+    killian.png, is drawn by ``predinav dataset killian``: experiments do not draw)."""
     import json
 
     from predinav.evaluation.trajectory import write_tum
@@ -467,14 +468,6 @@ def write_outputs(result: KillianResult, out: str | PathLike[str]) -> dict[str, 
     summary = result.summary()
     files["json"] = out / "killian.json"
     files["json"].write_text(json.dumps(summary, indent=2, default=_json_default) + "\n")
-    from predinav.plotting.killian import plot_killian
-
-    fig, _ = plot_killian(result)
-    files["figure"] = out / "killian.png"
-    fig.savefig(files["figure"], dpi=150)
-    import matplotlib.pyplot as plt
-
-    plt.close(fig)
     return files
 
 

@@ -1,6 +1,6 @@
 """Compiled kernels of Eq. 4 and Eq. 5, held to the references of ``kernels.py`` by the tests.
 
-Two kinds of kernel live here (issue 5):
+Two kinds of kernel live here:
 
 - **Exact** ones: Numba loops over cue pairs with the cut-off of f (a pair farther apart than alpha
   adds nothing), for Eq. 4 (:func:`place_cell_activity_fast`), Eq. 5 on a full (H, G) grid
@@ -32,40 +32,32 @@ alpha' = 0.4 BU a pair adds at most 0.035, and 0.0025 once the apex is 0.1 BU aw
 The scorer then re-scores exactly every entry whose bound interval reaches the best lower bound,
 so the returned matrix has the exact maximum at the exact argmax, and every other entry is within
 its bound.
-
-Branch and bound over head directions (``prune=True``, the full 360 x 121 search): the headings
-are cut into blocks; a coarse pyramid of max-pooled upper bounds (:class:`BoundPyramid`) bounds
-every entry of a block with one look-up per cue, and blocks are evaluated best first until the
-next block's bound falls below the best lower bound found. A block that is not bounded out is
-split into sub-blocks (``sub_block``, 2 headings), bounded again with the finer pyramid level
-their smaller turn allows, and only the sub-blocks still above the best lower bound are
-evaluated. On ``loop`` 2 of 45 blocks, 8 to 10 of 360 headings, are evaluated (one level: 3 blocks,
-24 to 32 headings).
 """
 
 from __future__ import annotations
 
-import heapq
 import itertools
 import math
 from collections import OrderedDict
-from typing import Literal
+from collections.abc import Callable
+from typing import Any, TypeVar
 
 import numba as nb
 import numpy as np
 
 from predinav.errors import PredinavError
-from predinav.model.kernels import ReferenceGridScorer
 
 __all__ = [
     "FastGridScorer",
     "FieldCache",
     "grid_activity_fast",
     "grid_activity_pairs",
-    "make_grid_scorer",
     "place_cell_activity_fast",
     "self_similarity_fast",
 ]
+
+
+_Item = TypeVar("_Item")
 
 
 class KernelError(PredinavError, ValueError):
@@ -554,8 +546,6 @@ class ScoreField:
         self.planes = np.concatenate(f_parts) if f_parts else np.zeros(0, np.float32)
         self.errs = np.concatenate(k_parts) if k_parts else np.zeros(0, np.float32)
 
-        self._pyramid: dict[int, BoundPyramid] = {}
-
     def fine(self, t: int) -> tuple[np.ndarray, np.ndarray]:
         """F_t and E_t of type index t as (ny, nx) node arrays (undoing the phase planes)."""
         k = self.step
@@ -567,87 +557,10 @@ class ScoreField:
         e = self.errs[sl].reshape(shape).transpose(2, 0, 3, 1).reshape(big_y * k, big_x * k)
         return f, e
 
-    def pyramid(self, coarse: int) -> BoundPyramid:
-        """Upper-bound fields on cells of ``coarse`` raster steps (built once)."""
-        if coarse not in self._pyramid:
-            self._pyramid[coarse] = BoundPyramid(self, coarse)
-        return self._pyramid[coarse]
-
     @property
     def nbytes(self) -> int:
-        """Memory held by the fields (and their bound pyramids, once built)."""
-        extra = sum(p.nbytes for p in self._pyramid.values())
-        return int(self.planes.nbytes + self.errs.nbytes + extra)
-
-
-class BoundPyramid:
-    """Upper bounds of Eq. 5 over heading blocks, for branch and bound over head directions.
-
-    On coarse cells of side ``coarse * r``: U(C) = max over the fine cells in C of (the largest of
-    the cell's four node values of F + its error bound E), an upper bound of the exact cone sum,
-    and of the bilinear field, anywhere in C. Level w dilates U by w coarse cells (a max filter):
-    a look-up at x bounds every point within w coarse cells of x's cell, so a cue at radius rho,
-    turned anywhere within half a block of headings (half-angle a) around the block's centre
-    heading, is bounded by level w >= 2 rho sin(a / 2) / (coarse r). Stored as phase planes for the
-    lattice step ``field.step / coarse``.
-    """
-
-    LEVELS: tuple[int, ...] = (0, 1, 2, 4, 8, 16, 32)
-
-    def __init__(self, field: ScoreField, coarse: int) -> None:
-        from scipy.ndimage import maximum_filter
-
-        if field.step % coarse:
-            raise KernelError(f"coarse factor {coarse} must divide the lattice step {field.step}")
-        self.coarse = c = int(coarse)
-        self.step = kc = field.step // c
-        self.resolution = field.resolution * c
-        n_t = field.ix0.shape[0]
-        n_l = len(self.LEVELS)
-        self.ix0 = np.zeros(n_l * n_t, np.int64)
-        self.iy0 = np.zeros(n_l * n_t, np.int64)
-        self.n_x = np.zeros(n_l * n_t, np.int64)
-        self.n_y = np.zeros(n_l * n_t, np.int64)
-        self.start = np.zeros(n_l * n_t, np.int64)
-        self.umax = np.zeros(n_t)
-        parts: list[np.ndarray] = []
-        pos = 0
-        for t in range(n_t):
-            f, e = field.fine(t)
-            fp = np.pad(f, ((0, 1), (0, 1)))
-            u = np.maximum(
-                np.maximum(fp[:-1, :-1], fp[:-1, 1:]), np.maximum(fp[1:, :-1], fp[1:, 1:])
-            )
-            u = u + e  # (ny, nx): a bound over the fine cell with lower-left node (x, y)
-            ix0, iy0 = int(field.ix0[t]), int(field.iy0[t])
-            cx0, cy0 = ix0 // c, iy0 // c
-            front_x, front_y = ix0 - cx0 * c, iy0 - cy0 * c
-            ny, nx = u.shape
-            nxc = -(-(nx + front_x) // c)
-            nyc = -(-(ny + front_y) // c)
-            up = np.zeros((nyc * c, nxc * c), np.float32)
-            up[front_y : front_y + ny, front_x : front_x + nx] = u
-            uc = up.reshape(nyc, c, nxc, c).max(axis=(1, 3))
-            self.umax[t] = float(uc.max()) if uc.size else 0.0
-            for li, w in enumerate(self.LEVELS):
-                padded = np.pad(uc, w)
-                dil = maximum_filter(padded, size=2 * w + 1, mode="constant") if w else padded
-                big_x = -(-dil.shape[1] // kc)
-                big_y = -(-dil.shape[0] // kc)
-                full = np.zeros((big_y * kc, big_x * kc), np.float32)
-                full[: dil.shape[0], : dil.shape[1]] = dil
-                planes = full.reshape(big_y, kc, big_x, kc).transpose(1, 3, 0, 2).ravel()
-                slot = li * n_t + t
-                self.ix0[slot], self.iy0[slot] = cx0 - w, cy0 - w
-                self.n_x[slot], self.n_y[slot] = big_x, big_y
-                self.start[slot] = pos
-                pos += planes.size
-                parts.append(planes)
-        self.planes = np.concatenate(parts) if parts else np.zeros(0, np.float32)
-
-    @property
-    def nbytes(self) -> int:
-        return int(self.planes.nbytes)
+        """Memory held by the fields."""
+        return int(self.planes.nbytes + self.errs.nbytes)
 
 
 @nb.njit(cache=True)
@@ -752,69 +665,6 @@ def _lattice_scores(
     score = score.reshape((n_h, nj, ni))
     bound = bound.reshape((n_h, nj, ni))
     return score, bound
-
-
-@nb.njit(cache=True)
-def _lattice_upper(
-    ot,
-    lev,
-    ox,
-    oy,
-    cos_h,
-    sin_h,
-    planes,
-    start,
-    ix0,
-    iy0,
-    n_x,
-    n_y,
-    k,
-    inv_r,
-    lx0,
-    ly0,
-    ni,
-    nj,
-    n_t,
-    umax,
-):  # pragma: no cover
-    # upper bounds per heading block (cos_h, sin_h: the blocks' centre headings) and grid cell:
-    # each cue looks up its level ``lev`` of the bound pyramid (-1: its type's largest bound)
-    n_h = cos_h.shape[0]
-    out = np.zeros(n_h * nj * ni, np.float32)
-    const = 0.0
-    for n in range(ot.shape[0]):
-        if ot[n] >= 0 and lev[n] < 0:
-            const += umax[ot[n]]
-    for h in range(n_h):
-        c = cos_h[h]
-        s = sin_h[h]
-        h_base = h * nj * ni
-        for n in range(ot.shape[0]):
-            t = ot[n]
-            if t < 0 or lev[n] < 0:
-                continue
-            slot = lev[n] * n_t + t
-            bx = int(math.floor((c * ox[n] - s * oy[n]) * inv_r + (lx0 - ix0[slot])))
-            by = int(math.floor((s * ox[n] + c * oy[n]) * inv_r + (ly0 - iy0[slot])))
-            xx = bx // k
-            px = bx - xx * k
-            yy = by // k
-            py = by - yy * k
-            big_x = n_x[slot]
-            big_y = n_y[slot]
-            i0 = max(0, -xx)
-            i1 = min(ni, big_x - xx)
-            j0 = max(0, -yy)
-            j1 = min(nj, big_y - yy)
-            base = start[slot] + (py * k + px) * big_x * big_y + xx
-            for j in range(j0, j1):
-                row = base + (yy + j) * big_x
-                o = h_base + j * ni
-                for i in range(i0, i1):
-                    out[o + i] += planes[row + i]
-    for e in range(out.shape[0]):
-        out[e] += const
-    return out.reshape((n_h, nj, ni))
 
 
 @nb.njit(cache=True)
@@ -1026,17 +876,18 @@ class FieldCache:
     """A least-recently-used cache of score fields keyed by place cell (and lattice step).
 
     Fields are built on demand, never for every stored cell: memory stays bounded by
-    ``max_entries`` fields, whatever the number of place cells."""
+    ``max_entries`` fields, whatever the number of place cells. Anything else built from one
+    place cell's cues with an ``nbytes`` (a search's bound tables) may be kept here too."""
 
     def __init__(self, max_entries: int = 8) -> None:
         if not isinstance(max_entries, int) or max_entries < 1:
             raise KernelError(f"FieldCache.max_entries must be an int >= 1, got {max_entries!r}")
         self.max_entries = max_entries
-        self._items: OrderedDict[object, ScoreField] = OrderedDict()
+        self._items: OrderedDict[object, Any] = OrderedDict()
         self.hits = 0
         self.misses = 0
 
-    def get(self, key: object, build) -> ScoreField:
+    def get(self, key: object, build: Callable[[], _Item]) -> _Item:
         """The field under ``key``, built by ``build()`` when absent."""
         item = self._items.get(key)
         if item is not None:
@@ -1122,14 +973,6 @@ class FastGridScorer:
       (4096: the model's tracking window, 25 x 25, and its refinements, 11 x 121, cost about as
       much exactly as through a field, and a field would have to be rebuilt whenever the place
       cell's context is updated).
-    prune: branch and bound over head directions for large searches (uniform headings on a
-      lattice of grid cells): the headings are cut into blocks of ``block``; a block whose upper
-      bound (the bound pyramid, see BoundPyramid) is below the best lower bound found is not
-      evaluated: its entries hold the middle of [0, upper bound] (below the maximum, so the
-      argmax is unchanged), with half of it in ``last_bound``: bounds, not scores.
-    sub_block: with ``prune``, a block that is not bounded out is split into sub-blocks of this
-      many headings, each bounded again (a smaller turn: a finer pyramid level) before it is
-      evaluated (2; ``block`` for one level).
     nearest: Eq. 5 with nearest pairing (``kernels.py``). Searches of more than
       ``nearest_exact_max_entries`` entries (64: all but single look-ups) then read a
       :class:`MaxField` (bilinear, within ``MaxField.bound_per_cue`` per observed cue of the
@@ -1149,9 +992,6 @@ class FastGridScorer:
         cache: FieldCache | None = None,
         key: object | None = None,
         exact_max_entries: int = 4096,
-        prune: bool = False,
-        block: int = 8,
-        sub_block: int = 2,
         nearest: bool = False,
         nearest_resolution: float | None = None,
         nearest_exact_max_entries: int = 64,
@@ -1181,20 +1021,6 @@ class FastGridScorer:
                 f"FastGridScorer.exact_max_entries must be an int >= 0, got {exact_max_entries!r}"
             )
         self.exact_max_entries = exact_max_entries
-        if not isinstance(block, int) or block < 2:
-            raise KernelError(f"FastGridScorer.block must be an int >= 2, got {block!r}")
-        self.prune = bool(prune)
-        self.block = block
-        if not isinstance(sub_block, int) or not 1 <= sub_block <= block:
-            raise KernelError(
-                f"FastGridScorer.sub_block must be an int in [1, block], got {sub_block!r}"
-            )
-        self.sub_block = sub_block
-        self.last_evaluated_headings = 0
-        """With ``prune``: how many head directions the last search evaluated."""
-        self.last_evaluated_blocks = 0
-        """With ``prune``: how many heading blocks the last search evaluated (the rest were
-        bounded out)."""
         self.group_spread = 3.0 * self.alpha_prime
         """Exact searches whose offsets lie within this distance of their centre gather each
         observed cue's stored neighbours once per heading (a tracking window, a refinement)."""
@@ -1203,6 +1029,12 @@ class FastGridScorer:
         self._key = key if key is not None else ("scorer", next(_SCORER_IDS))
         self.last_bound: np.ndarray | None = None
         """The (H, G) error bound of the last field evaluation (0 where exact), for tests."""
+
+    @property
+    def key(self) -> object:
+        """The place cell's key in the field cache: scorers of the same stored context that
+        pass the same key (and cache) share its fields."""
+        return self._key
 
     # ---------------------------------------------------------------------------------------
     def max_field(self) -> MaxField:
@@ -1288,92 +1120,6 @@ class FastGridScorer:
             )  # fmt: skip
         return score, bound.astype(np.float64), lat
 
-    def _branch_and_bound(self, obs_types, obs_xy, headings, offsets, lat, ot):
-        """Field scores and bounds with heading blocks bounded out; None when not applicable.
-
-        Best first over a two-level tree: the blocks of ``block`` headings are bounded with one
-        pyramid look-up per cue; a block that cannot be bounded out is split into sub-blocks of
-        ``sub_block`` headings, bounded again (a smaller turn, a finer pyramid level), and only
-        the sub-blocks that still reach the best lower bound are evaluated through the field."""
-        n_h = headings.shape[0]
-        lx0, ly0, step, ni, nj, order = lat
-        coarse = next((c for c in (5, 3, 4, 2) if step % c == 0 and lx0 % c == 0
-                       and ly0 % c == 0), None)  # fmt: skip
-        if coarse is None or n_h < 2 * self.block:
-            return None
-        d = np.diff(headings)
-        if d[0] == 0 or float(np.max(np.abs(d - d[0]))) > 1e-9:
-            return None
-        fld = self.field(step)
-        pyr = fld.pyramid(coarse)
-        ox, oy = _split(obs_xy)
-        rho = np.hypot(ox, oy)
-        levels = np.asarray(BoundPyramid.LEVELS)
-        inv_pr = 1.0 / pyr.resolution
-        n_t = fld.ix0.shape[0]
-        d0 = float(d[0])
-
-        lev_of: dict[int, np.ndarray] = {}
-
-        def upper_of(b0: np.ndarray, size: int) -> np.ndarray:
-            # (B, G) upper bounds of the blocks of ``size`` headings starting at b0 (the last
-            # may be shorter: bounded as a full one around its own centre, conservatively)
-            b1 = np.minimum(b0 + size, n_h)
-            centres = headings[b0] + 0.5 * (b1 - b0 - 1) * d0
-            lev = lev_of.get(size)
-            if lev is None:
-                half = 0.5 * (size - 1) * abs(d0)
-                need = np.ceil(2.0 * rho * math.sin(0.5 * half) * inv_pr - 1e-12)
-                lev = np.searchsorted(levels, need, side="left").astype(np.int64)
-                lev[lev >= levels.shape[0]] = -1
-                lev_of[size] = lev
-            up = _lattice_upper(
-                ot, lev, ox, oy, np.cos(centres), np.sin(centres), pyr.planes, pyr.start,
-                pyr.ix0, pyr.iy0, pyr.n_x, pyr.n_y, pyr.step, inv_pr, lx0 // coarse,
-                ly0 // coarse, ni, nj, n_t, pyr.umax,
-            )  # fmt: skip
-            return up.reshape(b0.shape[0], ni * nj)[:, order].astype(np.float64)
-
-        blk = self.block
-        sub = self.sub_block if 1 <= self.sub_block < blk else blk
-        b0 = np.arange(0, n_h, blk)
-        upper = upper_of(b0, blk)
-        # unevaluated entries lie in [0, U]: they report the middle, and half of U as the bound
-        score = np.repeat(0.5 * upper, blk, axis=0)[:n_h]
-        bound = score.copy()
-        heap = list(zip((-upper.max(axis=1)).tolist(), [blk] * b0.shape[0], b0.tolist(),
-                        strict=True))  # fmt: skip
-        heapq.heapify(heap)
-        lower = -np.inf
-        done = np.zeros(n_h, bool)
-        cos_h, sin_h = np.cos(headings), np.sin(headings)
-        inv_r = 1.0 / self.resolution
-        while heap and -heap[0][0] >= lower:
-            _, size, s0 = heapq.heappop(heap)
-            s1 = min(s0 + size, n_h)
-            if size > sub:
-                c0 = np.arange(s0, s1, sub)
-                up = upper_of(c0, sub)
-                half_up = np.repeat(0.5 * up, sub, axis=0)[: s1 - s0]
-                score[s0:s1] = half_up
-                bound[s0:s1] = half_up
-                for ub, c in zip(up.max(axis=1).tolist(), c0.tolist(), strict=True):
-                    if ub >= lower:
-                        heapq.heappush(heap, (-ub, sub, c))
-                continue
-            sb, bb = _lattice_scores(
-                ot, ox, oy, cos_h[s0:s1], sin_h[s0:s1], fld.planes, fld.errs, fld.start,
-                fld.ix0, fld.iy0, fld.n_x, fld.n_y, step, inv_r, lx0, ly0, ni, nj, True,
-            )  # fmt: skip
-            n_b = s1 - s0
-            score[s0:s1] = sb.reshape(n_b, ni * nj)[:, order]
-            bound[s0:s1] = bb.reshape(n_b, ni * nj)[:, order]
-            lower = max(lower, float(np.max(sb.astype(np.float64) - bb)))
-            done[s0:s1] = True
-        self.last_evaluated_blocks = int(np.unique(np.flatnonzero(done) // blk).shape[0])
-        self.last_evaluated_headings = int(done.sum())
-        return score, bound, np.flatnonzero(done)
-
     def _lattice_bounds(self, obs_types, obs_xy, headings, lat, hh, gg) -> np.ndarray:
         """The error bounds of listed entries of a lattice field search."""
         lx0, ly0, step, ni, _, order = lat
@@ -1405,28 +1151,8 @@ class FastGridScorer:
         if n_h * n_g <= self.exact_max_entries or self.nearest:
             self.last_bound = np.zeros((n_h, n_g))
             return self.exact(obs_types, obs_xy, headings, offsets)
-        lat = _lattice(offsets, self.resolution)
-        pruned = None
-        if self.prune and lat is not None:
-            pruned = self._branch_and_bound(obs_types, obs_xy, headings, offsets, lat, ot)
-        if pruned is not None:
-            score, bound, rows = pruned
-            if self.refine:
-                # only the evaluated blocks can hold the maximum (the others are bounded below it)
-                sub_s, sub_b = score[rows], bound[rows]
-                lower = float(np.max(sub_s - sub_b))
-                cand = np.flatnonzero((sub_s + sub_b).ravel() >= lower)
-                hr, gg = np.divmod(cand, n_g)
-                hh = rows[hr]
-                score[hh, gg] = _exact_pairs(
-                    self._cues, obs_types, obs_xy, headings, offsets, hh, gg, self.alpha_prime
-                )
-                bound[hh, gg] = 0.0
-            self.last_bound = bound
-            return score
-        else:
-            lazy = self.refine and lat is not None
-            score, bound, lat = self._field_scores(obs_types, obs_xy, headings, offsets, not lazy)
+        lazy = self.refine and _lattice(offsets, self.resolution) is not None
+        score, bound, lat = self._field_scores(obs_types, obs_xy, headings, offsets, not lazy)
         if lazy:
             # bounds only where the maximum could be: every bound is at most b_cap, so an entry
             # more than 2 b_cap below the best field score cannot reach the best lower bound
@@ -1448,22 +1174,3 @@ class FastGridScorer:
             bound[hh, gg] = 0.0
         self.last_bound = bound
         return score
-
-
-def make_grid_scorer(
-    pc_types: np.ndarray,
-    pc_xy: np.ndarray,
-    alpha_prime: float,
-    kernel: Literal["fast", "reference"] = "fast",
-    **options,
-) -> FastGridScorer | ReferenceGridScorer:
-    """A GridScorer for one place cell's context: ``kernel="fast"`` (score fields, compiled) or
-    ``"reference"`` (the plain Eq. 5 of ``kernels.py``). Options go to ``FastGridScorer``
-    (``resolution``, ``refine``, ``cache``, ``key``)."""
-    if kernel == "fast":
-        return FastGridScorer(pc_types, pc_xy, alpha_prime, **options)
-    if kernel == "reference":
-        if options:
-            raise KernelError(f"the reference grid scorer takes no options, got {sorted(options)}")
-        return ReferenceGridScorer(pc_types, pc_xy, alpha_prime)
-    raise KernelError(f"make_grid_scorer kernel must be 'fast' or 'reference', got {kernel!r}")

@@ -8,14 +8,14 @@
   The prediction of grid cell g is the place cell's context translated by -m_g (Sec. 4.4).
   Eq. 5 as printed sums over all pairs; grid cells "only compute similarity", so we read it as
   summing pairs of the same type (a cue of one colour does not confirm a cue of another).
-- Eq. 5 with nearest pairing (``pairing="nearest"``, an extension for dense range data, issue 7):
+- Eq. 5 with nearest pairing (``pairing="nearest"``, an extension for dense range data):
   each observed cue counts once, with its nearest stored cue of the same type,
   G[H, g] = sum_i max_j f2(|R(phi_H) p_i - (c_j - m_g)|). With cues sampled along every wall
   (a laser scan), the sum over pairs grows with the density of the stored samples, which is
   highest where the place cell was recorded: it would pull every estimate back towards there.
 
 These functions are the specification. The model reaches them through the scorer classes below,
-so that a fast implementation (issue 5) can sit behind the same seam and be tested against them.
+so that a fast implementation can sit behind the same seam and be tested against them.
 Shapes: observed cues (N,), (N, 2); stored cues (M,), (M, 2); headings (H,); offsets (G, 2).
 """
 
@@ -276,8 +276,9 @@ def make_grid_scorer(
 ) -> GridScorer:
     """The scorer of one place cell's stored context for ``kind`` in 'reference', 'numpy', 'fast'.
 
-    'fast' lives in ``predinav.model.fast_kernels`` (issue 5), imported only when asked for;
-    ``field_resolution`` is the raster step of its nearest-pairing fields (None: its default).
+    The one factory of grid scorers. 'fast' is ``fast_kernels.FastGridScorer``, imported only
+    when asked for (Numba compiles or loads its kernels on import); ``field_resolution`` is the
+    raster step of its nearest-pairing fields (None: its default).
     """
     _check_pairing(pairing)
     if kind == "reference":
@@ -285,10 +286,10 @@ def make_grid_scorer(
     if kind == "numpy":
         return NumpyGridScorer(pc_types, pc_xy, alpha_prime, pairing)
     if kind == "fast":
-        from predinav.model import fast_kernels  # noqa: PLC0415 - optional, compiled on first use
+        from predinav.model.fast_kernels import FastGridScorer  # noqa: PLC0415 - compiled on use
 
         # a key never reused (an id() can be, once a scorer is freed), for the shared field cache
-        return fast_kernels.make_grid_scorer(
+        return FastGridScorer(
             pc_types, pc_xy, alpha_prime, key=("make_grid_scorer", next(_SCORER_KEYS)),
             nearest=pairing == "nearest", nearest_resolution=field_resolution,
         )

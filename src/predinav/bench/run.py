@@ -1,4 +1,4 @@
-"""``predinav bench``: every performance figure of issue 5, measured side by side in one process.
+"""The sections of ``predinav bench``: every performance figure, side by side in one process.
 
 Sections (the JSON keys):
 
@@ -6,7 +6,10 @@ Sections (the JSON keys):
   directions x 121 grid cells, contexts rendered by the simulator in ``loop``; ms each, their
   ratio, the largest score difference, whether the argmax agrees.
 - ``step``: the full step (render, cues, localisation, graph upkeep) over 2,000 exploration steps
-  on ``loop`` with the fast kernel: steps per second and the model's share of the time.
+  on ``loop`` with the fast kernel: steps per second and the model's share of the time, and
+  ``ratio_to_ratinabox``, the step rate over the peer's (below).
+- ``peers``: RatInABox's ``Agent.update()`` rate, timed right after the step section in the same
+  process (``peers.py``): an anchor for machines whose absolute speeds differ severalfold.
 - ``recognition``: query time and recall@1 against the exhaustive search for N = 100, 1,000 and
   10,000 stored place cells of a large random block world rendered by the simulator.
 - ``memory``: bytes per stored place cell, and the traced peak of the 10,000-cell case.
@@ -20,7 +23,6 @@ may be shared); nothing here asserts a time.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import platform
@@ -34,7 +36,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from predinav.bench.peers import ratinabox_rate, ratio_to_peer
 from predinav.context import Context
+from predinav.errors import PredinavError
 
 RECOGNITION_SIZES: tuple[int, ...] = (100, 1000, 10000)
 
@@ -48,22 +52,37 @@ class BenchConfig:
     kernel_repeats: timed repetitions of the fast search per pair (the reference runs once).
     steps: exploration steps of the step section.
     queries: recognition queries per size.
-    seed: seeds the generated world, the poses and the perception noise.
+    ratinabox_updates: timed ``Agent.update()`` calls of the RatInABox peer.
+    seed: seeds the generated world, the poses, the perception noise and the peer's motion.
     """
 
     kernel_pairs: int = 3
     kernel_repeats: int = 20
     steps: int = 2000
     queries: int = 40
+    ratinabox_updates: int = 5000
     seed: int = 0
 
     fresh_cache: bool = True
     """Measure the cache with an empty Numba cache directory (the first process compiles
     everything: tens of seconds); quick runs use the project's own cache, already warm."""
 
+    def __post_init__(self) -> None:
+        for name in ("kernel_pairs", "kernel_repeats", "steps", "queries", "ratinabox_updates"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or value < 1:
+                raise PredinavError(f"BenchConfig.{name} must be an int >= 1, got {value!r}")
+
     @classmethod
     def quick(cls) -> BenchConfig:
-        return cls(kernel_pairs=1, kernel_repeats=3, steps=100, queries=2, fresh_cache=False)
+        return cls(
+            kernel_pairs=1,
+            kernel_repeats=3,
+            steps=100,
+            queries=2,
+            ratinabox_updates=1000,
+            fresh_cache=False,
+        )
 
 
 _clock = time.thread_time
@@ -161,6 +180,7 @@ def kernel_contexts(n_pairs: int, seed: int) -> list[tuple[Context, Context]]:
 
 def bench_kernel(cfg: BenchConfig) -> dict:
     """Reference vs fast grid search, 360 x 121, on the same contexts."""
+    from predinav.bench.pruning import PruningGridScorer
     from predinav.model.fast_kernels import FastGridScorer, FieldCache
     from predinav.model.kernels import ReferenceGridScorer
 
@@ -187,8 +207,8 @@ def bench_kernel(cfg: BenchConfig) -> dict:
             )
         )
         # the search: branch and bound over head directions (same fields)
-        search = FastGridScorer(stored.types, stored.xy, alpha_prime, cache=cache, prune=True,
-                                key=full._key)  # fmt: skip
+        search = PruningGridScorer(stored.types, stored.xy, alpha_prime, cache=cache,
+                                   key=full.key)  # fmt: skip
         a_search = search(observed.types, observed.xy, headings, offsets)
         fast_ms.append(
             _median_ms(
@@ -451,68 +471,13 @@ def run_bench(
     result["kernel"] = bench_kernel(cfg)
     say(f"step: {cfg.steps} exploration steps on loop")
     result["step"] = bench_step(cfg)
+    say(f"peers: {cfg.ratinabox_updates} RatInABox Agent.update() calls")
+    result["peers"] = ratinabox_rate(cfg.ratinabox_updates, cfg.seed)
+    result["step"]["ratio_to_ratinabox"] = ratio_to_peer(
+        result["step"]["steps_per_s"], result["peers"]["ratinabox_steps_per_s"]
+    )
     say(f"recognition: N = {', '.join(map(str, RECOGNITION_SIZES))}")
     result["recognition"], result["memory"] = bench_recognition(cfg)
     say("cache: first call in two fresh processes")
     result["cache"] = bench_cache(cfg.fresh_cache)
     return result
-
-
-def format_table(result: dict) -> str:
-    """The result as a table for people."""
-    k, s, m, c = result["kernel"], result["step"], result["memory"], result["cache"]
-    mach = result["machine"]
-    lines = [
-        f"machine   {mach['cpu']}, {mach['cores']} cores, load {mach['load_average']}, "
-        f"python {mach['python']}, numpy {mach['numpy']}, numba {mach['numba']}",
-        "",
-        f"{'kernel (360 x 121)':<28}{'value':>14}",
-        f"{'  reference ms':<28}{k['reference_ms']:>14.1f}",
-        f"{'  fast ms (search, B&B)':<28}{k['fast_ms']:>14.3f}",
-        f"{'  fast ms (full matrix)':<28}{k['fast_full_ms']:>14.3f}",
-        f"{'  fast ms (first, builds)':<28}{k['fast_first_call_ms']:>14.3f}",
-        f"{'  speedup':<28}{k['speedup']:>14.0f}",
-        f"{'  max score difference':<28}{k['max_score_diff']:>14.2e}",
-        f"{'  argmax agrees':<28}{k['argmax_agrees']!s:>14}",
-        "",
-        f"{'step (loop, fast kernel)':<28}{'value':>14}",
-        f"{'  steps per s':<28}{s['steps_per_s']:>14.0f}",
-        f"{'  model share':<28}{s['model_share']:>14.2f}",
-        "",
-        f"{'recognition':<12}{'N':>8}{'query ms':>12}{'recall@1':>10}{'exhaustive ms':>15}",
-    ]
-    for n, r in result["recognition"].items():
-        lines.append(
-            f"{'':<12}{n:>8}{r['query_ms']:>12.2f}{r['recall_at_1']:>10.2f}"
-            f"{r['exhaustive_ms']:>15.1f}"
-        )
-    lines += [
-        "",
-        f"{'memory':<28}{'value':>14}",
-        f"{'  bytes per place cell':<28}{m['bytes_per_place_cell']:>14.0f}",
-        f"{'  traced peak, N=10000':<28}{m['peak_traced_bytes_10000'] / 1e6:>11.1f} MB",
-        "",
-        f"{'numba cache':<28}{'value':>14}",
-        f"{'  first process ms':<28}{c.get('first_process_ms', math.nan):>14.0f}",
-        f"{'  second process ms':<28}{c.get('second_process_ms', math.nan):>14.0f}",
-    ]
-    return "\n".join(lines)
-
-
-def write_json(result: dict, path: str) -> None:
-    """Write the result as JSON (NaN becomes null)."""
-
-    def clean(v):
-        if isinstance(v, dict):
-            return {str(k): clean(x) for k, x in v.items()}
-        if isinstance(v, list | tuple):
-            return [clean(x) for x in v]
-        if isinstance(v, float) and not math.isfinite(v):
-            return None
-        if isinstance(v, np.generic):
-            return clean(v.item())
-        return v
-
-    with open(path, "w", encoding="utf-8") as fh:
-        json.dump(clean(result), fh, indent=2)
-        fh.write("\n")
