@@ -1,8 +1,8 @@
 """Branch and bound over head directions for the full 360 x 121 grid search: the bench's search.
 
-The model never searches every heading and grid cell at once (it tracks in a small window and
-recognises through ``recognition.py``), so this search lives with the benchmark that measures it,
-on top of ``FastGridScorer``'s score fields.
+The model does not run it (it tracks in a window of headings and grid cells, and recognises
+places through ``recognition.py``), so it lives with the benchmark that measures it, on top of
+``FastGridScorer``'s score fields.
 
 The headings are cut into blocks; a coarse pyramid of max-pooled upper bounds
 (:class:`BoundPyramid`) bounds every entry of a block with one look-up per cue, and blocks are

@@ -1,4 +1,4 @@
-"""``predinav dataset killian``: the model on the MIT Killian Court laser log (issue 7)."""
+"""``predinav dataset killian``: the model on the MIT Killian Court laser log."""
 
 from __future__ import annotations
 
