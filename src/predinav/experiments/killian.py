@@ -12,7 +12,7 @@ closures make it jump back).
 Loop closures: a RECOGNISED event at scan k, linking place cell c, claims that the agent is at
 the recognised position in c's frame; the scan j < k localised in c whose estimated position is
 nearest to that claim is the scan the model matched. The closure (j, k) is true when the
-reference positions of the two scans are within ``closure_distance`` (2 m by default). Recall: the
+reference positions of the two scans are within ``closure_distance`` (2 m). Recall: the
 fraction of the log's loop edges (a, b) joined by a true closure (j, k) whose scans lie within
 ``closure_distance`` of a and b (in either order).
 """
@@ -127,7 +127,7 @@ class KillianConfig:
     store: ScanContextParams | None = field(default_factory=stored_scan_params)
     """How scans become the contexts new place cells store (None: the matched ones)."""
     rpe_delta: float = 10.0
-    """Segment length (m) of the RPE (reported per 10 m travelled)."""
+    """Segment length (m) of the RPE: the error is reported per 10 m travelled."""
     closure_distance: float = 2.0
     """A found loop closure is true when the reference poses of its scans are this close (m)."""
     cache_dir: str | None = None
@@ -176,8 +176,7 @@ class KillianResult:
         return self.log.duration / self.seconds if self.seconds > 0 else float("inf")
 
     def summary(self) -> dict:
-        """``killian.json``: scans, place cells, timing and the errors of the model and the log's
-        odometry, then details of the log and the configuration."""
+        """``killian.json``: the headline figures (RPE, ATE, loop closures), then details."""
         ref = self.log.reference
         model = _errors(ref, self.estimate, self.config.rpe_delta)
         online = _errors(ref, self.estimate_online, self.config.rpe_delta)
@@ -438,7 +437,8 @@ def _recall(log: KillianLog, true_closures: np.ndarray, distance: float) -> floa
 
 
 def write_outputs(result: KillianResult, out: str | PathLike[str]) -> dict[str, Path]:
-    """Write est.tum, ref.tum, odometry.tum, est-online.tum, killian.json and killian.png."""
+    """Write est.tum, ref.tum, odometry.tum, est-online.tum and killian.json (the figure,
+    killian.png, is drawn by ``predinav dataset killian``: experiments do not draw)."""
     import json
 
     from predinav.evaluation.trajectory import write_tum
@@ -468,14 +468,6 @@ def write_outputs(result: KillianResult, out: str | PathLike[str]) -> dict[str, 
     summary = result.summary()
     files["json"] = out / "killian.json"
     files["json"].write_text(json.dumps(summary, indent=2, default=_json_default) + "\n")
-    from predinav.plotting.killian import plot_killian
-
-    fig, _ = plot_killian(result)
-    files["figure"] = out / "killian.png"
-    fig.savefig(files["figure"], dpi=150)
-    import matplotlib.pyplot as plt
-
-    plt.close(fig)
     return files
 
 
