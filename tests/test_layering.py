@@ -318,6 +318,7 @@ none."""
 ALLOWED_MODULE_CYCLES: frozenset[frozenset[str]] = frozenset(
     {
         # none: a cycle that must be lived with is listed here with its reason
+    }
 )
 """Between any two modules."""
 
