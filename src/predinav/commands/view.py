@@ -143,9 +143,11 @@ def run(args: argparse.Namespace) -> int:
     )
     frames = app.run(steps=args.steps)
     err_bu, err_deg = state.errors()
+    rate = frames / app.elapsed_s if app.elapsed_s > 0 else float("nan")
     print(
-        f"predinav view: {scenario.label}, {state.step_count} steps, {frames} frames, "
-        f"{len(state.navigator.graph)} place cells, final error {err_bu:.2f} BU {err_deg:.1f} deg"
+        f"predinav view: {scenario.label}, {state.step_count} steps, {frames} frames "
+        f"({rate:.1f} frames/s), {len(state.navigator.graph)} place cells, "
+        f"final error {err_bu:.2f} BU {err_deg:.1f} deg"
     )
     if app.recorded is not None:
         print(f"recorded {app.recorded}")

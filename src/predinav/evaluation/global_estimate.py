@@ -87,6 +87,8 @@ class GlobalEstimator:
         self.origin = int(origin)
         self._version = -1
         self._positions: dict[int, np.ndarray] = {}
+        self._world_version = -2
+        self._world: dict[int, np.ndarray] = {}
 
     def cell_positions(self, graph: NavigationGraph) -> dict[int, np.ndarray]:
         """Every place cell reachable from the origin, relative to it (model frame, BU)."""
@@ -100,10 +102,16 @@ class GlobalEstimator:
         return self._positions
 
     def world_cell_positions(self, graph: NavigationGraph) -> dict[int, np.ndarray]:
-        """Every reachable place cell's estimated position in the world (BU)."""
-        return {
-            k: anchor(self.start_pose, p, 0.0)[:2] for k, p in self.cell_positions(graph).items()
-        }
+        """Every reachable place cell's estimated position in the world (BU), anchored all at
+        once and kept until the graph changes."""
+        positions = self.cell_positions(graph)
+        if self._world_version != self._version:
+            ids = list(positions)
+            xy = np.array([positions[k] for k in ids], float).reshape(-1, 2)
+            world = anchor(self.start_pose, xy, np.zeros(len(ids)))[:, :2]
+            self._world = dict(zip(ids, world, strict=True))
+            self._world_version = self._version
+        return dict(self._world)
 
     def __call__(
         self,

@@ -184,7 +184,15 @@ class Navigator:
         """Eq. 1 activity of place cells (all by default) for the last context."""
         angles = self.head_direction.angles
         chosen = self.graph.ids if ids is None else ids
-        return {i: self.graph[i].activity(self._context, angles)[0] for i in chosen}
+        s_obs: dict[float, float] = {}
+        out: dict[int, float] = {}
+        for i in chosen:
+            pc = self.graph[i]
+            alpha = pc.params.alpha
+            if alpha not in s_obs:
+                s_obs[alpha] = pc.observed_similarity(self._context)
+            out[i] = pc.activity(self._context, angles, observed_self_similarity=s_obs[alpha])[0]
+        return out
 
     def place_cell_position(self, cell_id: int) -> np.ndarray | None:
         """A place cell's position relative to the agent (allocentric-aligned) through the
@@ -587,9 +595,14 @@ class Navigator:
         bounds = gp.drift_bound + gp.drift_per_bu * np.array([reach[c].length for c in ids])
         expected_all = self._pos[None, :] - positions
         gated = np.max(np.abs(expected_all), axis=1) <= self.primary.params.extent + bounds
+        s_obs: dict[float, float] = {}  # the view's own Eq. 4, the same for every candidate
         for k in np.flatnonzero(gated):
             cid, expected, bound = ids[k], expected_all[k], float(bounds[k])
-            act, _ = self.graph[cid].activity(ctx, angles)  # Eq. 1
+            pc = self.graph[cid]
+            alpha = pc.params.alpha
+            if alpha not in s_obs:
+                s_obs[alpha] = pc.observed_similarity(ctx)
+            act, _ = pc.activity(ctx, angles, observed_self_similarity=s_obs[alpha])  # Eq. 1
             if act >= gp.recognition_threshold:
                 candidates.append((act, cid, expected, bound))
         candidates.sort(key=lambda c: (-c[0], c[1]))

@@ -90,11 +90,19 @@ class PlaceCell:
         return self._self_sim
 
     # Eq. 4 and Eq. 1 ----------------------------------------------------------------------------
-    def activities(self, context: Context, headings: np.ndarray) -> np.ndarray:
+    def activities(
+        self,
+        context: Context,
+        headings: np.ndarray,
+        *,
+        observed_self_similarity: float | None = None,
+    ) -> np.ndarray:
         """P(C_H) for each rotation ``headings`` (rad) of the observed context, in [-1, 1] (H,).
 
         Eq. 4 normalised by the larger self-similarity (or their geometric mean), then clipped:
-        an identical context scores exactly 1.
+        an identical context scores exactly 1. ``observed_self_similarity``: the observed
+        context's Eq. 4 against itself (``observed_similarity``), when the caller scores one
+        context against many place cells and has it already.
         """
         headings = np.asarray(headings, float).reshape(-1)
         if len(context) == 0 or len(self) == 0:
@@ -102,7 +110,11 @@ class PlaceCell:
         raw = kernels.place_cell_activity_numpy(
             context.types, context.xy, self._types, self._xy, headings, self.params.alpha
         )
-        s_obs = kernels.self_similarity(context.types, context.xy, self.params.alpha)
+        s_obs = (
+            self.observed_similarity(context)
+            if observed_self_similarity is None
+            else observed_self_similarity
+        )
         s_pc = self.self_similarity
         if self.params.normalisation == "max_self":
             norm = max(s_obs, s_pc)
@@ -117,9 +129,23 @@ class PlaceCell:
             )
         return np.clip(raw / norm, -1.0, 1.0)
 
-    def activity(self, context: Context, headings: np.ndarray) -> tuple[float, float]:
+    def observed_similarity(self, context: Context) -> float:
+        """Eq. 4 of an observed context against itself, with this place cell's alpha: the same
+        for every place cell of one graph, so computed once per context by callers that score
+        it against many."""
+        return kernels.self_similarity(context.types, context.xy, self.params.alpha)
+
+    def activity(
+        self,
+        context: Context,
+        headings: np.ndarray,
+        *,
+        observed_self_similarity: float | None = None,
+    ) -> tuple[float, float]:
         """Eq. 1: the best activity over the given head directions, and the heading giving it."""
-        acts = self.activities(context, headings)
+        acts = self.activities(
+            context, headings, observed_self_similarity=observed_self_similarity
+        )
         if acts.size == 0:
             return 0.0, 0.0
         k = int(np.argmax(acts))

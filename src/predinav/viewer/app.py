@@ -73,6 +73,8 @@ class App:
         self.frames = 0
         self.recorded: Path | None = None
         self._frame_times: list[float] = []
+        self.elapsed_s = 0.0
+        """Wall time of the last ``run`` (its frame rate: ``frames / elapsed_s``)."""
         self._keys = {
             pg.K_UP: Drive.FORWARD,
             pg.K_DOWN: Drive.BACKWARD,
@@ -192,8 +194,6 @@ class App:
         self._frame_times.append(now)
         while self._frame_times and now - self._frame_times[0] > 1.0:
             self._frame_times.pop(0)
-        if self.headless and self.recorder is None:
-            return True  # nothing would see the frame
         self.render()
         if not self.headless:
             pg.display.flip()
@@ -205,8 +205,9 @@ class App:
 
     def run(self, steps: int | None = None) -> int:
         """Frames until Esc or the window is closed, or until ``steps`` model steps (headless: also
-        when the route ends). Returns the number of frames drawn (headless without a recording
-        draws none: the run only steps the model)."""
+        when the route ends). Returns the number of frames drawn (headless, they are drawn
+        offscreen: the frame rate it reports is the window's, less the display)."""
+        t0 = time.perf_counter()
         try:
             while self.tick():
                 if steps is not None and self.state.step_count >= steps:
@@ -216,6 +217,8 @@ class App:
         except BaseException:
             self.close(interrupted=True)  # keep what was recorded and committed, then re-raise
             raise
+        finally:
+            self.elapsed_s = time.perf_counter() - t0
         self.close()
         return self.frames
 

@@ -137,7 +137,9 @@ class Renderer:
 
     def _circle(self, surface, colour: RGB, centre, radius: float, width: int = 0) -> None:
         gfx = self.gfx
-        x, y, r = int(round(centre[0])), int(round(centre[1])), max(1, int(round(radius)))
+        # plain floats: rounding NumPy scalars one by one is what made hundreds of circles slow
+        cx, cy = float(centre[0]), float(centre[1])
+        x, y, r = round(cx), round(cy), max(1, round(float(radius)))
         if width == 0:
             gfx.filled_circle(surface, x, y, r, colour)
             gfx.aacircle(surface, x, y, r, colour)
@@ -215,27 +217,29 @@ class Renderer:
             act = data.grid_activity.reshape(-1)
             top = float(np.max(act)) if act.size else 0.0
             norm = act / top if top > 0 else np.zeros_like(act)
-            cols = colormap(norm)
-            for k, (px, py) in enumerate(pts):
+            cols = colormap(norm).astype(int).tolist()
+            norm_l = norm.tolist()
+            for k, (px, py) in enumerate(pts.tolist()):
                 i, j = divmod(k, n)
                 border = max(abs(i - n // 2), abs(j - n // 2)) == n // 2
-                if norm[k] < 0.25:  # a quiet cell: a faint lattice point
+                if norm_l[k] < 0.25:  # a quiet cell: a faint lattice point
                     colour, r = (96, 102, 118) if border else (78, 84, 98), 1.4
                 else:
-                    colour, r = tuple(int(c) for c in cols[k]), 1.6 + 1.6 * norm[k]
+                    colour, r = tuple(cols[k][:3]), 1.6 + 1.6 * norm_l[k]
                 self._circle(surface, colour, (px, py), r)
 
         # graph edges and place cells (Fig. 2, 10)
-        for a, b in lay.to_screen(data.edges):
-            pg.draw.aaline(surface, EDGE, a.tolist(), b.tolist())
+        for a, b in lay.to_screen(data.edges).tolist():
+            pg.draw.aaline(surface, EDGE, a, b)
         self._polyline(surface, TRUE_PATH, lay.to_screen(data.true_trail), 3)
         self._polyline(surface, ESTIMATE, lay.to_screen(data.estimate_trail), 1)
         cell_px = lay.to_screen(data.cell_xy)
-        for k, cid in enumerate(data.cell_ids):
-            p = cell_px[k]
-            if not np.all(np.isfinite(p)):
+        shown = np.all(np.isfinite(cell_px), axis=1).tolist()
+        acts = data.place_activity.tolist() if data.place_activity.size else None
+        for k, (cid, p) in enumerate(zip(data.cell_ids.tolist(), cell_px.tolist(), strict=True)):
+            if not shown[k]:
                 continue
-            act = data.place_activity[k] if data.place_activity.size else 0.0
+            act = acts[k] if acts is not None else 0.0
             colour = FIRING if act > FIRING_THRESHOLD else PLACE_CELL
             self._circle(surface, colour, p, 4.5 if act > FIRING_THRESHOLD else 3.5)
             if cid == data.active_cell:
@@ -320,12 +324,14 @@ class Renderer:
             near = at(lo, depth), at(hi, depth)
             far = at(lo, np.ones_like(depth)), at(hi, np.ones_like(depth))
             centre = [cx, cy]
+            n0, n1 = near[0].tolist(), near[1].tolist()
+            f0, f1 = far[0].tolist(), far[1].tolist()
+            ray_colours = np.asarray(data.ray_colours).astype(int).tolist()
             for k in range(angles.size):
-                pg.draw.polygon(surface, FLOOR, [centre, near[0][k].tolist(), near[1][k].tolist()])
-                colour = BLOCKS.get(int(data.ray_colours[k]))
+                pg.draw.polygon(surface, FLOOR, [centre, n0[k], n1[k]])
+                colour = BLOCKS.get(ray_colours[k])
                 if colour is not None:
-                    quad = [near[0][k], near[1][k], far[1][k], far[0][k]]
-                    pg.draw.polygon(surface, colour, [q.tolist() for q in quad])
+                    pg.draw.polygon(surface, colour, [n0[k], n1[k], f1[k], f0[k]])
         # depth rings and bearing spokes
         for d in (2.0, 5.0, 10.0, 20.0):
             r = math.tanh(d / data.depth_scale)
@@ -422,15 +428,15 @@ class Renderer:
         norm = act / top if top > 0 else np.zeros_like(act)
         self._circle(surface, (70, 74, 86), (cx, cy), small, width=1)
         self._circle(surface, (70, 74, 86), (cx, cy), big, width=1)
-        cols = colormap(norm)
+        cols = colormap(norm).astype(int).tolist()
         n = max(act.size, 1)
+        a = data.hd_origin + 2 * math.pi * np.arange(act.size) / n  # each cell's world direction
+        ux, uy = np.cos(a), -np.sin(a)
+        r1 = small + norm * (big - small)
+        p0 = np.stack([cx + small * ux, cy + small * uy], axis=1).tolist()
+        p1 = np.stack([cx + r1 * ux, cy + r1 * uy], axis=1).tolist()
         for k in range(act.size):
-            a = data.hd_origin + 2 * math.pi * k / n  # the cell's direction in the world
-            u = (math.cos(a), -math.sin(a))
-            r1 = small + norm[k] * (big - small)
-            p0 = (cx + small * u[0], cy + small * u[1])
-            p1 = (cx + r1 * u[0], cy + r1 * u[1])
-            pg.draw.line(surface, tuple(int(c) for c in cols[k]), p0, p1, 2)
+            pg.draw.line(surface, cols[k], p0[k], p1[k], 2)
         # the estimate: a cyan hand to the ring; the truth: a yellow pointer outside it
         a = data.hd_origin + data.hd_estimate
         u = (math.cos(a), -math.sin(a))

@@ -83,7 +83,7 @@ class ViewerParams:
     steps_per_frame: int = 1
     max_steps_per_frame: int = 64
     place_activity_window_deg: float = 10.0
-    place_activity_budget: int = 60
+    place_activity_budget: int = 8
     pick_radius: float = 1.0
 
     def __post_init__(self) -> None:
@@ -572,8 +572,14 @@ class ViewerState:
         start = self._place_cursor % len(order)
         rest = [c for c in order[start:] + order[:start] if c not in first]
         todo = (first + rest)[:budget]
+        s_obs: dict[float, float] = {}  # the view's own Eq. 4, once per frame
         for cid in todo:
-            cache[cid] = float(np.max(nav.graph[cid].activities(ctx, headings)))
+            pc = nav.graph[cid]
+            alpha = pc.params.alpha
+            if alpha not in s_obs:
+                s_obs[alpha] = pc.observed_similarity(ctx)
+            acts = pc.activities(ctx, headings, observed_self_similarity=s_obs[alpha])
+            cache[cid] = float(np.max(acts))
         self._place_cursor = start + max(0, len(todo) - len(first))
         return np.array([cache.get(c, 0.0) for c in order])
 
