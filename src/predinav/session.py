@@ -89,8 +89,8 @@ def route_sequence(place_cells: Iterable[int]) -> list[int]:
     """The sequence of place cells a run went through: the active place cell per step, without
     repeats, with back-and-forth switches (A, B, A) collapsed (what repeat and homing follow)."""
     seq: list[int] = []
-    for c in np.asarray(list(place_cells) if not isinstance(place_cells, np.ndarray)
-                        else place_cells, int):  # fmt: skip
+    cells = place_cells if isinstance(place_cells, np.ndarray) else list(place_cells)
+    for c in np.asarray(cells, dtype=int).reshape(-1):
         if c < 0 or (seq and seq[-1] == c):
             continue
         if len(seq) >= 2 and seq[-2] == c:
@@ -321,6 +321,8 @@ class Session:
             if command is None:
                 return "done"
             commands = [command] if isinstance(command[0], str) else list(command)
+            if not commands:
+                return "done"
             for c in commands:
                 driver.moved(self.apply(c))
             self.perceive()
