@@ -318,11 +318,9 @@ class Session:
             if max_steps is not None and self.steps >= max_steps:
                 return "max_steps"
             command = driver.command(self)
-            if command is None:
+            if command is None or len(command) == 0:
                 return "done"
             commands = [command] if isinstance(command[0], str) else list(command)
-            if not commands:
-                return "done"
             for c in commands:
                 driver.moved(self.apply(c))
             self.perceive()
