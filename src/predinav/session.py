@@ -115,6 +115,10 @@ class TruthLog:
         self.cell_true_origin: dict[int, np.ndarray] = {}
         """World origin of each place cell created during the run (evaluation only)."""
         self.recognitions: list[Recognition] = []
+        self.relocalisations: list[Recognition] = []
+        """Every relocalisation after being lost, judged like a recognition."""
+        self.lost_steps: list[int] = []
+        """The steps at which the model declared itself lost."""
 
     def _grow(self) -> None:
         self._poses = np.concatenate([self._poses, np.full_like(self._poses, np.nan)])
@@ -142,6 +146,15 @@ class TruthLog:
                 error = float(np.hypot(*(true_origin(truth, local) - origin)))
             prev = -1 if est.previous_place_cell is None else int(est.previous_place_cell)
             self.recognitions.append(Recognition(k, prev, int(est.linked), error))
+        if Event.LOST in est.events:
+            self.lost_steps.append(k)
+        if Event.RELOCALISED in est.events and est.linked is not None:
+            origin = self.cell_true_origin.get(est.linked)
+            error = math.nan
+            if origin is not None:
+                error = float(np.hypot(*(true_origin(truth, local) - origin)))
+            prev = -1 if est.previous_place_cell is None else int(est.previous_place_cell)
+            self.relocalisations.append(Recognition(k, prev, int(est.linked), error))
         self.n += 1
 
     @property

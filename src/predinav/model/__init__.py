@@ -14,6 +14,7 @@ from predinav.model.params import (
     NavigatorParams,
     ParameterError,
     PlaceCellParams,
+    RelocalisationParams,
 )
 from predinav.model.place_cell import PlaceCell
 
@@ -22,6 +23,7 @@ __all__ = [
     "Event",
     "GraphError",
     "GraphParams",
+    "RelocalisationParams",
     "GridModule",
     "GridModuleParams",
     "HeadDirectionCells",

@@ -41,6 +41,7 @@ from predinav.model.grid_module import GridModule, ModuleMatch, ScorerFactory
 from predinav.model.head_direction import HeadDirectionCells, wrap_angle
 from predinav.model.params import NavigatorParams, ParameterError
 from predinav.model.place_cell import PlaceCell
+from predinav.model.recognition import PlaceRecognizer, RecognitionParams
 
 SwitchFilter = Callable[[int], "set[int] | None"]
 """Given the active place cell, the neighbours tracking may switch to (None: all of them)."""
@@ -59,6 +60,11 @@ class Event(StrEnum):
     """A neighbour with negative activity when approached was disconnected (Sec. 4.7)."""
     NO_ESTIMATE = "no_estimate"
     """Nothing could be matched (empty context): the estimate is the prediction."""
+    LOST = "lost"
+    """The view stopped fitting where the model thought it was (``RelocalisationParams``): a new
+    place cell, linked to nothing, carries the tracking while the rest of the map is searched."""
+    RELOCALISED = "relocalised"
+    """While lost, a known place cell was confirmed and became the active one (``linked``)."""
 
 
 @dataclass(frozen=True)
@@ -81,6 +87,8 @@ class Estimate:
     """The place cell linked this step: the recognised one, or the new one."""
     previous_place_cell: int | None = None
     """The active place cell before this step."""
+    lost: bool = False
+    """Whether the model is lost after this step (it has not found its place again yet)."""
 
     @property
     def has_estimate(self) -> bool:
@@ -114,6 +122,14 @@ class Navigator:
         self._recognition = bool(self.params.graph.recognition)
         self._switch_filter: SwitchFilter | None = None
         self._hd_activity: tuple[int, np.ndarray] | None = None
+        self._relocalise = bool(self.params.relocalisation.enabled)
+        self._recent_quality: float | None = None
+        self._surprises = 0
+        self._lost = False
+        self._fragment: set[int] = set()
+        self._hypothesis: _Hypothesis | None = None
+        self._recognizer: PlaceRecognizer | None = None
+        self._indexed: dict[int, int] = {}
 
     # read-only state --------------------------------------------------------------------------
     @property
@@ -233,6 +249,10 @@ class Navigator:
                 f"velocity {vel.tolist()}, omega {omega!r}"
             )
         self._activate(place_cell)
+        self._lost = False  # placed by whoever knows where the agent is
+        self._fragment.clear()
+        self._hypothesis = None
+        self._surprises = 0
         self._pos = pos.copy()
         self._heading = float(wrap_angle(heading))
         self._vel = vel.copy()
@@ -260,6 +280,21 @@ class Navigator:
     @recognition.setter
     def recognition(self, enabled: bool) -> None:
         self._recognition = _as_switch("recognition", enabled)
+
+    @property
+    def relocalisation(self) -> bool:
+        """Whether the model detects that it is lost and searches the map for its place again
+        (``RelocalisationParams``). Starts as ``params.relocalisation.enabled``."""
+        return self._relocalise
+
+    @relocalisation.setter
+    def relocalisation(self, enabled: bool) -> None:
+        self._relocalise = _as_switch("relocalisation", enabled)
+
+    @property
+    def lost(self) -> bool:
+        """Whether the model is lost (since ``Event.LOST``, until ``Event.RELOCALISED``)."""
+        return self._lost
 
     @property
     def switch_filter(self) -> SwitchFilter | None:
@@ -309,11 +344,179 @@ class Navigator:
             # keep the prediction and say so
             self._pos, self._heading = pred_pos, float(wrap_angle(pred_head))
             self._match = None
+            if self._relocalise and not ctx.is_empty:  # cues seen, none fits: a surprise
+                found = self._lost_and_found(ctx, 0.0, stored_ctx, previous)
+                if found is not None and found.events:
+                    return found
             return self._estimate((Event.NO_ESTIMATE,), 0.0, None, previous)
         self._filter(match, pred_pos, pred_head)
         self._secondary_modules(ctx)
+        if self._relocalise:
+            found = self._lost_and_found(ctx, match.quality, stored_ctx, previous)
+            if found is not None:
+                return found
         events, linked = self._upkeep(ctx, match.quality, stored_ctx, previous)
+        if self._lost:
+            self._fragment.update(e for e in (linked,) if e is not None)
         return self._estimate(tuple(events), match.quality, linked, previous)
+
+    # lost and found ------------------------------------------------------------------------------
+    def _lost_and_found(
+        self,
+        ctx: Context,
+        quality: float,
+        stored_ctx: Context | Callable[[], Context],
+        previous: int | None,
+    ) -> Estimate | None:
+        """The lost state's part of a step (see ``RelocalisationParams``): an Estimate when it
+        decides the step (held upkeep, lost, relocalised), None when the step goes on as usual."""
+        rp = self.params.relocalisation
+        recent = self._recent_quality
+        surprising = (
+            recent is not None
+            and quality < rp.surprise_quality
+            and quality < rp.surprise_ratio * recent
+        )
+        if not surprising:
+            self._surprises = 0
+            self._recent_quality = (
+                quality if recent is None else recent + (quality - recent) / rp.memory_steps
+            )
+        if self._lost:
+            found = self._search_map(ctx)
+            if found is not None:
+                cid, m = found
+                self._lost = False
+                self._fragment.clear()
+                self._hypothesis = None
+                self._activate(cid)
+                self._pos = m.position.copy()
+                self._heading = float(wrap_angle(m.heading))
+                self._vel = np.zeros(2)
+                self._omega = 0.0
+                self._match = m
+                self._recent_quality = m.quality
+                return self._estimate((Event.RELOCALISED,), m.quality, cid, previous)
+        if not surprising:
+            return None
+        self._surprises += 1
+        if self._surprises < rp.lost_steps or self._lost:
+            # doubt: hold the upkeep, so that a view that does not fit writes nothing
+            return self._estimate((), quality, None, previous)
+        # lost: a place cell of its own carries the tracking while the map is searched
+        self._lost = True
+        self._surprises = 0
+        self._hypothesis = None
+        cell = self._create(
+            self._stored(stored_ctx), self._heading, np.zeros(2), ((0, 0),) * len(self.modules)
+        )
+        self._fragment = {cell.id}
+        self._activate(cell.id)
+        self._pos = np.zeros(2)
+        self._vel = np.zeros(2)
+        self._omega = 0.0
+        self._match = None
+        self._recent_quality = None
+        return self._estimate((Event.LOST, Event.CREATED), quality, cell.id, previous)
+
+    def _search_map(self, ctx: Context) -> tuple[int, ModuleMatch] | None:
+        """While lost: a place outside the lost fragment that the view matches, followed as the
+        agent moves; returned once it has held for ``confirm_steps`` steps (None until then).
+
+        A candidate from the recognition cascade is a hypothesis: the pose the match gives in
+        that place cell, and the rotation between the fragment's frame and the map's. At each
+        later step the fragment's own tracking says how the agent moved; the hypothesis
+        predicts where that puts it in the candidate place cell, and the grid match there must
+        confirm it (quality ``confirm_quality``, within ``confirm_radius``). An alias that looks
+        like the place from one spot drifts off it as the agent moves, and is dropped."""
+        rp = self.params.relocalisation
+        if ctx.is_empty:
+            self._hypothesis = None
+            return None
+        hyp = self._hypothesis
+        if hyp is not None:
+            hyp = self._follow_hypothesis(ctx, hyp)
+        if hyp is None:
+            hyp = self._new_hypothesis(ctx)
+        self._hypothesis = hyp
+        if hyp is None or hyp.count < rp.confirm_steps:
+            return None
+        return hyp.cell, hyp.match
+
+    def _new_hypothesis(self, ctx: Context) -> _Hypothesis | None:
+        """The best candidate of the recognition cascade confirmed by the grid match, or None."""
+        rp = self.params.relocalisation
+        hdp = self.params.head_direction
+        best: ModuleMatch | None = None
+        for cid, _score, heading in self._place_index().query(
+            ctx, k=rp.candidates + len(self._fragment)
+        ):
+            if cid in self._fragment:
+                continue
+            pc = self.graph[cid]
+            idx, hs = self.head_direction.window(heading, hdp.recognition_window_deg)
+            m = self.primary.localise(
+                ctx.types, ctx.xy, hs, idx, np.zeros(2), radius=None, place_cell=pc
+            )
+            if m is None or m.quality < rp.confirm_quality:
+                continue
+            overlap, _ = self._overlap_quality(ctx, pc, m)
+            if overlap < self.params.graph.min_overlap:
+                continue
+            if not _distinct(self.primary, ctx, m, pc, rp.distinct_shifts, rp.distinct_ratio):
+                continue
+            if best is None or m.quality > best.quality:
+                best = m
+        if best is None:
+            return None
+        return _Hypothesis(best.place_cell, best, self._active, self._pos.copy(), self._heading, 1)
+
+    def _follow_hypothesis(self, ctx: Context, hyp: _Hypothesis) -> _Hypothesis | None:
+        """The hypothesis one step on: the fragment's movement, turned into the candidate's
+        frame, predicts the pose there; the grid match must find it (None: dropped)."""
+        rp = self.params.relocalisation
+        hdp = self.params.head_direction
+        m0 = hyp.match
+        if hyp.fragment_cell != self._active:
+            # the fragment's tracking moved to another of its place cells: follow from here
+            return _Hypothesis(hyp.cell, m0, self._active, self._pos.copy(), self._heading,
+                               hyp.count)  # fmt: skip
+        rot = m0.heading - hyp.fragment_heading  # the fragment's frame to the candidate's
+        c, s = math.cos(rot), math.sin(rot)
+        d = self._pos - hyp.fragment_position
+        predicted = m0.position + np.array([c * d[0] - s * d[1], s * d[0] + c * d[1]])
+        heading = m0.heading + float(wrap_angle(self._heading - hyp.fragment_heading))
+        idx, hs = self.head_direction.window(heading, hdp.tracking_window_deg)
+        pc = self.graph[hyp.cell]
+        m = self.primary.localise(
+            ctx.types, ctx.xy, hs, idx, predicted, self.primary.params.tracking_radius,
+            place_cell=pc,
+        )  # fmt: skip
+        if (
+            m is None
+            or m.quality < rp.confirm_quality
+            or float(np.hypot(*(m.position - predicted))) > rp.confirm_radius
+            or abs(float(wrap_angle(m.heading - heading))) > np.deg2rad(rp.confirm_heading_deg)
+        ):
+            return None
+        return _Hypothesis(hyp.cell, m, self._active, self._pos.copy(), self._heading,
+                           hyp.count + 1)  # fmt: skip
+
+    def _place_index(self) -> PlaceRecognizer:
+        """The recognition cascade over every place cell's current context (kept in step with
+        the graph: a place cell whose context changed is stored again)."""
+        if self._recognizer is None:
+            pcp = self.params.place_cell
+            self._recognizer = PlaceRecognizer(
+                RecognitionParams(alpha=pcp.alpha, normalisation=pcp.normalisation)
+            )
+        rec = self._recognizer
+        for cid in self.graph.ids:
+            pc = self.graph[cid]
+            if self._indexed.get(cid) != pc.version and len(pc):
+                rec.add(cid, Context(pc.types, pc.xy))
+                self._indexed[cid] = pc.version
+        return rec
 
     # the stages of a step ----------------------------------------------------------------------
     def _first_place_cell(
@@ -461,6 +664,7 @@ class Navigator:
             quality=float(quality),
             linked=linked,
             previous_place_cell=previous,
+            lost=self._lost,
         )
 
     def _activate(self, cell_id: int) -> None:
@@ -666,13 +870,10 @@ class Navigator:
     def _distinct(
         self, module: GridModule, ctx: Context, m: ModuleMatch, place_cell: PlaceCell
     ) -> bool:
-        """Whether the match in ``place_cell`` beats itself shifted by each ``distinct_shifts``
-        in 8 directions."""
+        """Whether the match in ``place_cell`` beats itself shifted by each of the recognition's
+        ``distinct_shifts`` in 8 directions."""
         gp = self.params.graph
-        shifts = np.asarray(gp.distinct_shifts, dtype=np.float64)
-        probes = m.position + (shifts[:, None, None] * _EIGHT_DIRECTIONS[None]).reshape(-1, 2)
-        around = module.score(ctx.types, ctx.xy, np.array([m.heading]), probes, place_cell)[0]
-        return bool(np.max(around) < gp.distinct_ratio * m.score)
+        return _distinct(module, ctx, m, place_cell, gp.distinct_shifts, gp.distinct_ratio)
 
     def _overlap_quality(
         self, ctx: Context, pc: PlaceCell, match: ModuleMatch
@@ -685,6 +886,19 @@ class Navigator:
         d2 = np.sum((seen[:, None, :] - pc.xy[None, :, :]) ** 2, axis=-1)  # (N, M)
         covered = int(np.count_nonzero(d2.min(axis=1) <= self.params.graph.overlap_radius**2))
         return covered / seen.shape[0], match.score / max(covered, 1)
+
+
+@dataclass(frozen=True)
+class _Hypothesis:
+    """While lost: a place cell the view may be in, the match there, and the fragment's pose
+    when it was last confirmed; ``count`` confirmations so far."""
+
+    cell: int
+    match: ModuleMatch
+    fragment_cell: int | None
+    fragment_position: np.ndarray
+    fragment_heading: float
+    count: int
 
 
 _EIGHT_DIRECTIONS = np.array(
@@ -702,6 +916,24 @@ def _transformed_xy(xy: np.ndarray, angle: float, offset: np.ndarray) -> np.ndar
     c, s = np.cos(angle), np.sin(angle)
     rot = np.array([[c, -s], [s, c]])
     return xy @ rot.T + offset
+
+
+def _distinct(
+    module: GridModule,
+    ctx: Context,
+    m: ModuleMatch,
+    place_cell: PlaceCell,
+    shifts: tuple[float, ...],
+    ratio: float,
+) -> bool:
+    """Whether the match in ``place_cell`` beats itself shifted by each of ``shifts`` (BU) in 8
+    directions by the factor ``ratio``: an alias one or two blocks away is not a place."""
+    if not shifts:
+        return True
+    d = np.asarray(shifts, dtype=np.float64)
+    probes = m.position + (d[:, None, None] * _EIGHT_DIRECTIONS[None]).reshape(-1, 2)
+    around = module.score(ctx.types, ctx.xy, np.array([m.heading]), probes, place_cell)[0]
+    return bool(np.max(around) < ratio * m.score)
 
 
 def _within(ctx: Context, limit: float | None) -> Context:

@@ -387,6 +387,72 @@ class GraphParams:
             raise ParameterError(f"GraphParams.min_hops must be an int >= 1, got {self.min_hops!r}")
 
 
+@dataclass(frozen=True)
+class RelocalisationParams:
+    """Lost and found: when the model decides it is lost, and how it finds its place again.
+
+    The paper's model cannot tell that it is lost (a kidnapped agent goes on linking new place
+    cells to the old ones at a wrong offset). Here a step is *surprising* when its grid match
+    quality falls below ``surprise_ratio`` times the recent mean quality and below
+    ``surprise_quality``: the view no longer fits where the model thinks it is. The map's upkeep
+    (context update, switching, recognition, new place cells) is held during a surprising step;
+    ``lost_steps`` surprising steps in a row make the model lost (``Event.LOST``). It then starts
+    a new place cell from the view, linked to nothing, and goes on tracking from it, while every
+    step searches the rest of the map: candidates from the place recognition cascade
+    (``PlaceRecognizer``, every head direction), each confirmed by the grid match (Eq. 2) at
+    ``confirm_quality`` or better and by distinctness (the match must beat itself shifted by
+    ``distinct_shifts``). The best is then followed: each step, the movement the fragment's own
+    tracking measured, turned into the candidate's frame, predicts the pose there, and the grid
+    match must find it; a place that holds for ``confirm_steps`` steps becomes the active place
+    cell (``Event.RELOCALISED``). A wrong relocalisation is worse than staying lost: an alias
+    that looks like the place from one spot drifts off it as the agent moves.
+
+    Measured with the default noise on the bundled scenarios' routes (3 seeds each): the lowest
+    ratio of a step's quality to the recent mean was 0.39 (0.13 once, in ``redundant``); the
+    first steps after a kidnap in ``loop`` fell to 0.03-0.2 of it.
+    """
+
+    enabled: bool = False
+    """Off (the default for now): the paper's model, never lost, never relocalised. On the
+    bundled ``loop``, kidnapped 15 times (3 seeds, 5 random free poses each, 300 steps along the
+    route from there), the model declared itself lost in 9 and relocalised in 9, 5 of them at the
+    right place: ``loop`` is almost symmetric, and aliases that hold over a block of travel
+    remain. Kidnaps that land where a view fits the model's belief go unnoticed."""
+    surprise_ratio: float = 0.25
+    surprise_quality: float = 0.25
+    memory_steps: int = 20
+    """Time constant (steps) of the recent mean quality (an exponential mean)."""
+    lost_steps: int = 2
+    candidates: int = 4
+    """Places the recognition cascade proposes per step while lost."""
+    confirm_quality: float = 0.5
+    """Eq. 5 activity per observed cue a candidate's grid match must reach (a good match in the
+    bundled scenarios is 0.6-0.8)."""
+    confirm_steps: int = 20
+    """Steps a candidate place must hold while the agent moves (at the bundled scenarios'
+    0.05 BU per step, about one block of travel)."""
+    confirm_radius: float = 0.15
+    """BU: each step, the grid match in the candidate must lie this near where the fragment's
+    own tracking, turned into the candidate's frame, puts the agent (half a grid spacing)."""
+    confirm_heading_deg: float = 3.0
+    distinct_shifts: tuple[float, ...] = (1.0, 2.0)
+    distinct_ratio: float = 0.9
+
+    def __post_init__(self) -> None:
+        for name in ("surprise_ratio", "surprise_quality", "confirm_quality", "distinct_ratio"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and 0.0 <= v <= 1.0):
+                raise ParameterError(f"RelocalisationParams.{name} must be in [0, 1], got {v!r}")
+        for name in ("memory_steps", "lost_steps", "candidates", "confirm_steps"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ParameterError(f"RelocalisationParams.{name} must be an int >= 1, got {v!r}")
+        _positive("RelocalisationParams", "confirm_radius", self.confirm_radius)
+        _non_negative("RelocalisationParams", "confirm_heading_deg", self.confirm_heading_deg)
+        for v in self.distinct_shifts:
+            _positive("RelocalisationParams", "distinct_shifts", v)
+
+
 @renamed_fields(match_max_distance="max_match_distance")
 @dataclass(frozen=True)
 class NavigatorParams:
@@ -397,6 +463,7 @@ class NavigatorParams:
     place_cell: PlaceCellParams = field(default_factory=PlaceCellParams)
     grid_modules: tuple[GridModuleParams, ...] = (GridModuleParams(),)
     graph: GraphParams = field(default_factory=GraphParams)
+    relocalisation: RelocalisationParams = field(default_factory=RelocalisationParams)
     extrapolate: bool = True
     """Predict the next pose by repeating the last estimated movement (path integration from the
     model's own estimates; ``docs/interpretation.md``, "Predictive tracking"). Off: predict no
@@ -454,6 +521,7 @@ class NavigatorParams:
             ("head_direction", HeadDirectionParams),
             ("place_cell", PlaceCellParams),
             ("graph", GraphParams),
+            ("relocalisation", RelocalisationParams),
         )
         for name, cls in checks:
             if not isinstance(getattr(self, name), cls):
