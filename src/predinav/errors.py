@@ -25,3 +25,8 @@ class DatasetError(PredinavError):
 
 class DependencyMissing(PredinavError, ImportError):
     """An optional dependency is needed; the message says which extra to install."""
+
+
+class SweepError(PredinavError):
+    """A sweep spec is malformed (an unknown parameter path, a value of the wrong type), or a
+    results table does not belong to the sweep that is writing to it."""
