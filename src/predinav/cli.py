@@ -24,6 +24,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "predinav.commands.track",
     "predinav.commands.map",
     "predinav.commands.dataset",
+    "predinav.commands.sweep",
     "predinav.commands.bench",
 )
 

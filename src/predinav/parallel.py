@@ -141,7 +141,7 @@ class DaskExecutor(Executor):
                 n_workers=int(workers or 1),
                 threads_per_worker=1,
                 processes=True,
-                dashboard_address=None,
+                dashboard_address=":0",  # a free port: never the fixed 8787 another cluster holds
                 silence_logs=logging.ERROR,
             )
             self.client = distributed.Client(self._cluster)

@@ -1,0 +1,163 @@
+"""The sweep spec: parameters by dotted path, checked before anything runs; points and their ids."""
+
+from __future__ import annotations
+
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from predinav.cli import main
+from predinav.errors import SweepError
+from predinav.model.params import GridModuleParams, NavigatorParams
+from predinav.sweep import expand_scenario, load_spec
+from predinav.sweep.paths import PathError, coerce, leaf_hint, with_value
+
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples" / "sweeps"
+
+
+def _spec(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "spec.toml"
+    path.write_text(textwrap.dedent(text), encoding="utf-8")
+    return path
+
+
+BASE = """
+experiment = "drift"
+scenarios = ["corridor"]
+seeds = [0, 1]
+max_steps = 50
+"""
+
+
+def test_misspelt_parameter_path_fails_before_any_run_naming_it(tmp_path, capsys) -> None:
+    spec = _spec(tmp_path, BASE + '[grid]\n"grid_modules.0.spacnig" = [0.2, 0.3]\n')
+    out = tmp_path / "results.csv"
+    assert main(["sweep", str(spec), "--out", str(out), "--workers", "1"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1  # one line, no traceback
+    assert "grid.grid_modules.0.spacnig" in err and str(spec) in err and "line 7" in err
+    assert "spacing" in err  # the message lists the fields that exist
+    assert not out.exists()  # nothing ran, no table was made
+
+
+@pytest.mark.parametrize(
+    ("table", "message"),
+    [
+        ('[params]\n"head_direction.recognition_windw_deg" = 6.0\n',
+         "params.head_direction.recognition_windw_deg: unknown parameter"),
+        ('[grid]\n"graph.recognition" = [1, 0]\n', "expected true or false"),
+        ('[grid]\n"grid_modules.0.spacing" = ["wide"]\n', "expected a number"),
+        ('[grid]\n"grid_modules.0.kernel" = ["fastest"]\n', "expected one of 'reference'"),
+        ('[grid]\n"grid_modules.0.spacing" = [0.3, -0.1]\n',
+         "-0.1: GridModuleParams.spacing must be a positive"),
+        ('[grid]\n"grid_modules.1.spacing" = [0.3]\n', "name an index 0-0"),
+        ('[grid]\n"grid_modules.0" = [0.3]\n', "is a group of parameters"),
+        ('[grid]\n"graph" = [1]\n', "is a group of parameters"),
+        ('[grid]\n"vision.fov_deg" = [90.0]\n', "the perception noise only"),
+        ('[grid]\n"vision.angle_noise_deg" = [0.5, -1.0]\n', "angle_noise_deg must be"),
+        ('[grid]\n"task.goal_radius" = [0.3]\n', "drift takes no task.* parameters"),
+        ('[grid]\n"grid_modules.0.spacing" = 0.3\n', "must be a non-empty list"),
+        ('[grid]\n"grid_modules.0.spacing" = [0.3, 0.3]\n', "holds a value twice"),
+        ("[params]\ngrid_modules.0.size = 5\n[grid]\ngrid_modules.0.tracking_radius = [2, 3]\n",
+         "the point grid_modules.0.size = 5, grid_modules.0.tracking_radius = 3"),
+    ],
+)  # fmt: skip
+def test_bad_parameters_are_reported_with_their_key(tmp_path, table, message) -> None:
+    with pytest.raises(SweepError, match="spec.toml") as info:
+        load_spec(_spec(tmp_path, BASE + table))
+    assert message in str(info.value)
+    assert "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ('experiment = "kidnap"\nscenarios = ["loop"]\nseeds = [0]\n', "not yet available"),
+        ('experiment = "generalise"\nscenarios = ["loop"]\nseeds = [0]\n', "not yet available"),
+        ('experiment = "drfit"\nscenarios = ["loop"]\nseeds = [0]\n', "unknown experiment"),
+        ('experiment = "drift"\nscenarios = ["loop"]\nseeds = [0]\nrepeats = 2\n',
+         "repeats: unknown key"),
+        ('experiment = "drift"\nscenarios = ["nowhere"]\nseeds = [0]\n', "'nowhere' is neither"),
+        ('experiment = "drift"\nscenarios = ["loop"]\nseeds = [0, 0]\n', "holds a seed twice"),
+        ('experiment = "drift"\nscenarios = ["loop"]\nseeds = "4-2"\n', "FROM <= TO"),
+        ('experiment = "drift"\nscenarios = ["generate:maze:5-3"]\nseeds = [0]\n', "FROM <= TO"),
+        ('experiment = "repeat"\nscenarios = ["loop"]\nseeds = [0]\nmax_steps = 9\n',
+         "set task.max_steps in [params]"),
+        ('experiment = "killian"\nscenarios = ["loop"]\n', "runs on its log alone"),
+        ('experiment = "killian"\n[grid]\n"vision.depth_noise" = [0.0]\n', "reads a laser log"),
+    ],
+)  # fmt: skip
+def test_bad_specs_are_reported(tmp_path, text, message) -> None:
+    with pytest.raises(SweepError) as info:
+        load_spec(_spec(tmp_path, text))
+    assert message in str(info.value)
+
+
+def test_generated_worlds_expand_to_one_name_per_seed(tmp_path) -> None:
+    assert expand_scenario("generate:maze:3-5") == [
+        "generate:maze:3",
+        "generate:maze:4",
+        "generate:maze:5",
+    ]
+    assert expand_scenario("generate:rooms:7") == ["generate:rooms:7"]
+    assert expand_scenario("loop:modified") == ["loop:modified"]
+    spec = load_spec(
+        _spec(tmp_path, 'experiment = "drift"\nscenarios = ["generate:maze:0-2", "corridor"]\n'
+              'seeds = "0-1"\n')  # fmt: skip
+    )
+    names = [p.scenario for p in spec.points()]
+    assert names == [s for s in ["generate:maze:0", "generate:maze:1", "generate:maze:2",
+                                 "corridor"] for _ in range(2)]  # fmt: skip
+    assert [p.seed for p in spec.points()] == [0, 1] * 4
+
+
+def test_points_are_the_full_product_and_ids_name_them(tmp_path) -> None:
+    spec = load_spec(
+        _spec(
+            tmp_path,
+            BASE + "[params]\n'graph.recognition' = false\n[grid]\n"
+            "'grid_modules.0.spacing' = [0.2, 0.3, 0.5]\n'vision.depth_noise' = [0, 0.02]\n",
+        )
+    )
+    points = spec.points()
+    assert len(points) == 1 * 3 * 2 * 2
+    combos = {(dict(p.values)["grid_modules.0.spacing"], dict(p.values)["vision.depth_noise"],
+               p.seed) for p in points}  # fmt: skip
+    assert len(combos) == len(points)
+    assert all(dict(p.values)["graph.recognition"] is False for p in points)
+    # an integer where a float is expected is a float: the same point as 0.0 would be
+    assert all(isinstance(dict(p.values)["vision.depth_noise"], float) for p in points)
+    assert len({p.id for p in points}) == len(points)
+    assert [p.id for p in load_spec(spec.source).points()] == [p.id for p in points]
+    assert spec.parameters == ("graph.recognition", "grid_modules.0.spacing", "vision.depth_noise")
+
+
+def test_nested_tables_and_quoted_paths_are_the_same_spec(tmp_path) -> None:
+    a = load_spec(_spec(tmp_path, BASE + '[grid]\n"head_direction.tracking_window_deg" = [8, 12]\n'))
+    b = load_spec(_spec(tmp_path, BASE + "[grid.head_direction]\ntracking_window_deg = [8, 12]\n"))
+    assert [p.id for p in a.points()] == [p.id for p in b.points()]
+
+
+def test_paths_follow_the_dataclasses() -> None:
+    params = NavigatorParams()
+    assert leaf_hint(params, "grid_modules.0.spacing") is float
+    changed = with_value(params, "grid_modules.0.spacing", 0.5)
+    assert changed.grid_modules[0] == GridModuleParams(spacing=0.5)
+    assert changed.graph == params.graph and params.grid_modules[0].spacing == 0.3
+    assert coerce("none", leaf_hint(params, "graph.recognition_radius")) is None
+    assert coerce(2, leaf_hint(params, "graph.recognition_radius")) == 2.0
+    assert coerce([1, 0.5], leaf_hint(params, "smoothing")) == (1.0, 0.5)
+    assert coerce([1, 2], leaf_hint(params, "graph.distinct_shifts")) == (1.0, 2.0)
+    with pytest.raises(PathError):
+        coerce([1.0], leaf_hint(params, "smoothing"))
+    with pytest.raises(PathError):
+        coerce(True, leaf_hint(params, "head_direction.n_cells"))
+
+
+def test_the_example_specs_load() -> None:
+    smoke = load_spec(EXAMPLES / "smoke.toml")
+    assert len(smoke.points()) == 4 and smoke.max_steps == 300
+    spacing = load_spec(EXAMPLES / "spacing.toml")
+    assert spacing.scenarios == ("loop",) and spacing.seeds == (0, 1, 2, 3, 4)
+    assert dict(spacing.grid)["grid_modules.0.spacing"] == (0.1, 0.2, 0.3, 0.5, 0.7, 0.9, 1.0)
