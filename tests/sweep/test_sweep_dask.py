@@ -141,4 +141,3 @@ def test_ctrl_c_on_the_command_leaves_whole_rows(executor, tmp_path) -> None:
     assert (report.skipped, report.ran) == (done, 12 - done)
     rows = read_results(out).rows
     assert len(rows) == 12 == len({r["point"] for r in rows})
-

@@ -103,8 +103,10 @@ def test_generated_worlds_expand_to_one_name_per_seed(tmp_path) -> None:
     assert expand_scenario("generate:rooms:7") == ["generate:rooms:7"]
     assert expand_scenario("loop:modified") == ["loop:modified"]
     spec = load_spec(
-        _spec(tmp_path, 'experiment = "drift"\nscenarios = ["generate:maze:0-2", "corridor"]\n'
-              'seeds = "0-1"\n')  # fmt: skip
+        _spec(
+            tmp_path,
+            'experiment = "drift"\nscenarios = ["generate:maze:0-2", "corridor"]\nseeds = "0-1"\n',
+        )  # fmt: skip
     )
     names = [p.scenario for p in spec.points()]
     assert names == [s for s in ["generate:maze:0", "generate:maze:1", "generate:maze:2",
@@ -134,7 +136,9 @@ def test_points_are_the_full_product_and_ids_name_them(tmp_path) -> None:
 
 
 def test_nested_tables_and_quoted_paths_are_the_same_spec(tmp_path) -> None:
-    a = load_spec(_spec(tmp_path, BASE + '[grid]\n"head_direction.tracking_window_deg" = [8, 12]\n'))
+    a = load_spec(
+        _spec(tmp_path, BASE + '[grid]\n"head_direction.tracking_window_deg" = [8, 12]\n')
+    )
     b = load_spec(_spec(tmp_path, BASE + "[grid.head_direction]\ntracking_window_deg = [8, 12]\n"))
     assert [p.id for p in a.points()] == [p.id for p in b.points()]
 

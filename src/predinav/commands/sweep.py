@@ -55,17 +55,34 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "as each run finishes.",
     )
     r.add_argument("spec", metavar="SPEC.toml", help="the sweep spec (see the README)")
-    r.add_argument("--out", required=True, metavar="RESULTS.csv",
-                   help="the results table: created, or resumed if it exists")  # fmt: skip
+    r.add_argument(
+        "--out",
+        required=True,
+        metavar="RESULTS.csv",
+        help="the results table: created, or resumed if it exists",
+    )
     where = r.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, default=None, metavar="N",
-                       help="worker processes of a local Dask cluster (default: the CPUs)")  # fmt: skip
-    where.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                       help="an existing Dask scheduler, e.g. tcp://HOST:8786")  # fmt: skip
-    r.add_argument("--retry-failed", action="store_true",
-                   help="run the points recorded as failed again (their rows are replaced)")  # fmt: skip
-    r.add_argument("--check", action="store_true",
-                   help="check the spec and print its points, run nothing")  # fmt: skip
+    where.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="worker processes of a local Dask cluster (default: the CPUs)",
+    )
+    where.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="an existing Dask scheduler, e.g. tcp://HOST:8786",
+    )
+    r.add_argument(
+        "--retry-failed",
+        action="store_true",
+        help="run the points recorded as failed again (their rows are replaced)",
+    )
+    r.add_argument(
+        "--check", action="store_true", help="check the spec and print its points, run nothing"
+    )
     r.set_defaults(func=run_command)
 
     pl = sub.add_parser(
@@ -91,10 +108,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "minute, the speed-up, whether the figures agree, and the load average.",
     )
     b.add_argument("spec", metavar="SPEC.toml")
-    b.add_argument("--workers", default="1,2", metavar="N,M",
-                   help="worker counts, comma-separated (default 1,2)")  # fmt: skip
-    b.add_argument("--out", default="predinav-out/sweep-bench", metavar="DIR",
-                   help="folder for the tables (default predinav-out/sweep-bench)")  # fmt: skip
+    b.add_argument(
+        "--workers",
+        default="1,2",
+        metavar="N,M",
+        help="worker counts, comma-separated (default 1,2)",
+    )
+    b.add_argument(
+        "--out",
+        default="predinav-out/sweep-bench",
+        metavar="DIR",
+        help="folder for the tables (default predinav-out/sweep-bench)",
+    )
     b.add_argument("--json", default=None, metavar="FILE", help="write the figures as JSON")
     b.set_defaults(func=bench_command)
     sub.choices = _AnyName(sub.choices)
@@ -157,7 +182,9 @@ def bench_command(args: argparse.Namespace) -> int:
     try:
         workers = tuple(int(v) for v in args.workers.split(",") if v.strip())
     except ValueError:
-        raise PredinavError(f"--workers must be comma-separated integers, got {args.workers!r}") from None
+        raise PredinavError(
+            f"--workers must be comma-separated integers, got {args.workers!r}"
+        ) from None
     if not workers or min(workers) < 1:
         raise PredinavError(f"--workers must be integers >= 1, got {args.workers!r}")
     spec = load_spec(args.spec)

@@ -8,8 +8,8 @@ anchored at the true start pose (evaluation only).
 from __future__ import annotations
 
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 
@@ -20,6 +20,7 @@ from predinav.experiments.common import (
     vision_params,
 )
 from predinav.model.navigator import Estimate, Navigator
+from predinav.parallel import ProcessExecutor
 
 
 @dataclass(frozen=True)
@@ -175,15 +176,13 @@ def run_drift(
     if jobs <= 1 or len(seeds) == 1:
         runs = [run_one(config, s, None if progress is None else _bind(progress, s)) for s in seeds]
     else:
-        with ProcessPoolExecutor(max_workers=min(jobs, len(seeds))) as pool:
-            futures = {pool.submit(run_one, config, s): s for s in seeds}
-            done: dict[int, DriftRun] = {}
-            for fut in as_completed(futures):
-                run = fut.result()
-                done[futures[fut]] = run
-                if progress is not None:
-                    progress(run.seed, run.steps)  # a worker's run has finished
-            runs = [done[s] for s in seeds]
+
+        def finished(_: int, run: DriftRun) -> None:  # a worker's run has finished
+            if progress is not None:
+                progress(run.seed, run.steps)
+
+        with ProcessExecutor(min(jobs, len(seeds))) as pool:
+            runs = pool.map(partial(run_one, config), seeds, on_done=finished)
     return DriftResult(config, runs)
 
 

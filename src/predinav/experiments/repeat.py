@@ -10,13 +10,14 @@ from __future__ import annotations
 
 import copy
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field
+from functools import partial
 
 import numpy as np
 
 from predinav.experiments.common import ExperimentConfig, resolve_scenario, vision_params
 from predinav.model.params import ParameterError
+from predinav.parallel import ProcessExecutor
 from predinav.tasks import (
     Experimenter,
     RepeatController,
@@ -228,8 +229,8 @@ def run_seeds(
     if jobs <= 1 or len(seeds) == 1:
         runs = [fn(config, s) for s in seeds]
     else:
-        with ProcessPoolExecutor(max_workers=min(jobs, len(seeds))) as pool:
-            runs = list(pool.map(fn, [config] * len(seeds), seeds))
+        with ProcessExecutor(min(jobs, len(seeds))) as pool:
+            runs = pool.map(partial(fn, config), seeds)
     return TaskExperimentResult(name, config, runs)
 
 

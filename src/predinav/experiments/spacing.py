@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, replace
+from functools import partial
 from typing import ClassVar
 
 import numpy as np
@@ -21,6 +21,7 @@ import numpy as np
 from predinav.experiments.common import ExperimentConfig, resolve_scenario, vision_params
 from predinav.experiments.drift import DriftConfig, run_one
 from predinav.model.params import NavigatorParams, ParameterError
+from predinav.parallel import ProcessExecutor
 
 PAPER_SPACINGS = (0.1, 0.2, 0.3, 0.5, 0.7, 0.9, 1.0)
 """Sec. 5.2 tests spacings from 0.1 to 1 BU."""
@@ -254,14 +255,13 @@ def run_spacing(
                 progress(s)
             out.append(_spacing_point(config, s))
     else:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            futures = {pool.submit(_spacing_point, config, s): s for s in spacings}
-            results = {}
-            for fut in as_completed(futures):
-                results[futures[fut]] = fut.result()
-                if progress is not None:
-                    progress(futures[fut])  # finished in a worker
-            out = [results[s] for s in spacings]
+
+        def finished(i: int, _: object) -> None:  # finished in a worker
+            if progress is not None:
+                progress(spacings[i])
+
+        with ProcessExecutor(jobs) as pool:
+            out = pool.map(partial(_spacing_point, config), spacings, on_done=finished)
     by_spacing = dict(zip(spacings, out, strict=True))
     points = [by_spacing[s][0] for s in config.spacings]
     activities = {s: by_spacing[s][1] for s in config.figure_spacings}

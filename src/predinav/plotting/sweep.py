@@ -74,7 +74,9 @@ def plot_sweep_heatmap(
     cell written with its mean and standard deviation."""
     if summary.hue is None:
         raise ValueError("a heat map needs two parameters (x and hue)")
-    fig, ax = _axes(fig, ax, (1.2 + 1.1 * len(summary.x_values), 1.4 + 0.6 * len(summary.hue_values)))
+    fig, ax = _axes(
+        fig, ax, (1.2 + 1.1 * len(summary.x_values), 1.4 + 0.6 * len(summary.hue_values))
+    )
     im = ax.imshow(summary.mean, origin="lower", aspect="auto", cmap="viridis")
     for h in range(len(summary.hue_values)):
         for i in range(len(summary.x_values)):

@@ -260,4 +260,3 @@ EXPERIMENTS: dict[str, SweepExperiment] = {
     ),
 }  # fmt: skip
 """Every experiment a sweep runs, by the name a spec gives."""
-

@@ -268,9 +268,7 @@ def parse_spec(data: dict[str, Any], source: str = "<spec>", text: str = "") -> 
     folder = Path(source).parent if source != "<spec>" else Path.cwd()
     extra = sorted(set(data) - set(TOP_KEYS))
     if extra:
-        raise reader.fail(
-            extra[0], f"unknown key (a spec has: {', '.join(TOP_KEYS)})"
-        )
+        raise reader.fail(extra[0], f"unknown key (a spec has: {', '.join(TOP_KEYS)})")
     name = data.get("experiment")
     if name is None:
         raise reader.fail("experiment", f"missing (one of: {', '.join(EXPERIMENTS)})")
