@@ -165,3 +165,31 @@ def test_the_example_specs_load() -> None:
     spacing = load_spec(EXAMPLES / "spacing.toml")
     assert spacing.scenarios == ("loop",) and spacing.seeds == (0, 1, 2, 3, 4)
     assert dict(spacing.grid)["grid_modules.0.spacing"] == (0.1, 0.2, 0.3, 0.5, 0.7, 0.9, 1.0)
+
+
+def test_scenario_paths_are_taken_from_the_specs_folder(tmp_path, monkeypatch) -> None:
+    from predinav.sim.scenario import _bundled_files
+
+    (tmp_path / "worlds").mkdir()
+    (tmp_path / "worlds" / "mine.toml").write_text(_bundled_files()["corridor"].read_text())
+    spec = _spec(tmp_path, BASE.replace('["corridor"]', '["worlds/mine.toml"]'))
+    monkeypatch.chdir("/")
+    (point, _) = load_spec(spec).points()
+    assert point.scenario == str(tmp_path / "worlds" / "mine.toml")
+
+
+def test_a_task_experiment_point_runs_the_experiment_with_its_overrides(tmp_path) -> None:
+    from predinav.experiments.repeat import TaskConfig, repeat_run
+    from predinav.sweep import run_point
+    from predinav.tasks import TaskParams
+
+    text = 'experiment = "repeat"\nscenarios = ["corridor"]\nseeds = [3]\n'
+    spec = _spec(tmp_path, text + '[params]\n"task.waypoint_radius" = 0.4\n')
+    (point,) = load_spec(spec).points()
+    row = run_point(point)
+    config = TaskConfig(scenario="corridor", runs=1, seed=3, task=TaskParams(waypoint_radius=0.4))
+    want = repeat_run(config, 3).figures
+    assert row["status"] == "ok", row["error"]
+    assert {k: row[k] for k in want if k != "seed"} == {
+        k: v for k, v in want.items() if k != "seed"
+    }

@@ -136,3 +136,32 @@ def test_progress_counts_and_plain_lines_off_a_terminal() -> None:
     assert lines[2].startswith("sweep: 1 done, 1 failed, 1 left, ETA ")
     assert lines[-1].startswith("sweep: 2 done, 1 failed, 0 left, ETA 0s")
     assert len(lines) == 4  # throttled: nothing between failures and the end
+
+
+def test_the_plots_draw_the_summary(tmp_path) -> None:
+    from predinav.cli import main
+    from predinav.plotting.sweep import plot_sweep, plot_sweep_heatmap
+
+    path = tmp_path / "r.csv"
+    with ResultsTable(path, columns(("a.b", "c"), ("x",))) as t:
+        k = 0
+        for ab in (0.1, 0.3):
+            for c in ("p", "q"):
+                for seed, x in enumerate((1.0, 2.0 + 10 * ab)):
+                    row = {**_row(f"p{k}", x), "a.b": ab, "c": c, "seed": seed}
+                    row.pop("flag")
+                    t.append(row)
+                    k += 1
+    s = summarise(read_results(path), "a.b", "x", hue="c")
+    fig, ax = plot_sweep(s)
+    (line_p, line_q) = ax.get_lines()
+    assert line_p.get_xdata().tolist() == [0.1, 0.3]
+    assert line_p.get_ydata().tolist() == pytest.approx([2.0, 3.0])
+    assert line_q.get_label() == "c = q"
+    fig, ax = plot_sweep_heatmap(s)
+    assert np.array_equal(ax.get_images()[0].get_array(), s.mean)
+    png = tmp_path / "h.png"
+    assert main(["sweep", "plot", str(path), "--x", "a.b", "--y", "x", "--hue", "c",
+                 "--heatmap", "--out", str(png)]) == 0  # fmt: skip
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert main(["sweep", "plot", str(path), "--x", "nope", "--y", "x"]) == 1

@@ -97,6 +97,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     pl.add_argument("--y", required=True, metavar="FIGURE", help="a figure column")
     pl.add_argument("--hue", default=None, metavar="PARAM", help="a second parameter")
     pl.add_argument("--heatmap", action="store_true", help="a heat map over --x and --hue")
+    pl.add_argument("--log-y", action="store_true", help="a logarithmic y axis")
     pl.add_argument("--out", default="sweep.png", metavar="PNG", help="default sweep.png")
     pl.set_defaults(func=plot_command)
 
@@ -165,7 +166,10 @@ def plot_command(args: argparse.Namespace) -> int:
     if args.heatmap and args.hue is None:
         raise PredinavError("--heatmap needs --hue: the second parameter")
     summary = summarise(read_results(args.results), args.x, args.y, args.hue)
-    fig, _ = (plot_sweep_heatmap if args.heatmap else plot_sweep)(summary)
+    if args.heatmap:
+        fig, _ = plot_sweep_heatmap(summary)
+    else:
+        fig, _ = plot_sweep(summary, log_y=args.log_y)
     fig.savefig(args.out, dpi=120)
     plt.close(fig)
     print(f"wrote {args.out}")

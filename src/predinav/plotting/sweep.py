@@ -34,10 +34,11 @@ def _runs_text(summary: Summary) -> str:
 
 
 def plot_sweep(
-    summary: Summary, fig: Figure | None = None, ax: Axes | None = None
+    summary: Summary, log_y: bool = False, fig: Figure | None = None, ax: Axes | None = None
 ) -> tuple[Figure, Axes]:
     """Mean (line) and one standard deviation (band) of ``summary.y`` against ``summary.x``,
-    the runs as dots; one line per value of ``summary.hue``."""
+    the runs as dots; one line per value of ``summary.hue``. ``log_y``: a logarithmic y axis
+    (figures that span decades); the band then stops at the lowest run, not below zero."""
     fig, ax = _axes(fig, ax, (7, 4.5))
     numeric = summary.numeric_x
     xs = (
@@ -50,14 +51,21 @@ def plot_sweep(
         label = f"{summary.hue} = {hv}" if summary.hue else "mean"
         m, s = summary.mean[h], summary.std[h]
         ok = np.isfinite(m)
+        low = m - s
+        if log_y:
+            lowest = np.array([v.min() if v.size else np.nan for v in
+                               (summary.samples[(h, i)] for i in range(len(xs)))])  # fmt: skip
+            low = np.where(low > 0, low, lowest)
         ax.plot(xs[ok], m[ok], "o-", color=colours[h], lw=1.6, label=label, zorder=3)
-        ax.fill_between(xs[ok], (m - s)[ok], (m + s)[ok], color=colours[h], alpha=0.18, lw=0)
+        ax.fill_between(xs[ok], low[ok], (m + s)[ok], color=colours[h], alpha=0.18, lw=0)
         for i in range(len(xs)):
             vals = summary.samples[(h, i)]
             ax.scatter(np.full(vals.size, xs[i]), vals, s=9, color=colours[h], alpha=0.45,
                        lw=0, zorder=2)  # fmt: skip
     if not numeric:
         ax.set_xticks(xs, summary.x_values)
+    if log_y:
+        ax.set_yscale("log")
     ax.set_xlabel(summary.x)
     ax.set_ylabel(summary.y)
     ax.set_title(f"{summary.y}: mean and standard deviation ({_runs_text(summary)})", fontsize=10)
