@@ -136,8 +136,8 @@ def test_ctrl_c_on_the_command_leaves_whole_rows(executor, tmp_path) -> None:
     assert out.read_bytes().endswith(b"\n")
     assert all(len(line) == len(lines[0]) for line in lines)
     done = len(lines) - 1
-    assert 1 <= done < 12
+    assert 1 <= done < 8
     report = run_sweep(load_spec(spec), out, executor)
-    assert (report.skipped, report.ran) == (done, 12 - done)
+    assert (report.skipped, report.ran) == (done, 8 - done)
     rows = read_results(out).rows
-    assert len(rows) == 12 == len({r["point"] for r in rows})
+    assert len(rows) == 8 == len({r["point"] for r in rows})

@@ -23,7 +23,8 @@ COLS = columns(("a.b",), ("x", "flag"))
 def _row(point: str, x, flag=True, status="ok", error=None) -> dict:
     return {"experiment": "drift", "point": point, "scenario": "loop", "seed": 0, "a.b": 0.3,
             "status": status, "error": error, "x": x, "flag": flag, "seconds": 1.0,
-            "worker": "w:1", "predinav_version": "0", "finished_at": "t"}  # fmt: skip
+            "cpu_seconds": 0.9, "worker": "w:1", "predinav_version": "0",
+            "finished_at": "t"}  # fmt: skip
 
 
 def test_rows_read_back_exactly_by_pandas(tmp_path) -> None:
@@ -165,3 +166,19 @@ def test_the_plots_draw_the_summary(tmp_path) -> None:
                  "--heatmap", "--out", str(png)]) == 0  # fmt: skip
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert main(["sweep", "plot", str(path), "--x", "nope", "--y", "x"]) == 1
+
+
+def test_progress_redraws_one_line_on_a_terminal() -> None:
+    class Terminal(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    stream = Terminal()
+    p = Progress(4, stream=stream, width=8)
+    p.start()
+    p.update(True)
+    p.update(True)
+    p.close()
+    frames = stream.getvalue().split("\r\033[K")
+    assert frames[-1].startswith("sweep [####....] 2 done, 0 failed, 2 left, ETA ")
+    assert stream.getvalue().count("\n") == 1  # one line redrawn, ended once

@@ -207,6 +207,7 @@ def bench_command(args: argparse.Namespace) -> int:
             "workers": [
                 {"workers": b.workers, "wall_s": b.report.wall_s,
                  "runs_per_minute": b.report.runs_per_minute, "run_s": b.report.run_s,
+                 "cpu_s": b.report.cpu_s,
                  "startup_s": b.startup_s, "failed": b.report.failed}
                 for b in result.runs
             ],

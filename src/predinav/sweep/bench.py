@@ -54,16 +54,21 @@ class BenchResult:
 
     def text(self) -> str:
         lines = [f"sweep bench: {self.spec}, {self.runs[0].report.points} runs each"]
-        lines.append(f"{'workers':>7} {'wall s':>8} {'runs/min':>9} {'busy':>5} {'startup s':>9}")
+        lines.append(
+            f"{'workers':>7} {'wall s':>8} {'runs/min':>9} {'CPU s/run':>9} {'CPUs had':>8} "
+            f"{'startup s':>9}"
+        )
         for b in self.runs:
             r = b.report
             lines.append(
                 f"{b.workers:>7} {r.wall_s:>8.1f} {r.runs_per_minute:>9.1f} "
-                f"{r.run_s / r.wall_s:>5.2f} {b.startup_s:>9.1f}"
+                f"{r.cpu_s / r.ran:>9.2f} {r.cpu_s / r.wall_s:>8.2f} {b.startup_s:>9.1f}"
             )
         w0, w1 = self.runs[0].workers, self.runs[-1].workers
         lines.append(
-            f"speed-up {w1} vs {w0} workers: {self.speedup:.2f} x; figures identical: "
+            f"speed-up {w1} vs {w0} workers: {self.speedup:.2f} x (CPUs had: the runs' CPU "
+            "time over the wall time; below the worker count, other work took the rest); "
+            "figures identical: "
             f"{self.identical}; {self.cpus} CPUs, load average {self.load_before[0]:.2f} before, "
             f"{self.load_after[0]:.2f} after (1 min)"
         )

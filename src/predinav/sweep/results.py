@@ -33,7 +33,7 @@ class Results:
     @property
     def figures(self) -> tuple[str, ...]:
         i, j = self.columns.index(STATUS[-1]), self.columns.index(TAIL[0])
-        return (*self.columns[i + 1 : j], "seconds")
+        return (*self.columns[i + 1 : j], "seconds", "cpu_seconds")
 
     @property
     def ok(self) -> list[dict[str, str]]:

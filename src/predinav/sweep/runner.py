@@ -33,7 +33,7 @@ def run_point(point: Point) -> dict:
     """One run, where it is sent: its status, error, figures, seconds and worker. A run that
     raises is reported as failed with its error, not raised: the sweep goes on."""
     exp = EXPERIMENTS[point.experiment]
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     try:
         figures = exp.run(exp.build(point), point)
         status, error = "ok", None
@@ -44,6 +44,7 @@ def run_point(point: Point) -> dict:
         "error": error,
         **figures,
         "seconds": time.perf_counter() - t0,
+        "cpu_seconds": time.process_time() - c0,
         "worker": f"{socket.gethostname()}:{os.getpid()}",
     }
 
@@ -61,7 +62,10 @@ class SweepReport:
     wall_s: float
     """Wall time from the first submission to the last row."""
     run_s: float
-    """Sum of the runs' own times."""
+    """Sum of the runs' own (wall) times."""
+    cpu_s: float
+    """Sum of the runs' CPU times: on a machine shared with other work, the runs get less CPU
+    than wall time, and ``cpu_s / wall_s`` is how many CPUs the sweep had in effect."""
     workers: int
 
     @property
@@ -74,7 +78,12 @@ class SweepReport:
 
     def text(self) -> str:
         rate = f", {self.runs_per_minute:.1f} runs/min" if self.ran else ""
-        busy = f"; runs busy {self.run_s / self.wall_s:.2f} x the wall time" if self.ran else ""
+        busy = (
+            f"; runs busy {self.run_s / self.wall_s:.2f} x the wall time, on a CPU "
+            f"{self.cpu_s / self.wall_s:.2f} x"
+            if self.ran
+            else ""
+        )
         return (
             f"sweep: {self.ran} runs ({self.ok} ok, {self.failed} failed) in {self.wall_s:.1f} s "
             f"on {self.workers} workers{rate}{busy}; {self.skipped} of {self.points} points "
@@ -110,7 +119,7 @@ def run_sweep(
         progress = Progress(len(todo), len(points) - len(todo), stream)
         progress.start()
         ok = failed = 0
-        run_s = 0.0
+        run_s = cpu_s = 0.0
         t0 = time.perf_counter()
         try:
             for outcome in executor.as_completed(run_point, todo):
@@ -121,6 +130,7 @@ def run_sweep(
                         "error": _one_line(outcome.error),
                         **dict.fromkeys(spec.figures),
                         "seconds": None,
+                        "cpu_seconds": None,
                         "worker": None,
                     }
                 else:
@@ -139,6 +149,7 @@ def run_sweep(
                 is_ok = row["status"] == "ok"
                 ok, failed = ok + is_ok, failed + (not is_ok)
                 run_s += row["seconds"] or 0.0
+                cpu_s += row["cpu_seconds"] or 0.0
                 progress.update(is_ok, row["error"], f"{point.scenario} seed {point.seed}")
                 if on_row is not None:
                     on_row(row)
@@ -146,5 +157,5 @@ def run_sweep(
             progress.close()
         return SweepReport(
             len(points), len(points) - len(todo), ok, failed, time.perf_counter() - t0, run_s,
-            executor.workers,
+            cpu_s, executor.workers,
         )  # fmt: skip

@@ -8,9 +8,10 @@ be appended to (each run would need its own file, merged on reading), and SQLite
 not a table every tool opens.
 
 Columns: ``experiment``, ``point`` (the run's id), ``scenario``, ``seed``, one per parameter path,
-``status`` (``ok`` or ``failed``), ``error``, one per figure of the experiment, ``seconds``,
-``worker``, ``predinav_version``, ``finished_at`` (UTC, ISO 8601). Floats are written exactly
-(``repr``), so a figure read back equals the one computed.
+``status`` (``ok`` or ``failed``), ``error``, one per figure of the experiment, ``seconds``
+(wall), ``cpu_seconds`` (the worker process's CPU time), ``worker``, ``predinav_version``,
+``finished_at`` (UTC, ISO 8601). Floats are written exactly (``repr``), so a figure read back
+equals the one computed.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from predinav.errors import SweepError
 
 HEAD = ("experiment", "point", "scenario", "seed")
 STATUS = ("status", "error")
-TAIL = ("seconds", "worker", "predinav_version", "finished_at")
+TAIL = ("seconds", "cpu_seconds", "worker", "predinav_version", "finished_at")
 
 
 def columns(parameters: Sequence[str], figures: Sequence[str]) -> tuple[str, ...]:
