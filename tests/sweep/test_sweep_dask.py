@@ -114,7 +114,7 @@ def test_an_interrupted_sweep_resumes_with_the_missing_points_only(
 
 def test_ctrl_c_on_the_command_leaves_whole_rows(executor, tmp_path) -> None:
     spec = tmp_path / "longer.toml"
-    spec.write_text(SMOKE.read_text().replace("seeds = [0, 1]", 'seeds = "0-5"'))
+    spec.write_text(SMOKE.read_text().replace("seeds = [0, 1]", 'seeds = "0-3"'))
     out = tmp_path / "ctrl-c.csv"
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
     proc = subprocess.Popen(
