@@ -17,7 +17,7 @@ from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from predinav.errors import DependencyMissing
+from predinav.errors import DependencyMissing, PredinavError
 
 
 @dataclass(frozen=True)
@@ -133,7 +133,12 @@ class DaskExecutor(Executor):
         if client is not None:
             self.client = client
         elif scheduler is not None:
-            self.client = distributed.Client(scheduler, timeout="20s")
+            try:
+                self.client = distributed.Client(scheduler, timeout="20s")
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise PredinavError(
+                    f"cannot reach the Dask scheduler at {scheduler}: {exc}"
+                ) from None
         else:
             import logging
 

@@ -193,3 +193,15 @@ def test_a_task_experiment_point_runs_the_experiment_with_its_overrides(tmp_path
     assert {k: row[k] for k in want if k != "seed"} == {
         k: v for k, v in want.items() if k != "seed"
     }
+
+
+def test_dask_is_loaded_only_when_a_dask_executor_is_made() -> None:
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, predinav.sweep, predinav.experiments.drift, predinav.commands.sweep\n"
+        "print(sorted(m for m in sys.modules if m.split('.')[0] in ('dask', 'distributed')))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"

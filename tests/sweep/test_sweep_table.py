@@ -182,3 +182,20 @@ def test_progress_redraws_one_line_on_a_terminal() -> None:
     frames = stream.getvalue().split("\r\033[K")
     assert frames[-1].startswith("sweep [####....] 2 done, 0 failed, 2 left, ETA ")
     assert stream.getvalue().count("\n") == 1  # one line redrawn, ended once
+
+
+def test_the_bench_compares_the_best_sweep_of_each_worker_count() -> None:
+    from predinav.sweep.bench import BenchResult, BenchRun
+    from predinav.sweep.runner import SweepReport
+
+    def run(workers: int, wall: float) -> BenchRun:
+        return BenchRun(workers, 1.0, SweepReport(8, 0, 8, 0, wall, 8.0, 7.5, workers))
+
+    # the first 1-worker sweep was disturbed (40 s); the best 1-worker sweep took 20 s
+    runs = [run(1, 40.0), run(2, 12.0), run(1, 20.0), run(2, 11.0)]
+    result = BenchResult("s.toml", runs, True, (1.0, 1.0, 1.0), (2.0, 1.0, 1.0), 2)
+    assert result.workers == [1, 2]
+    assert result.best(1).report.wall_s == 20.0 and result.best(2).report.wall_s == 11.0
+    assert result.speedup == pytest.approx(20.0 / 11.0)
+    assert runs[0].report.runs_per_minute == pytest.approx(12.0)
+    assert "speed-up 2 vs 1 workers (best of each): 1.82 x" in result.text()

@@ -121,6 +121,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="DIR",
         help="folder for the tables (default predinav-out/sweep-bench)",
     )
+    b.add_argument("--repeat", type=int, default=1, metavar="R",
+                   help="rounds, the worker counts alternating; the best of each is compared "
+                   "(default 1)")  # fmt: skip
     b.add_argument("--json", default=None, metavar="FILE", help="write the figures as JSON")
     b.set_defaults(func=bench_command)
     sub.choices = _AnyName(sub.choices)
@@ -191,19 +194,21 @@ def bench_command(args: argparse.Namespace) -> int:
         ) from None
     if not workers or min(workers) < 1:
         raise PredinavError(f"--workers must be integers >= 1, got {args.workers!r}")
+    if args.repeat < 1:
+        raise PredinavError(f"--repeat must be >= 1, got {args.repeat}")
     spec = load_spec(args.spec)
-    result = measure_throughput(spec, args.out, workers)
+    result = measure_throughput(spec, args.out, workers, repeat=args.repeat)
     print(result.text())
     if args.json:
         data = {
             "spec": result.spec,
-            "runs_per_point": 1,
             "points": result.runs[0].report.points,
+            "repeat": args.repeat,
             "cpus": result.cpus,
             "load_average_before": list(result.load_before),
             "load_average_after": list(result.load_after),
             "identical_figures": result.identical,
-            "speedup": result.speedup,
+            "speedup_best": result.speedup,
             "workers": [
                 {"workers": b.workers, "wall_s": b.report.wall_s,
                  "runs_per_minute": b.report.runs_per_minute, "run_s": b.report.run_s,

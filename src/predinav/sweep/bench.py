@@ -40,20 +40,31 @@ class BenchRun:
 class BenchResult:
     spec: str
     runs: list[BenchRun]
+    """Every timed sweep, in the order run (the worker counts alternate, ``repeat`` rounds)."""
     identical: bool
-    """Whether every run's figures were the same on every worker count."""
+    """Whether every run's figures were the same in every sweep."""
     load_before: tuple[float, float, float]
     load_after: tuple[float, float, float]
     cpus: int
 
     @property
+    def workers(self) -> list[int]:
+        return list(dict.fromkeys(b.workers for b in self.runs))
+
+    def best(self, workers: int) -> BenchRun:
+        """The fastest sweep on ``workers`` workers (the least disturbed by other work)."""
+        return max(
+            (b for b in self.runs if b.workers == workers), key=lambda b: b.report.runs_per_minute
+        )
+
+    @property
     def speedup(self) -> float:
-        """Runs per minute on the last worker count over the first."""
-        first, last = self.runs[0].report, self.runs[-1].report
-        return last.runs_per_minute / first.runs_per_minute
+        """Best runs per minute on the last worker count over the best on the first."""
+        first, last = self.workers[0], self.workers[-1]
+        return self.best(last).report.runs_per_minute / self.best(first).report.runs_per_minute
 
     def text(self) -> str:
-        lines = [f"sweep bench: {self.spec}, {self.runs[0].report.points} runs each"]
+        lines = [f"sweep bench: {self.spec}, {self.runs[0].report.points} runs per sweep"]
         lines.append(
             f"{'workers':>7} {'wall s':>8} {'runs/min':>9} {'CPU s/run':>9} {'CPUs had':>8} "
             f"{'startup s':>9}"
@@ -64,13 +75,13 @@ class BenchResult:
                 f"{b.workers:>7} {r.wall_s:>8.1f} {r.runs_per_minute:>9.1f} "
                 f"{r.cpu_s / r.ran:>9.2f} {r.cpu_s / r.wall_s:>8.2f} {b.startup_s:>9.1f}"
             )
-        w0, w1 = self.runs[0].workers, self.runs[-1].workers
+        w0, w1 = self.workers[0], self.workers[-1]
         lines.append(
-            f"speed-up {w1} vs {w0} workers: {self.speedup:.2f} x (CPUs had: the runs' CPU "
-            "time over the wall time; below the worker count, other work took the rest); "
-            "figures identical: "
-            f"{self.identical}; {self.cpus} CPUs, load average {self.load_before[0]:.2f} before, "
-            f"{self.load_after[0]:.2f} after (1 min)"
+            f"speed-up {w1} vs {w0} workers (best of each): {self.speedup:.2f} x; figures "
+            f"identical: {self.identical}; {self.cpus} CPUs, load average "
+            f"{self.load_before[0]:.2f} before, {self.load_after[0]:.2f} after (1 min). "
+            "CPUs had: the runs' CPU time over the wall time (below the worker count, other "
+            "work on the machine took the rest)."
         )
         return "\n".join(lines)
 
@@ -87,25 +98,28 @@ def measure_throughput(
     spec: SweepSpec,
     folder: str | Path,
     workers: tuple[int, ...] = (1, 2),
+    repeat: int = 1,
     stream: TextIO | None = None,
 ) -> BenchResult:
-    """Run the whole of ``spec`` once per worker count (tables ``folder/bench-Nw.csv``, made
-    afresh) and compare the throughputs and the figures."""
+    """Run the whole of ``spec`` once per worker count, ``repeat`` rounds with the counts
+    alternating (so that a change in the machine's load falls on both), into fresh tables
+    ``folder/bench-Nw-R.csv``, and compare the throughputs and the figures."""
     from predinav.parallel import DaskExecutor
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     load_before = os.getloadavg()
     runs, tables = [], []
-    for n in workers:
-        table = folder / f"bench-{n}w.csv"
-        table.unlink(missing_ok=True)
-        t0 = time.perf_counter()
-        with DaskExecutor(workers=n, retries=spec.retries) as ex:
-            ex.client.run(warm_up)
-            startup = time.perf_counter() - t0
-            report = run_sweep(spec, table, ex, stream=stream)
-        runs.append(BenchRun(n, startup, report))
-        tables.append(_figures(table))
+    for r in range(repeat):
+        for n in workers:
+            table = folder / f"bench-{n}w-{r}.csv"
+            table.unlink(missing_ok=True)
+            t0 = time.perf_counter()
+            with DaskExecutor(workers=n, retries=spec.retries) as ex:
+                ex.client.run(warm_up)
+                startup = time.perf_counter() - t0
+                report = run_sweep(spec, table, ex, stream=stream)
+            runs.append(BenchRun(n, startup, report))
+            tables.append(_figures(table))
     identical = all(t == tables[0] for t in tables[1:])
     return BenchResult(spec.source, runs, identical, load_before, os.getloadavg(), os.cpu_count())

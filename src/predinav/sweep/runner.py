@@ -49,6 +49,11 @@ def run_point(point: Point) -> dict:
     }
 
 
+def _label(point: Point) -> str:
+    values = ", ".join(f"{p}={v!r}" for p, v in point.values)
+    return f"{point.scenario} seed {point.seed}" + (f" ({values})" if values else "")
+
+
 @dataclass(frozen=True)
 class SweepReport:
     """What a session of a sweep did."""
@@ -150,7 +155,7 @@ def run_sweep(
                 ok, failed = ok + is_ok, failed + (not is_ok)
                 run_s += row["seconds"] or 0.0
                 cpu_s += row["cpu_seconds"] or 0.0
-                progress.update(is_ok, row["error"], f"{point.scenario} seed {point.seed}")
+                progress.update(is_ok, row["error"], _label(point))
                 if on_row is not None:
                     on_row(row)
         finally:
