@@ -179,15 +179,3 @@ class DaskExecutor(Executor):
             self.client.close()
         if self._cluster is not None:
             self._cluster.close()
-
-
-def make_executor(
-    jobs: int = 1, *, scheduler: str | None = None, dask: bool = False, retries: int = 0
-) -> Executor:
-    """The executor for ``jobs`` processes: inline for 1, a process pool for more, Dask when
-    ``dask`` is set or a ``scheduler`` address is given."""
-    if scheduler is not None or dask:
-        return DaskExecutor(workers=jobs, scheduler=scheduler, retries=retries)
-    if jobs <= 1:
-        return InlineExecutor()
-    return ProcessExecutor(jobs)

@@ -26,7 +26,7 @@ import itertools
 import json
 import re
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -367,8 +367,6 @@ def _check_points(reader: _Reader, spec: SweepSpec) -> None:
 
 
 def _with(point: Point, values: tuple[tuple[str, Any], ...]) -> Point:
-    from dataclasses import replace
-
     return replace(point, values=values)
 
 
