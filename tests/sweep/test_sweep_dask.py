@@ -117,9 +117,10 @@ def test_ctrl_c_on_the_command_leaves_whole_rows(executor, tmp_path) -> None:
     spec.write_text(SMOKE.read_text().replace("seeds = [0, 1]", 'seeds = "0-3"'))
     out = tmp_path / "ctrl-c.csv"
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    # one worker: the cheapest cluster the command can be interrupted on
     proc = subprocess.Popen(
         [sys.executable, "-m", "predinav", "sweep", str(spec), "--out", str(out),
-         "--workers", "2"],
+         "--workers", "1"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True,
     )  # fmt: skip
     deadline = time.monotonic() + 120
