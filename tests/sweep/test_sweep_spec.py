@@ -205,3 +205,11 @@ def test_dask_is_loaded_only_when_a_dask_executor_is_made() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_check_prints_the_runs_and_runs_nothing(capsys) -> None:
+    assert main(["sweep", str(EXAMPLES / "spacing.toml"), "--check"]) == 0
+    out = capsys.readouterr().out
+    assert "35 runs of drift (1 scenarios x 7 grid points x 5 seeds)" in out
+    assert main(["sweep", str(EXAMPLES / "spacing.toml")]) == 1  # running needs --out
+    assert "--out" in capsys.readouterr().err

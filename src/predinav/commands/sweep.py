@@ -57,9 +57,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     r.add_argument("spec", metavar="SPEC.toml", help="the sweep spec (see the README)")
     r.add_argument(
         "--out",
-        required=True,
+        default=None,
         metavar="RESULTS.csv",
-        help="the results table: created, or resumed if it exists",
+        help="the results table: created, or resumed if it exists (needed unless --check)",
     )
     where = r.add_mutually_exclusive_group()
     where.add_argument(
@@ -145,6 +145,8 @@ def run_command(args: argparse.Namespace) -> int:
             + (", ".join(spec.parameters) or "the defaults")
         )
         return 0
+    if args.out is None:
+        raise PredinavError("predinav sweep needs --out RESULTS.csv (the results table)")
     if args.workers is not None and args.workers < 1:
         raise PredinavError(f"--workers must be >= 1, got {args.workers}")
     workers = args.workers or os.cpu_count() or 1
