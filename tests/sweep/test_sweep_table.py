@@ -165,6 +165,11 @@ def test_the_plots_draw_the_summary(tmp_path) -> None:
     assert main(["sweep", "plot", str(path), "--x", "a.b", "--y", "x", "--hue", "c",
                  "--heatmap", "--out", str(png)]) == 0  # fmt: skip
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    two = tmp_path / "two.png"
+    assert main(["sweep", "plot", str(path), "--x", "a.b", "--y", "x,seconds", "--log-y",
+                 "--out", str(two)]) == 0  # fmt: skip
+    width = int.from_bytes(two.read_bytes()[16:20], "big")  # the PNG header's width
+    assert width == 2 * 7 * 120  # two 7-inch panels at 120 dpi
     assert main(["sweep", "plot", str(path), "--x", "nope", "--y", "x"]) == 1
 
 

@@ -94,7 +94,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     pl.add_argument("results", metavar="RESULTS.csv")
     pl.add_argument("--x", required=True, metavar="PARAM", help="a parameter column")
-    pl.add_argument("--y", required=True, metavar="FIGURE", help="a figure column")
+    pl.add_argument(
+        "--y",
+        required=True,
+        metavar="FIGURE[,FIGURE]",
+        help="a figure column; several, comma-separated, side by side",
+    )
     pl.add_argument("--hue", default=None, metavar="PARAM", help="a second parameter")
     pl.add_argument("--heatmap", action="store_true", help="a heat map over --x and --hue")
     pl.add_argument("--log-y", action="store_true", help="a logarithmic y axis")
@@ -170,11 +175,21 @@ def plot_command(args: argparse.Namespace) -> int:
 
     if args.heatmap and args.hue is None:
         raise PredinavError("--heatmap needs --hue: the second parameter")
-    summary = summarise(read_results(args.results), args.x, args.y, args.hue)
+    results = read_results(args.results)
+    names = [y.strip() for y in args.y.split(",") if y.strip()]
+    summaries = [summarise(results, args.x, y, args.hue) for y in names]
     if args.heatmap:
-        fig, _ = plot_sweep_heatmap(summary)
+        size = (1.2 + 1.1 * len(summaries[0].x_values), 1.4 + 0.6 * len(summaries[0].hue_values))
     else:
-        fig, _ = plot_sweep(summary, log_y=args.log_y)
+        size = (7.0, 4.5)
+    fig, axes = plt.subplots(
+        1, len(summaries), figsize=(size[0] * len(summaries), size[1]), squeeze=False
+    )
+    for summary, ax in zip(summaries, axes[0], strict=True):
+        if args.heatmap:
+            plot_sweep_heatmap(summary, ax=ax)
+        else:
+            plot_sweep(summary, log_y=args.log_y, ax=ax)
     fig.savefig(args.out, dpi=120)
     plt.close(fig)
     print(f"wrote {args.out}")

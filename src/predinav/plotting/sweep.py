@@ -28,9 +28,9 @@ def _axes(fig, ax, size):
 
 def _runs_text(summary: Summary) -> str:
     lo, hi = int(summary.n.min()), int(summary.n.max())
-    runs = f"{lo}" if lo == hi else f"{lo}-{hi}"
+    runs = f"{lo} run" if lo == hi == 1 else f"{lo} runs" if lo == hi else f"{lo}-{hi} runs"
     failed = f"; {summary.left_out} failed runs left out" if summary.left_out else ""
-    return f"{runs} runs per point{failed}"
+    return f"{runs} per point{failed}"
 
 
 def plot_sweep(

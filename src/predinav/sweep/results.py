@@ -32,8 +32,10 @@ class Results:
 
     @property
     def figures(self) -> tuple[str, ...]:
+        """The experiment's figure columns, then the run's times."""
         i, j = self.columns.index(STATUS[-1]), self.columns.index(TAIL[0])
-        return (*self.columns[i + 1 : j], "seconds", "cpu_seconds")
+        times = tuple(c for c in ("seconds", "cpu_seconds") if c in self.columns)
+        return (*self.columns[i + 1 : j], *times)
 
     @property
     def ok(self) -> list[dict[str, str]]:
@@ -50,7 +52,7 @@ def read_results(path: str | Path) -> Results:
     if text and not text.endswith("\n"):
         text = text[: text.rfind("\n") + 1]
     lines = list(csv.reader(text.splitlines()))
-    if not lines or not {*HEAD, *STATUS, *TAIL} <= set(lines[0]):
+    if not lines or not {*HEAD, *STATUS, TAIL[0]} <= set(lines[0]):
         raise SweepError(f"{path}: not a predinav sweep results table")
     cols = tuple(lines[0])
     return Results(path, cols, [dict(zip(cols, v, strict=True)) for v in lines[1:]])
