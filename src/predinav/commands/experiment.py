@@ -88,6 +88,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     from predinav.commands.experiment_tasks import add_task_experiments
 
     add_task_experiments(sub)
+    from predinav.commands.experiment_kidnap import add_kidnap_experiment
+
+    add_kidnap_experiment(sub, _common)
 
 
 def _params(args: argparse.Namespace):

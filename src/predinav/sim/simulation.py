@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from predinav.errors import PredinavError
 from predinav.sim.agent import Agent, Command, MoveResult, Pose, RouteFollower
 from predinav.sim.scenario import Scenario
 from predinav.sim.vision import Eye, Observation, VisionParams
@@ -50,6 +51,15 @@ class Simulation:
         """Execute one motion command: ("turn", radians) or ("forward", BU)."""
         self.steps += 1
         return self.agent.apply(command)
+
+    def teleport(self, pose: Pose) -> None:
+        """Carry the agent to ``pose`` (a kidnapping: nothing tells the model). The disc must
+        be free there."""
+        if not self.world.is_free(pose.x, pose.y, self.agent.radius):
+            raise PredinavError(
+                f"teleport: the agent's disc at ({pose.x:g}, {pose.y:g}) overlaps a block"
+            )
+        self.agent.pose = pose
 
     def route_follower(self, waypoints: np.ndarray | None = None) -> RouteFollower:
         """A new follower of the scenario's route (or of ``waypoints``) at its speed and rate."""

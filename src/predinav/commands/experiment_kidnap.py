@@ -1,0 +1,70 @@
+"""``predinav experiment kidnap``: lost and found, measured (explore, then kidnap the agent)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+def add_kidnap_experiment(sub: argparse._SubParsersAction, common) -> None:
+    """Add ``experiment kidnap`` (``common`` adds the flags every experiment shares)."""
+    p = sub.add_parser(
+        "kidnap",
+        help="lost and found: explore the route, then put the agent down at random free poses",
+        description="Explore the scenario's route once per run, then kidnap the agent KIDNAPS "
+        "times: carried to a random free pose, it drives on along the route from there. Writes "
+        "kidnap.json (per kidnap: steps_to_lost, steps_to_relocalised, right_place; a summary) "
+        "and kidnap.png. The model's lost-and-found is switched on for it.",
+    )
+    common(p, runs=5)
+    p.add_argument("--kidnaps", type=int, default=10, help="kidnaps per run (default 10)")
+    p.add_argument(
+        "--steps-after",
+        type=int,
+        default=300,
+        metavar="N",
+        help="steps driven after each kidnap (default 300)",
+    )
+    p.set_defaults(func=run_kidnap_command)
+
+
+def run_kidnap_command(args: argparse.Namespace) -> int:
+    from predinav.commands.experiment import _params
+    from predinav.experiments.common import resolve_scenario
+    from predinav.experiments.kidnap import KidnapConfig, run_kidnap
+
+    config = KidnapConfig(
+        scenario=args.scenario,
+        runs=args.runs,
+        seed=args.seed,
+        angle_noise_deg=args.angle_noise,
+        depth_noise=args.depth_noise,
+        params=_params(args),
+        kidnaps=args.kidnaps,
+        steps_after=args.steps_after,
+    )
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+
+    def progress(seed: int, k: int) -> None:
+        print(f"kidnap: seed {seed}, kidnap {k + 1}/{config.kidnaps}", file=sys.stderr, flush=True)
+
+    result = run_kidnap(config, progress)
+    (out / "kidnap.json").write_text(json.dumps(result.to_dict(), indent=2) + "\n")
+    import matplotlib.pyplot as plt
+
+    from predinav.plotting.kidnap import plot_kidnap
+
+    fig = plot_kidnap(result, resolve_scenario(config.scenario).world)
+    fig.savefig(out / "kidnap.png", dpi=120)
+    plt.close(fig)
+    s = result.summary()
+    print(
+        f"kidnap: {s['kidnaps']} kidnaps, lost {s['lost']}, relocalised {s['relocalised']} "
+        f"({s['relocalised_within_200_steps']} within 200 steps), right place "
+        f"{s['right_place']}, wrong {s['wrong_relocalisations']}"
+    )
+    print(f"wrote {out / 'kidnap.json'}, {out / 'kidnap.png'}")
+    return 0
