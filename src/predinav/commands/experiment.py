@@ -90,7 +90,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_task_experiments(sub)
     from predinav.commands.experiment_kidnap import add_kidnap_experiment
 
-    add_kidnap_experiment(sub, _common)
+    add_kidnap_experiment(sub, _common, _params)
 
 
 def _params(args: argparse.Namespace):

@@ -5,11 +5,13 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from functools import partial
 from pathlib import Path
 
 
-def add_kidnap_experiment(sub: argparse._SubParsersAction, common) -> None:
-    """Add ``experiment kidnap`` (``common`` adds the flags every experiment shares)."""
+def add_kidnap_experiment(sub: argparse._SubParsersAction, common, params) -> None:
+    """Add ``experiment kidnap``: ``common(parser, runs)`` adds the flags every experiment
+    shares, ``params(args)`` makes the model's parameters from them."""
     p = sub.add_parser(
         "kidnap",
         help="lost and found: explore the route, then put the agent down at random free poses",
@@ -27,11 +29,10 @@ def add_kidnap_experiment(sub: argparse._SubParsersAction, common) -> None:
         metavar="N",
         help="steps driven after each kidnap (default 300)",
     )
-    p.set_defaults(func=run_kidnap_command)
+    p.set_defaults(func=partial(run_kidnap_command, params=params))
 
 
-def run_kidnap_command(args: argparse.Namespace) -> int:
-    from predinav.commands.experiment import _params
+def run_kidnap_command(args: argparse.Namespace, params) -> int:
     from predinav.experiments.common import resolve_scenario
     from predinav.experiments.kidnap import KidnapConfig, run_kidnap
 
@@ -41,7 +42,7 @@ def run_kidnap_command(args: argparse.Namespace) -> int:
         seed=args.seed,
         angle_noise_deg=args.angle_noise,
         depth_noise=args.depth_noise,
-        params=_params(args),
+        params=params(args),
         kidnaps=args.kidnaps,
         steps_after=args.steps_after,
     )
