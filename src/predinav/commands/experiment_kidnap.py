@@ -29,6 +29,13 @@ def add_kidnap_experiment(sub: argparse._SubParsersAction, common, params) -> No
         metavar="N",
         help="steps driven after each kidnap (default 300)",
     )
+    p.add_argument(
+        "--route-distance",
+        type=float,
+        default=1.0,
+        metavar="BU",
+        help="kidnap poses within this distance of the route (default 1; 0: anywhere free)",
+    )
     p.set_defaults(func=partial(run_kidnap_command, params=params))
 
 
@@ -45,6 +52,7 @@ def run_kidnap_command(args: argparse.Namespace, params) -> int:
         params=params(args),
         kidnaps=args.kidnaps,
         steps_after=args.steps_after,
+        route_distance=args.route_distance if args.route_distance > 0 else None,
     )
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

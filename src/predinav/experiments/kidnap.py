@@ -1,8 +1,9 @@
 """Kidnapping: explore the route, then put the agent down somewhere else, one time after another.
 
 Run k (seed ``seed + k``) explores the scenario's route once, as the drift experiment does; then,
-``kidnaps`` times, the agent is carried to a random free pose (seeded) and drives on along the
-route from the waypoint nearest to where it was put down, for ``steps_after`` steps. What is
+``kidnaps`` times, the agent is carried to a random free pose (seeded; by default within 1 BU of
+the route, ``KidnapConfig.route_distance``) and drives on along the route from the waypoint
+nearest to where it was put down, for ``steps_after`` steps. What is
 measured for each kidnap: how many steps until the model declares itself lost
 (``Event.LOST``), how many until it relocalises (``Event.RELOCALISED``), and whether it
 relocalised at the right place (the recognised place cell's frame, taken where the truth put it
@@ -34,6 +35,11 @@ class KidnapConfig(ExperimentConfig):
     """Steps driven along the route after each kidnap (then the next kidnap)."""
     clearance: float = 0.1
     """BU beyond the agent's radius kept free around a kidnap's pose."""
+    route_distance: float | None = 1.0
+    """Kidnap poses lie within this distance (BU) of the route (None: anywhere free). The agent
+    drives on by the route follower, in straight legs toward the route's waypoints: from deep
+    inside a part of the world the route never saw it would press against walls, and nothing
+    of the map could be recognised there."""
 
     min_runs: ClassVar[int] = 1
 
@@ -43,6 +49,9 @@ class KidnapConfig(ExperimentConfig):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ParameterError(f"KidnapConfig.{name} must be an int >= 1, got {v!r}")
+        d = self.route_distance
+        if d is not None and not (isinstance(d, int | float) and math.isfinite(d) and d > 0):
+            raise ParameterError(f"KidnapConfig.route_distance must be > 0 or None, got {d!r}")
 
 
 @dataclass(frozen=True)
@@ -116,12 +125,28 @@ def _median(values: list[int]) -> float | None:
     return float(np.median(values)) if values else None
 
 
-def _free_pose(scenario, rng: np.random.Generator, clearance: float) -> tuple[float, float, float]:
-    """A uniformly drawn pose whose disc (radius plus clearance) is free."""
+def _route_distance(route: np.ndarray, x: float, y: float) -> float:
+    """Distance from (x, y) to the polyline ``route`` (P, 2)."""
+    a, b = route[:-1], route[1:]
+    ab = b - a
+    t = np.clip(np.sum((np.array([x, y]) - a) * ab, axis=1) / np.maximum(np.sum(ab**2, 1), 1e-12),
+                0.0, 1.0)  # fmt: skip
+    near = a + t[:, None] * ab
+    return float(np.min(np.hypot(near[:, 0] - x, near[:, 1] - y)))
+
+
+def _free_pose(
+    scenario, rng: np.random.Generator, clearance: float, route: np.ndarray,
+    route_distance: float | None,
+) -> tuple[float, float, float]:  # fmt: skip
+    """A uniformly drawn pose whose disc (radius plus clearance) is free, within
+    ``route_distance`` of the route if given."""
     w = scenario.world
     for _ in range(100_000):
         x, y = float(rng.uniform(0, w.width)), float(rng.uniform(0, w.height))
-        if w.is_free(x, y, scenario.radius + clearance):
+        if not w.is_free(x, y, scenario.radius + clearance):
+            continue
+        if route_distance is None or _route_distance(route, x, y) <= route_distance:
             return x, y, float(rng.uniform(-math.pi, math.pi))
     raise ParameterError(f"{scenario.label}: found no free pose for a kidnap")
 
@@ -139,6 +164,7 @@ def run_kidnap(config: KidnapConfig | None = None, progress=None) -> KidnapResul
     explore_lost: list[int] = []
     traces: list[dict[str, np.ndarray]] = []
     wp = np.asarray(scenario.waypoints, float)
+    route = np.vstack([np.asarray(scenario.start.xy, float).reshape(1, 2), wp])
     for seed in config.seeds:
         sim = Simulation(scenario, vision_params(config.angle_noise_deg, config.depth_noise), seed)
         session = Session(sim, params=params)
@@ -148,7 +174,7 @@ def run_kidnap(config: KidnapConfig | None = None, progress=None) -> KidnapResul
         rng = np.random.default_rng([seed, 0x6B1D])  # kidnap poses: their own stream
         starts: list[int] = []
         for k in range(config.kidnaps):
-            x, y, h = _free_pose(scenario, rng, config.clearance)
+            x, y, h = _free_pose(scenario, rng, config.clearance, route, config.route_distance)
             sim.teleport(Pose(x, y, h))
             j = int(np.argmin(np.hypot(wp[:, 0] - x, wp[:, 1] - y)))
             n0 = session.steps
