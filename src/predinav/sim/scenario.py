@@ -17,7 +17,8 @@ The format is a contract, documented in docs/scenarios.md:
     layout = \"\"\"...\"\"\"       # same size as the main layout
 
 A scenario is named by a bundled name (``loop``), a path to a ``.toml`` file, either followed by
-``:VARIANT``. Every problem raises ScenarioError naming the file and the problem.
+``:VARIANT``, or a generated world ``generate:KIND:SEED[:WxH]`` (``predinav.sim.generate``).
+Every problem raises ScenarioError naming the file and the problem.
 """
 
 from __future__ import annotations
@@ -109,8 +110,13 @@ def list_scenarios() -> list[tuple[str, str]]:
 
 
 def load_scenario(spec: str) -> Scenario:
-    """Load a scenario by bundled name, ``.toml`` path, or either with ``:variant``."""
+    """Load a scenario by bundled name, ``.toml`` path, either with ``:variant``, or a
+    generated world named ``generate:KIND:SEED[:WxH]``."""
     spec = str(spec)
+    if spec.startswith("generate:") and not Path(spec).is_file():
+        from predinav.sim.generate import load_generated
+
+        return load_generated(spec)
     base, variant = spec, None
     if ":" in spec and not Path(spec).is_file():
         head, _, tail = spec.rpartition(":")
