@@ -104,8 +104,13 @@ class GeneratorParams:
     """One coloured marker per this many exposed green wall cells (at least two per world)."""
     max_leg: float = 40.0
     """Legs are at most this long (BU): long straight legs are split, as a person would pause."""
-    forage_length: float = 8.0
+    forage_length: float = 6.0
     """A foraging route is this many times the square root of the free area long (BU)."""
+    forage_dt: float = 0.1
+    """RatInABox's time step (s) for foraging routes: coarser than its 50 Hz default, since
+    the path is kept only every ``forage_spacing`` BU and each of its steps costs milliseconds."""
+    forage_spacing: float = 2.0
+    """The rat's path is kept as a waypoint every this many BU of its length."""
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.radius < 0.5:
@@ -114,7 +119,15 @@ class GeneratorParams:
             raise ScenarioError(
                 f"GeneratorParams.clearance must be in [radius, 0.5], got {self.clearance}"
             )
-        for name in ("speed", "turn_rate_deg", "target_spacing", "max_leg", "forage_length"):
+        for name in (
+            "speed",
+            "turn_rate_deg",
+            "target_spacing",
+            "max_leg",
+            "forage_length",
+            "forage_dt",
+            "forage_spacing",
+        ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ScenarioError(f"GeneratorParams.{name} must be > 0, got {v!r}")
@@ -251,7 +264,7 @@ def generate(
     n_markers = _add_markers(layout.grid, rng, params.marker_faces)
     planner = _Planner(layout.grid, params)
     if route == "forage":
-        cells, anchors = _forage_cells(planner, layout, int(seed), params), None
+        cells, anchors = _forage_cells(planner, layout, int(seed), params)
     else:
         cells, anchors = planner.tour(layout.start, layout.targets, layout.groups)
     pts = planner.pull(cells, anchors)
@@ -919,14 +932,16 @@ class _Planner:
             for k in self._walk(pred, ia, ib)
         ]
 
-    def connect(self, cells: list[tuple[int, int]]) -> list[tuple[int, int]]:
+    def connect(self, cells: list[tuple[int, int]]) -> tuple[list[tuple[int, int]], list[int]]:
         """A chain of free cells joining ``cells`` in order by shortest paths where they are not
-        4-neighbours (for dense sampled paths)."""
+        4-neighbours, and the index in the chain of each of ``cells``."""
         out = [cells[0]]
+        anchors = [0]
         for c in cells[1:]:
             a = out[-1]
             if c == a:
                 continue
+            anchors.append(len(out))
             if abs(c[0] - a[0]) + abs(c[1] - a[1]) == 1:
                 out.append(c)
                 continue
@@ -941,7 +956,8 @@ class _Planner:
                 tuple(int(v) for v in self.cells[k])  # type: ignore[misc]
                 for k in self._walk(pred, ia, ib)
             ]
-        return out
+            anchors[-1] = len(out) - 1
+        return out, anchors
 
     def pull(
         self, cells: list[tuple[int, int]], anchors: list[int] | None = None
@@ -1066,30 +1082,40 @@ def _tour_order(dist: np.ndarray, closed: bool) -> list[int]:
 
 def _forage_cells(
     planner: _Planner, layout: _Layout, seed: int, params: GeneratorParams
-) -> list[tuple[int, int]]:
-    """Cells along RatInABox's random foraging in the open ground, then back to the start."""
+) -> tuple[list[tuple[int, int]], list[int]]:
+    """Cells along RatInABox's random foraging over the open ground, then back to the start,
+    and the indices of the cells the rat's path passes every ``forage_spacing`` BU (anchors
+    that keep its wander when the cells are pulled into legs)."""
     from predinav.motion.sources import ForagingParams, foraging_path
     from predinav.sim.world import World
 
     grid = layout.grid
-    # the rat's world: the buildings (if any) solid, so that it forages on the open ground
-    solid = grid if layout.forage_region is None else np.where(layout.forage_region, grid, _GREEN)
-    world = World(solid)
+    # the rat's world: the border walls, the pillars of an arena; on a campus the buildings as
+    # solid blocks and no trees (the planned legs step around those)
+    if layout.forage_region is None:
+        solid = grid
+    else:
+        solid = np.where(layout.forage_region, 0, _GREEN).astype(np.int8)
+        solid[0, :] = solid[-1, :] = solid[:, 0] = solid[:, -1] = _GREEN
     region = planner.reachable(layout.start)
     if layout.forage_region is not None:
         region &= layout.forage_region
-    fp = ForagingParams()
-    # the foraging box spans the free bounding rectangle: BU per metre
+    fp = ForagingParams(dt=params.forage_dt)
     rows, cols = np.nonzero(grid == 0)
-    scale = min(cols.max() + 1 - cols.min(), rows.max() + 1 - rows.min())
+    scale = float(min(cols.max() + 1 - cols.min(), rows.max() + 1 - rows.min()))  # BU per m
     length = params.forage_length * math.sqrt(float(region.sum()))
-    duration = length / (fp.speed_mean * scale)
-    xy, _ = foraging_path(world, params.clearance, duration, seed, fp)
+    xy, _ = foraging_path(
+        World(solid), params.clearance, length / (fp.speed_mean * scale), seed, fp
+    )
+    # resample the path by arc length (BU), then to cells
+    arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+    at = np.arange(0.0, arc[-1], params.forage_spacing)
+    xy = np.stack([np.interp(at, arc, xy[:, 0]), np.interp(at, arc, xy[:, 1])], axis=1)
     cells = np.floor(xy[:, ::-1]).astype(int)  # (T, 2) row, col
     h, w = grid.shape
     ok = (cells[:, 0] >= 0) & (cells[:, 0] < h) & (cells[:, 1] >= 0) & (cells[:, 1] < w)
     cells = cells[ok]
     cells = cells[region[cells[:, 0], cells[:, 1]]]
-    seq = [layout.start] + [tuple(int(v) for v in c) for c in cells] + [layout.start]
+    seq = [layout.start] + [(int(r), int(c)) for r, c in cells] + [layout.start]
     seq = [c for k, c in enumerate(seq) if k == 0 or c != seq[k - 1]]
-    return planner.connect(seq)  # type: ignore[arg-type]
+    return planner.connect(seq)

@@ -139,14 +139,45 @@ class World:
     def segment_is_free(
         self, x0: float, y0: float, x1: float, y1: float, radius: float, step: float = 0.02
     ) -> tuple[bool, tuple[float, float] | None]:
-        """Whether a disc can slide from (x0, y0) to (x1, y1); else the first blocked point."""
+        """Whether a disc can slide from (x0, y0) to (x1, y1); else the first blocked point.
+
+        The disc is tested at n + 1 evenly spaced points (n = ceil(length / step)), each as
+        ``is_free`` does, all points at once (long routes are checked when a scenario loads).
+        """
         length = float(np.hypot(x1 - x0, y1 - y0))
         n = max(1, int(np.ceil(length / step)))
-        for k in range(n + 1):
-            t = k / n
-            x, y = x0 + t * (x1 - x0), y0 + t * (y1 - y0)
-            if not self.is_free(x, y, radius):
-                return False, (x, y)
+        if radius <= 0.0 or not all(map(math.isfinite, (x0, y0, x1, y1))):
+            for k in range(n + 1):
+                t = k / n
+                x, y = x0 + t * (x1 - x0), y0 + t * (y1 - y0)
+                if not self.is_free(x, y, radius):
+                    return False, (x, y)
+            return True, None
+        t = np.arange(n + 1) / n  # (P,)
+        xs, ys = x0 + t * (x1 - x0), y0 + t * (y1 - y0)
+        bad = (xs - radius < 0.0) | (ys - radius < 0.0)
+        bad |= (xs + radius > self.width) | (ys + radius > self.height)
+        # the cells is_free examines: rows floor(y - r) .. min(floor(y + r), H - 1), same for
+        # columns; at most ceil(2 r) + 1 of each
+        span = int(math.ceil(2.0 * radius)) + 1
+        r_lo = np.floor(ys - radius).astype(np.int64)
+        c_lo = np.floor(xs - radius).astype(np.int64)
+        r_hi = np.minimum(np.floor(ys + radius).astype(np.int64), self.height - 1)
+        c_hi = np.minimum(np.floor(xs + radius).astype(np.int64), self.width - 1)
+        r2 = radius * radius
+        for dr in range(span):
+            rows = r_lo + dr
+            for dc in range(span):
+                cols = c_lo + dc
+                inside = (~bad) & (rows <= r_hi) & (cols <= c_hi)
+                blocked = np.zeros_like(inside)
+                blocked[inside] = self.grid[rows[inside], cols[inside]] != FREE
+                dx = np.maximum(np.maximum(cols - xs, 0.0), xs - (cols + 1))
+                dy = np.maximum(np.maximum(rows - ys, 0.0), ys - (rows + 1))
+                bad |= blocked & (dx * dx + dy * dy < r2)
+        if bad.any():
+            k = int(np.argmax(bad))
+            return False, (float(xs[k]), float(ys[k]))
         return True, None
 
     def free_cells(self) -> np.ndarray:
