@@ -154,6 +154,9 @@ class GeneratedWorld:
     summary: str
     """What the layout holds, in words, for the description."""
     params: GeneratorParams = field(default_factory=GeneratorParams)
+    buildings: tuple[tuple[int, int, int, int], ...] = ()
+    """Campus: each building's cells (col0, row0, width, height), all of which the route
+    tours; empty for the other kinds, whose route tours the whole free space."""
 
     @property
     def name(self) -> str:
@@ -281,6 +284,7 @@ def generate(
         waypoints=np.array(pts[1:], dtype=np.float64),
         summary=summary,
         params=params,
+        buildings=layout.buildings,
     )
 
 
@@ -345,6 +349,7 @@ class _Layout:
     groups: list[_Group] | None = None
     forage_region: np.ndarray | None = None
     """Where random foraging may go (None: anywhere free)."""
+    buildings: tuple[tuple[int, int, int, int], ...] = ()
 
 
 @dataclass
@@ -754,7 +759,9 @@ def _make_campus(w: int, h: int, rng: np.random.Generator) -> _Layout:
         f"a campus of {len(rects)} office buildings ({n_rooms} rooms) on open ground with "
         f"{n_trees} trees ({n_col} coloured) and tree-free paths between the entrances"
     )
-    return _Layout(grid, start, [], summary, groups=groups, forage_region=~inside)
+    return _Layout(
+        grid, start, [], summary, groups=groups, forage_region=~inside, buildings=tuple(rects)
+    )
 
 
 def _add_markers(grid: np.ndarray, rng: np.random.Generator, per: int) -> int:
@@ -1044,40 +1051,41 @@ def segment_clearance_ok(blocked: np.ndarray, a: np.ndarray, b: np.ndarray, c: f
 
 def _tour_order(dist: np.ndarray, closed: bool) -> list[int]:
     """An order of the stops 0..n-1 starting at 0: back to 0 when ``closed``, else ending
-    anywhere. Nearest neighbour, then 2-opt moves until none shortens it."""
+    anywhere. Nearest neighbour, then the best 2-opt move (reversing o[i..j]) while one
+    shortens it."""
     n = dist.shape[0]
-    left = set(range(1, n))
+    left = np.ones(n, dtype=bool)
+    left[0] = False
     order = [0]
-    while left:
-        last = order[-1]
-        cand = sorted(left)
-        nxt = cand[int(np.argmin(dist[last, cand]))]
+    for _ in range(n - 1):
+        row = np.where(left, dist[order[-1]], np.inf)
+        nxt = int(np.argmin(row))
         order.append(nxt)
-        left.remove(nxt)
+        left[nxt] = False
     if closed:
         order.append(0)
     o = np.array(order)
     m = len(o)
-    end = m - 1 if closed else m  # the last stop may move when the tour is open
-    for _pass in range(100):
-        improved = False
-        for i in range(1, m - 1):
-            j = np.arange(i + 1, end)
-            if j.size == 0:
-                continue
-            a, b = o[i - 1], o[i]
-            cj = o[j]
-            nj = np.where(j + 1 < m, o[np.minimum(j + 1, m - 1)], -1)
-            old = dist[a, b] + np.where(nj >= 0, dist[cj, np.maximum(nj, 0)], 0.0)
-            new = dist[a, cj] + np.where(nj >= 0, dist[b, np.maximum(nj, 0)], 0.0)
-            gain = old - new
-            k = int(np.argmax(gain))
-            if gain[k] > 1e-9:
-                o[i : j[k] + 1] = o[i : j[k] + 1][::-1].copy()
-                improved = True
-        if not improved:
+    # an open tour gets a free end: a virtual stop at distance 0 from every stop
+    d = np.zeros((n + 1, n + 1))
+    d[:n, :n] = dist
+    if not closed:
+        o = np.append(o, n)
+        m += 1
+    i = np.arange(1, m - 1)[:, None]  # (I, 1) first reversed position
+    j = np.arange(1, m - 1)[None, :]  # (1, J) last reversed position
+    valid = j > i
+    for _move in range(50 * m):
+        a, b = o[i - 1], o[i]
+        c, e = o[j], o[j + 1]
+        gain = np.where(valid, d[a, b] + d[c, e] - d[a, c] - d[b, e], 0.0)  # (I, J)
+        k = int(np.argmax(gain))
+        if gain.flat[k] <= 1e-9:
             break
-    return [int(v) for v in o]
+        ii, jj = int(i.flat[k // gain.shape[1]]), int(j.flat[k % gain.shape[1]])
+        o[ii : jj + 1] = o[ii : jj + 1][::-1].copy()
+    out = [int(v) for v in o]
+    return out if closed else out[:-1]
 
 
 def _forage_cells(
