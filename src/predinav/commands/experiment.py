@@ -85,9 +85,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="comma-separated spacings in BU (default 0.1,0.2,0.3,0.5,0.7,0.9,1.0)",
     )
     s.set_defaults(func=run_spacing_command)
+    from predinav.commands.experiment_generalise import add_generalise_experiment
     from predinav.commands.experiment_tasks import add_task_experiments
 
     add_task_experiments(sub)
+    add_generalise_experiment(sub)
 
 
 def _params(args: argparse.Namespace):
