@@ -36,7 +36,7 @@ def plot_generalise(
     cols = columns or min(n, max(4, math.ceil(math.sqrt(1.6 * n))))
     rows = math.ceil(n / cols)
     if fig is None:
-        fig = plt.figure(figsize=(2.3 * cols, 2.4 * rows + 3.2))
+        fig = plt.figure(figsize=(max(9.0, 2.3 * cols), 2.4 * rows + 3.4))
     grid = fig.add_gridspec(rows + 1, cols, height_ratios=[1.0] * rows + [1.35])
     axes = []
     for k, run in enumerate(runs):
@@ -78,8 +78,8 @@ def plot_generalise(
     ax.set_title(
         f"{n} worlds: mean error median {s['mean_error_bu']['median']:.2f}, "
         f"p90 {s['mean_error_bu']['p90']:.2f}, max {s['mean_error_bu']['max']:.2f} BU; "
-        f"{s['wrong_closures']} wrong closures; {s['lost']} lost "
-        f"(yellow: truth, cyan: estimate; worst first)",
+        f"{s['wrong_closures']} wrong closures; {s['lost']} lost\n"
+        f"(above, worst first: truth yellow, estimate cyan; mean / max error)",
         fontsize=9,
     )
     fig.tight_layout()
