@@ -28,7 +28,7 @@ def test_model_does_not_import_the_simulator(module):
     assert not {m for m in loaded if m.startswith(("predinav.sim", "predinav.plotting"))}
 
 
-@pytest.mark.parametrize("module", ["predinav.sim", "predinav.perception"])
+@pytest.mark.parametrize("module", ["predinav.sim", "predinav.perception", "predinav.sim.generate"])
 def test_simulator_does_not_import_the_model(module):
     loaded = _loaded(module)
     assert module in loaded
