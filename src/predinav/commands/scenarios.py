@@ -119,6 +119,7 @@ def run_generate(args: argparse.Namespace) -> int:
 
 
 def _draw(world, png: Path) -> None:
+    import textwrap
     import tomllib
 
     import matplotlib.pyplot as plt
@@ -127,7 +128,8 @@ def _draw(world, png: Path) -> None:
     from predinav.sim.scenario import parse_scenario
 
     scenario = parse_scenario(tomllib.loads(world.to_toml()), world.name)
-    fig, _ = plot_scenario_route(scenario, title=f"{world.command}\n{world.summary}")
+    title = world.command + "\n" + textwrap.fill(world.summary, 80)
+    fig, _ = plot_scenario_route(scenario, title=title)
     fig.tight_layout()
     fig.savefig(png, dpi=110)
     plt.close(fig)
