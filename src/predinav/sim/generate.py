@@ -612,7 +612,7 @@ def _make_maze(w: int, h: int, rng: np.random.Generator) -> _Layout:
             continue
         n = nbrs[int(rng.integers(len(nbrs)))]
         open_edge((i, j), n)
-        tree.add(tuple(sorted([(i, j), n])))  # type: ignore[arg-type]
+        tree.add(((i, j), n) if (i, j) < n else (n, (i, j)))
         seen.add(n)
         active.append(n)
     others = [
@@ -676,9 +676,9 @@ def _make_arena(w: int, h: int, rng: np.random.Generator) -> _Layout:
     count = max(2, int(round((w - 2) * (h - 2) / 40)))
     n, n_col = _scatter_pillars(grid, region, count, rng, coloured=0.3)
     free = np.argwhere(grid == 0)
-    start = tuple(int(v) for v in free[int(rng.integers(len(free)))])
+    start = free[int(rng.integers(len(free)))]
     summary = f"an open {w - 2} x {h - 2} BU square with {n} pillars ({n_col} coloured)"
-    return _Layout(grid, start, [], summary)  # type: ignore[arg-type]
+    return _Layout(grid, (int(start[0]), int(start[1])), [], summary)
 
 
 def _make_campus(w: int, h: int, rng: np.random.Generator) -> _Layout:
@@ -813,10 +813,14 @@ class _Planner:
             (np.concatenate(wts), (np.concatenate(src), np.concatenate(dst))), shape=(n, n)
         )
 
+    def cells_of(self, nodes: list[int]) -> list[tuple[int, int]]:
+        """The (row, col) cells of graph nodes."""
+        return [(int(self.cells[k, 0]), int(self.cells[k, 1])) for k in nodes]
+
     def node(self, cell: tuple[int, int]) -> int:
         k = int(self.index[cell])
         if k < 0:
-            raise ScenarioError(f"internal: cell {cell} is not free")
+            raise RuntimeError(f"generator: cell {cell} is not free")
         return k
 
     def reachable(self, cell: tuple[int, int]) -> np.ndarray:
@@ -861,7 +865,7 @@ class _Planner:
             out.append(int(k))
             k = int(pred_row[k])
             if k < 0:
-                raise ScenarioError("internal: no path between two tour stops")
+                raise RuntimeError("generator: no path between two tour stops")
         return out[::-1]
 
     def tour(
@@ -881,7 +885,7 @@ class _Planner:
         stops = [s for s in stops if region[s]]
         stops = list(dict.fromkeys(stops))
         if len(stops) < 2:
-            raise ScenarioError("internal: nothing to visit")
+            raise RuntimeError("generator: nothing to visit")
         dist, pred, idx = self._paths(stops)
         order = _tour_order(dist, closed=True)
         nodes = [idx[0]]
@@ -889,8 +893,7 @@ class _Planner:
         for a, b in zip(order[:-1], order[1:], strict=True):
             nodes += self._walk(pred[a], idx[a], idx[b])
             anchors.append(len(nodes) - 1)
-        cells = [tuple(int(v) for v in self.cells[k]) for k in nodes]
-        return cells, anchors  # type: ignore[return-value]
+        return self.cells_of(nodes), anchors
 
     def _group_tour(
         self, start: tuple[int, int], groups: list[_Group]
@@ -919,10 +922,8 @@ class _Planner:
             dist, pred, idx = local._paths(stops)
             sub = _tour_order(dist, closed=False)
             for a, b in zip(sub[:-1], sub[1:], strict=True):
-                cells += [
-                    (int(local.cells[k][0]) + r0, int(local.cells[k][1]) + c0)
-                    for k in local._walk(pred[a], idx[a], idx[b])
-                ]
+                walk = local.cells_of(local._walk(pred[a], idx[a], idx[b]))
+                cells += [(r + r0, c + c0) for r, c in walk]
                 anchors.append(len(cells) - 1)
         cells += self.path(cells[-1], start)[1:]
         anchors.append(len(cells) - 1)
@@ -934,10 +935,7 @@ class _Planner:
             return [a]
         ia, ib = self.node(a), self.node(b)
         _, pred = dijkstra(self.graph, directed=False, indices=ia, return_predecessors=True)
-        return [a] + [
-            tuple(int(v) for v in self.cells[k])  # type: ignore[misc]
-            for k in self._walk(pred, ia, ib)
-        ]
+        return [a] + self.cells_of(self._walk(pred, ia, ib))
 
     def connect(self, cells: list[tuple[int, int]]) -> tuple[list[tuple[int, int]], list[int]]:
         """A chain of free cells joining ``cells`` in order by shortest paths where they are not
@@ -959,10 +957,7 @@ class _Planner:
             )
             if not np.isfinite(d[ib]):
                 d, pred = dijkstra(self.graph, directed=False, indices=ia, return_predecessors=True)
-            out += [
-                tuple(int(v) for v in self.cells[k])  # type: ignore[misc]
-                for k in self._walk(pred, ia, ib)
-            ]
+            out += self.cells_of(self._walk(pred, ia, ib))
             anchors[-1] = len(out) - 1
         return out, anchors
 
