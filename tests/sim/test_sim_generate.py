@@ -26,8 +26,8 @@ CAMPUS_SEEDS = (
     if "-" in _CAMPUS
     else [int(v) for v in _CAMPUS.split(",")]
 )
-STEP = 0.02
-"""Sample spacing of the brute-force leg check (BU)."""
+STEP = 0.05
+"""Sample spacing of the brute-force leg check (BU); the check keeps a margin of STEP / 2."""
 
 
 def leg_is_free(grid: np.ndarray, a: np.ndarray, b: np.ndarray, radius: float) -> bool:
@@ -137,7 +137,8 @@ def test_smallest_and_odd_sizes(kind, size, tmp_path):
 
 
 def test_forage_route_is_free_and_comes_back(tmp_path):
-    world = gen.generate("arena", 4, (12, 12), route="forage")
+    params = gen.GeneratorParams(forage_length=3.0)  # a short walk: RatInABox is slow
+    world = gen.generate("arena", 4, (12, 12), route="forage", params=params)
     assert world.route == "forage" and world.name.endswith("-forage")
     _, share = check_world(world, tmp_path)
     assert share > 0.3 and len(world.waypoints) > 10

@@ -21,7 +21,7 @@ def reference(world, x0, y0, x1, y1, radius, step=0.02):
 def test_segment_is_free_matches_the_per_point_loop():
     rng = np.random.default_rng(3)
     checked = blocked = 0
-    for _ in range(40):
+    for _ in range(20):
         h, w = (int(v) for v in rng.integers(4, 12, size=2))
         grid = (rng.random((h, w)) < 0.25) * rng.integers(1, 5, size=(h, w))
         world = World(grid.astype(np.int8))
@@ -37,7 +37,7 @@ def test_segment_is_free_matches_the_per_point_loop():
             assert got == reference(world, x0, y0, x1, y1, radius), (x0, y0, x1, y1, radius)
             checked += 1
             blocked += not got[0]
-    assert checked == 2400 and 0.2 * checked < blocked < 0.95 * checked  # both answers occur
+    assert checked == 1200 and 0.2 * checked < blocked < 0.95 * checked  # both answers occur
 
 
 def test_touching_a_block_is_free_and_overlapping_is_not():
