@@ -138,7 +138,9 @@ def test_smallest_and_odd_sizes(kind, size, tmp_path):
 
 def test_forage_route_is_free_and_comes_back(tmp_path):
     params = gen.GeneratorParams(forage_length=3.0)  # a short walk: RatInABox is slow
-    world = gen.generate("arena", 4, (12, 12), route="forage", params=params)
+    from predinav.motion.sources import forager
+
+    world = gen.generate("arena", 4, (12, 12), route="forage", params=params, forager=forager)
     assert world.route == "forage" and world.name.endswith("-forage")
     _, share = check_world(world, tmp_path)
     assert share > 0.3 and len(world.waypoints) > 10

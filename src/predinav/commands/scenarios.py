@@ -99,7 +99,10 @@ def run_generate(args: argparse.Namespace) -> int:
     check_request(args.kind, args.seed, None if args.size is None else tuple(args.size), args.route)
     out = None if args.out is None else _writable(args.out, "--out", ".toml")
     png = None if args.png is None else _writable(args.png, "--png", ".png")
-    world = generate(args.kind, args.seed, args.size, args.route)
+    forager = None
+    if args.route == "forage":
+        from predinav.motion.sources import forager
+    world = generate(args.kind, args.seed, args.size, args.route, forager=forager)
     text = world.to_toml()
     if out is None:
         sys.stdout.write(text)

@@ -136,6 +136,16 @@ def sargolini_path(
     return mapping.to_world(traj.pos), traj
 
 
+def forager(
+    world: World, clearance: float, length_bu: float, bu_per_m: float, seed: int, dt: float
+) -> np.ndarray:
+    """RatInABox's random foraging as the scenario generator's forager
+    (``predinav.sim.generate.Forager``): a path (T, 2) BU of about ``length_bu``."""
+    fp = ForagingParams(dt=dt)
+    xy, _ = foraging_path(world, clearance, length_bu / (fp.speed_mean * bu_per_m), seed, fp)
+    return xy
+
+
 def foraging_path(
     world: World,
     radius: float,

@@ -29,7 +29,7 @@ world is also named without a file as ``generate:KIND:SEED`` or ``generate:KIND:
 from __future__ import annotations
 
 import math
-import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -39,6 +39,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from predinav.errors import ScenarioError
+from predinav.sim.world import World
 
 KINDS: tuple[str, ...] = ("rooms", "maze", "arena", "campus")
 """The kinds of world the generator makes."""
@@ -250,16 +251,28 @@ def check_request(
     return w, h
 
 
+Forager = Callable[[World, float, float, float, int, float], np.ndarray]
+"""``forager(world, clearance, length_bu, bu_per_m, seed, dt) -> xy (T, 2)``: an animal's random
+foraging path of about ``length_bu`` in the world (whose free space is ``bu_per_m`` BU per metre
+of the animal's box), seeded; ``predinav.motion.sources.forager`` gives RatInABox's. The
+simulator does not import the motion sources itself: they sit above it."""
+
+
 def generate(
     kind: str,
     seed: int,
     size: tuple[int, int] | None = None,
     route: Literal["plan", "forage"] = "plan",
     params: GeneratorParams | None = None,
+    forager: Forager | None = None,
 ) -> GeneratedWorld:
     """One world of ``kind`` from ``seed`` (an int >= 0), ``size`` (W, H) BU or the kind's
-    default; the same arguments give the same world."""
+    default; the same arguments give the same world. ``route="forage"`` needs ``forager``."""
     w, h = check_request(kind, seed, size, route)
+    if route == "forage" and forager is None:
+        raise ScenarioError(
+            "route 'forage' needs a forager (predinav.motion.sources.forager: RatInABox)"
+        )
     params = params or GeneratorParams()
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), _KIND_STREAM[kind]]))
     maker = {"rooms": _make_rooms, "maze": _make_maze, "arena": _make_arena, "campus": _make_campus}
@@ -267,7 +280,7 @@ def generate(
     n_markers = _add_markers(layout.grid, rng, params.marker_faces)
     planner = _Planner(layout.grid, params)
     if route == "forage":
-        cells, anchors = _forage_cells(planner, layout, int(seed), params)
+        cells, anchors = _forage_cells(planner, layout, int(seed), params, forager)
     else:
         cells, anchors = planner.tour(layout.start, layout.targets, layout.groups)
     pts = planner.pull(cells, anchors)
@@ -286,22 +299,6 @@ def generate(
         params=params,
         buildings=layout.buildings,
     )
-
-
-def generated_scenario(
-    kind: str,
-    seed: int,
-    size: tuple[int, int] | None = None,
-    route: Literal["plan", "forage"] = "plan",
-    source: str | None = None,
-):
-    """The generated world as a loaded, checked Scenario (through the scenario file's parser)."""
-    from predinav.sim.scenario import parse_scenario
-
-    world = generate(kind, seed, size, route)
-    text = world.to_toml()
-    src = source or f"{PREFIX}{kind}:{seed}:{world.size[0]}x{world.size[1]}"
-    return parse_scenario(tomllib.loads(text), src)
 
 
 def parse_generated_name(spec: str) -> tuple[str, int, tuple[int, int] | None]:
@@ -324,14 +321,17 @@ def parse_generated_name(spec: str) -> tuple[str, int, tuple[int, int] | None]:
     return kind, int(parts[2]), size
 
 
-def load_generated(spec: str):
-    """The Scenario named ``generate:KIND:SEED[:WxH]``."""
+def generated_source(spec: str) -> str:
+    """The scenario file (TOML text) of the world named ``generate:KIND:SEED[:WxH]``: the
+    scenario loader parses and checks it like any file."""
     kind, seed, size = parse_generated_name(spec)
     try:
         check_request(kind, seed, size, "plan")
     except ScenarioError as exc:
         raise ScenarioError(f"{spec!r}: {exc}") from None
-    return generated_scenario(kind, seed, size, source=spec)
+    return generate(kind, seed, size, "plan").to_toml()
+
+
 
 
 # ---------------------------------------------------------------- layouts
@@ -1084,14 +1084,11 @@ def _tour_order(dist: np.ndarray, closed: bool) -> list[int]:
 
 
 def _forage_cells(
-    planner: _Planner, layout: _Layout, seed: int, params: GeneratorParams
+    planner: _Planner, layout: _Layout, seed: int, params: GeneratorParams, forager: Forager
 ) -> tuple[list[tuple[int, int]], list[int]]:
     """Cells along RatInABox's random foraging over the open ground, then back to the start,
     and the indices of the cells the rat's path passes every ``forage_spacing`` BU (anchors
     that keep its wander when the cells are pulled into legs)."""
-    from predinav.motion.sources import ForagingParams, foraging_path
-    from predinav.sim.world import World
-
     grid = layout.grid
     # the rat's world: the border walls, the pillars of an arena; on a campus the buildings as
     # solid blocks and no trees (the planned legs step around those)
@@ -1103,13 +1100,10 @@ def _forage_cells(
     region = planner.reachable(layout.start)
     if layout.forage_region is not None:
         region &= layout.forage_region
-    fp = ForagingParams(dt=params.forage_dt)
     rows, cols = np.nonzero(grid == 0)
     scale = float(min(cols.max() + 1 - cols.min(), rows.max() + 1 - rows.min()))  # BU per m
     length = params.forage_length * math.sqrt(float(region.sum()))
-    xy, _ = foraging_path(
-        World(solid), params.clearance, length / (fp.speed_mean * scale), seed, fp
-    )
+    xy = forager(World(solid), params.clearance, length, scale, seed, params.forage_dt)
     # resample the path by arc length (BU), then to cells
     arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
     at = np.arange(0.0, arc[-1], params.forage_spacing)

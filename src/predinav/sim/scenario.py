@@ -114,9 +114,9 @@ def load_scenario(spec: str) -> Scenario:
     generated world named ``generate:KIND:SEED[:WxH]``."""
     spec = str(spec)
     if spec.startswith("generate:") and not Path(spec).is_file():
-        from predinav.sim.generate import load_generated
+        from predinav.sim.generate import generated_source
 
-        return load_generated(spec)
+        return parse_scenario(tomllib.loads(generated_source(spec)), spec)
     base, variant = spec, None
     if ":" in spec and not Path(spec).is_file():
         head, _, tail = spec.rpartition(":")
