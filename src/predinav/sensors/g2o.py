@@ -11,9 +11,8 @@ present in the g2o laser datasets) are returned alongside, each attached to the 
 just before it.
 
 :func:`optimize` minimises ``sum_e r_e^T I_e r_e`` with ``r_e = (Z_e^-1 (X_i^-1 X_j))`` as
-(x, y, wrapped theta), the standard SE(2) pose-graph objective, with SciPy's sparse trust-region
-least squares (``scipy.optimize.least_squares``, method 'trf', analytic sparse Jacobian) and the
-first vertex held fixed (it fixes the gauge).
+(x, y, wrapped theta), the standard SE(2) pose-graph objective, with the first vertex held fixed
+(it fixes the gauge), by the project's pose-graph relaxation (:mod:`predinav.model.posegraph`).
 """
 
 from __future__ import annotations
@@ -184,59 +183,15 @@ class OptimizeResult:
 
 
 def _problem(graph: PoseGraph, x0: np.ndarray, fixed: int):
-    """The weighted residual function, its sparse Jacobian and the free-variable packing."""
-    from scipy.sparse import csr_matrix
+    """The weighted residual function, its sparse Jacobian, the unpacking of the free variables
+    and their initial values: :class:`predinav.model.posegraph`'s problem for this graph."""
+    from predinav.model.posegraph import _Problem
 
-    n = x0.shape[0]
-    free = np.ones(n, dtype=bool)
-    free[fixed] = False
-    n_free = int(free.sum())
-    col_of = np.full(n, -1, dtype=np.int64)
-    col_of[free] = np.arange(n_free)
-    # square roots of the information: I = S^T S, S upper triangular (Cholesky of I, transposed)
-    sqrt_info = np.transpose(np.linalg.cholesky(graph.information), (0, 2, 1))  # (M, 3, 3)
-    ei, ej = graph.edges[:, 0], graph.edges[:, 1]
-    zc, zs = np.cos(graph.measurements[:, 2]), np.sin(graph.measurements[:, 2])
-    m = ei.shape[0]
-    rows = np.arange(3 * m).reshape(m, 3)  # (M, 3) residual rows of each edge
-    cols = np.concatenate([3 * col_of[ei][:, None] + np.arange(3),
-                           3 * col_of[ej][:, None] + np.arange(3)], axis=1)  # (M, 6)
-    valid = np.concatenate([np.repeat(free[ei][:, None], 3, 1),
-                            np.repeat(free[ej][:, None], 3, 1)], axis=1)  # (M, 6)
-    vv = np.broadcast_to(valid[:, None, :], (m, 3, 6))
-    rr = np.broadcast_to(rows[:, :, None], (m, 3, 6))[vv]
-    cc = np.broadcast_to(cols[:, None, :], (m, 3, 6))[vv]
-
-    def unpack(v: np.ndarray) -> np.ndarray:
-        x = x0.copy()
-        x[free] = v.reshape(-1, 3)
-        return x
-
-    def fun(v: np.ndarray) -> np.ndarray:
-        r = graph.residuals(unpack(v))
-        return np.einsum("mij,mj->mi", sqrt_info, r).ravel()
-
-    def jac(v: np.ndarray) -> csr_matrix:
-        x = unpack(v)
-        ti, tj = x[ei, :2], x[ej, :2]
-        c, s = np.cos(x[ei, 2]), np.sin(x[ei, 2])
-        dt = tj - ti
-        # e_t = Rz^T (Ri^T (tj - ti) - tz); e_th = thj - thi - thz (wrapped)
-        rzt = np.stack([np.stack([zc, zs], -1), np.stack([-zs, zc], -1)], 1)  # (M, 2, 2)
-        rit = np.stack([np.stack([c, s], -1), np.stack([-s, c], -1)], 1)
-        drit = np.stack([np.stack([-s, c], -1), np.stack([-c, -s], -1)], 1)  # d Ri^T / d thi
-        a = rzt @ rit  # (M, 2, 2): d e_t / d tj
-        dth = np.einsum("mab,mbc,mc->ma", rzt, drit, dt)  # (M, 2)
-        je = np.zeros((m, 3, 6))  # columns: xi yi thi xj yj thj
-        je[:, :2, 0:2] = -a
-        je[:, :2, 2] = dth
-        je[:, :2, 3:5] = a
-        je[:, 2, 2] = -1.0
-        je[:, 2, 5] = 1.0
-        jw = sqrt_info @ je  # (M, 3, 6)
-        return csr_matrix((jw[vv], (rr, cc)), shape=(3 * m, 3 * n_free))
-
-    return fun, jac, unpack, x0[free].ravel()
+    held = np.zeros(x0.shape[0], dtype=bool)
+    held[fixed] = True
+    p = _Problem(x0, graph.edges[:, 0], graph.edges[:, 1], graph.measurements, graph.information,
+                 held)
+    return p.fun, p.jac, p.unpack, p.v0
 
 
 def optimize(graph: PoseGraph, initial: np.ndarray | None = None, fixed: int = 0,
@@ -245,52 +200,30 @@ def optimize(graph: PoseGraph, initial: np.ndarray | None = None, fixed: int = 0
     """The least-squares optimum of a pose graph (see the module docstring).
 
     ``initial`` (N, 3) defaults to the vertices; vertex ``fixed`` keeps its initial pose.
-    ``method`` "trf": ``scipy.optimize.least_squares`` (trust-region reflective, LSMR inner
-    solver with tight tolerances: the loose defaults stop millimetres short of the optimum on the
-    Killian graph); "gauss-newton": Gauss-Newton steps on the sparse normal equations solved by
-    SuperLU (``scipy.sparse.linalg.spsolve``), halving a step that does not lower the cost; about
-    15x faster, same optimum (tested).
+    The project's one pose-graph solver does the work (:class:`predinav.model.posegraph.PoseGraph`,
+    SciPy back end, no outlier gate: every edge of the file counts). ``method`` "trf":
+    ``scipy.optimize.least_squares`` (trust-region reflective, LSMR inner solver with tight
+    tolerances: the loose defaults stop millimetres short of the optimum on the Killian graph);
+    "gauss-newton": Gauss-Newton steps on the sparse normal equations solved by SuperLU, damped
+    when a step does not lower the cost; about 15x faster, same optimum (tested).
     """
     x0 = np.array(graph.poses if initial is None else initial, dtype=np.float64)
     if x0.shape != graph.poses.shape or not np.all(np.isfinite(x0)):
         raise DatasetError(f"pose graph: initial poses must be finite (N, 3), got {x0.shape}")
     if not 0 <= fixed < x0.shape[0]:
         raise DatasetError(f"pose graph: fixed vertex {fixed} out of range")
-    fun, jac, unpack, v0 = _problem(graph, x0, fixed)
-    chi2_initial = graph.chi2(x0)
-    if method == "trf":
-        from scipy.optimize import least_squares
-
-        res = least_squares(fun, v0, jac=jac, method="trf", tr_solver="lsmr", x_scale="jac",
-                            ftol=ftol, xtol=1e-12, gtol=1e-12, max_nfev=max_iterations,
-                            tr_options={"atol": 1e-14, "btol": 1e-14, "maxiter": 20000})
-        v, iterations, success, message = res.x, int(res.nfev), bool(res.success), str(
-            res.message)
-    elif method == "gauss-newton":
-        from scipy.sparse.linalg import spsolve
-
-        v = v0.copy()
-        f = fun(v)
-        cost = 0.5 * float(f @ f)
-        success, message, iterations = False, "maximum number of iterations reached", 0
-        for iterations in range(1, max_iterations + 1):  # noqa: B007
-            j = jac(v)
-            step = spsolve((j.T @ j).tocsc(), -(j.T @ f))
-            for _ in range(30):
-                f_new = fun(v + step)
-                cost_new = 0.5 * float(f_new @ f_new)
-                if cost_new <= cost:
-                    break
-                step = 0.5 * step
-            else:
-                success, message = True, "no step lowers the cost"
-                break
-            v, f, old, cost = v + step, f_new, cost, cost_new
-            if old - cost <= ftol * max(old, 1e-300):
-                success, message = True, "relative cost reduction below ftol"
-                break
-    else:
+    if method not in ("trf", "gauss-newton"):
         raise DatasetError(f"pose graph: unknown method {method!r} (trf or gauss-newton)")
-    poses = unpack(v)
+    from predinav.model.posegraph import PoseGraph as Relaxation
+    from predinav.model.posegraph import RelaxParams
+
+    params = RelaxParams(method=method, max_iterations=max_iterations, tolerance=ftol,
+                         gate_probability=None)
+    relaxation = Relaxation.from_arrays(x0, graph.edges, graph.measurements, graph.information,
+                                        params=params, gauge=fixed)
+    chi2_initial = graph.chi2(x0)
+    res = relaxation.relax()
+    poses = relaxation.poses
     poses[:, 2] = wrap_angle(poses[:, 2])
-    return OptimizeResult(poses, chi2_initial, graph.chi2(poses), iterations, success, message)
+    return OptimizeResult(poses, chi2_initial, graph.chi2(poses), res.iterations, res.success,
+                          res.message)
