@@ -20,7 +20,12 @@ def _loaded(module: str) -> set[str]:
 
 @pytest.mark.parametrize(
     "module",
-    ["predinav.model", "predinav.model.navigator", "predinav.model.recognition"],
+    [
+        "predinav.model",
+        "predinav.model.navigator",
+        "predinav.model.recognition",
+        "predinav.model.posegraph",
+    ],
 )
 def test_model_does_not_import_the_simulator(module):
     loaded = _loaded(module)

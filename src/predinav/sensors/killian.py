@@ -40,7 +40,7 @@ from predinav.sensors.scan import RangeScan
 PACKAGE = "rtbdata"
 RESOURCE = ("data", "killian.g2o.zip")
 MEMBER = "killian.g2o"
-CACHE_VERSION = 1
+CACHE_VERSION = 2
 """Bump when the reference computation changes, so that old cache files are not reused."""
 
 
