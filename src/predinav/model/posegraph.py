@@ -26,15 +26,21 @@ Two back ends (``RelaxParams.backend``):
   measurement noise (tested on random graphs).
 
 Outliers: a wrong loop closure would fold the map. After a relaxation every active loop edge is
-tested against a chi-square gate (``RelaxParams.gate_probability``, default its 0.999 quantile);
-the worst failing edge is removed and the graph relaxed again from the estimate it started
-from, until none fails. The default statistic is the edge's *normalised* residual
+tested against a chi-square gate (``RelaxParams.gate_probability``, default its 0.999 quantile,
+16.27 for 3 degrees of freedom). The default statistic is the edge's *normalised* residual
 ``r^T C_r^-1 r`` (``C_r`` the residual's covariance after relaxation, from the linearised
 problem): it equals the rise in total chi2 that the edge causes, and is chi-square distributed
 with as many degrees of freedom as the rest of the graph constrains (3 for a closure in a
-well-connected map). The plain weighted residual ``r^T I r`` (``gate_statistic="weighted"``) is
-cheaper but smaller than that by the share of the misfit the relaxation hides in the other edges,
-so it lets more false closures through. Link (``kind="link"``) edges are never gated.
+well-connected map; an edge nothing else constrains cannot be tested and always passes). The
+plain weighted residual ``r^T I r`` (``gate_statistic="weighted"``) is cheaper but smaller than
+that by the share of the misfit the relaxation hides in the other edges, so it lets more false
+closures through. When a closure fails, the map it was relaxed into may already be folded, and
+true closures then look worst; so the first time, the closures are tested on a robust relaxation
+instead (dynamic covariance scaling, the closed form of switchable constraints), and every one
+failing there is removed. The graph is relaxed again from the estimate it started from, and any
+closure still failing is removed, worst first, one relaxation each, until none fails. Link
+(``kind="link"``) edges are never gated. Only closures whose statistic could have crossed the
+gate since they were last tested are solved for (see ``PoseGraph._screened_statistics``).
 """
 
 from __future__ import annotations
@@ -1039,9 +1045,7 @@ def relaxation_cost(
     relaxation, from the chained links, instead. Timed with ``time.process_time`` (every thread of
     the process, so GTSAM's threads count too, and other jobs on the machine do not).
     """
-    graph, truth = random_pose_graph(
-        n_nodes, loop_fraction, seed, params=RelaxParams(backend=backend)
-    )
+    graph, _ = random_pose_graph(n_nodes, loop_fraction, seed, params=RelaxParams(backend=backend))
     if not full:
         loops = np.flatnonzero(graph.loop)
         if loops.size == 0:
