@@ -39,6 +39,11 @@ def test_bench_quick_json_has_every_key(tmp_path, capsys):
     assert data["memory"]["bytes_per_place_cell"] > 0
     assert data["memory"]["peak_traced_bytes_10000"] > 0
     assert data["cache"]["second_process_ms"] > 0
+    relax = data["relaxation"]
+    assert {"1000", "10000"} <= set(relax) and "relaxation per closure" in table
+    for n in ("1000", "10000"):
+        assert relax[n]["scipy_per_closure_s"] > 0
+        assert relax[n]["gtsam_per_closure_s"] is None  # quick: GTSAM not timed
     for key in ("cpu", "cores", "python", "numpy", "numba"):
         assert data["machine"][key]
 

@@ -41,6 +41,15 @@ def format_table(result: dict) -> str:
             f"{'':<12}{n:>8}{r['query_ms']:>12.2f}{r['recall_at_1']:>10.2f}"
             f"{r['exhaustive_ms']:>15.1f}"
         )
+    relax = result.get("relaxation")
+    if relax is not None:
+        lines += ["", f"{'relaxation per closure':<12}{'N':>8}{'scipy s':>12}{'gtsam s':>10}"]
+        for n, r in relax.items():
+            if isinstance(r, dict):
+                lines.append(
+                    f"{'':<12}{n:>8}{r['scipy_per_closure_s']:>12.3f}"
+                    f"{_or_na(r['gtsam_per_closure_s'], '.3f'):>10}"
+                )
     lines += [
         "",
         f"{'memory':<28}{'value':>14}",

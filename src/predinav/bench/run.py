@@ -456,6 +456,38 @@ def bench_cache(fresh: bool = True) -> dict:
 # --------------------------------------------------------------------------------------------
 
 
+RELAXATION_SIZES: tuple[int, ...] = (1000, 10000)
+
+
+def bench_relaxation(cfg: BenchConfig) -> dict:
+    """The map relaxation's cost per loop closure (``model.posegraph.relaxation_cost``): a
+    relaxed chain of N place cells with 2 % loop closures, one more closure, relaxed again from
+    the estimate (CPU seconds of the process, gate included), with SciPy and, where installed
+    and not ``quick``, GTSAM."""
+    from predinav.model.posegraph import relaxation_cost
+
+    try:
+        import gtsam  # noqa: F401
+    except ImportError:
+        has_gtsam = False
+    else:
+        has_gtsam = True
+    out: dict = {"loop_fraction": 0.02}
+    for n in RELAXATION_SIZES:
+        row = {"scipy_per_closure_s": relaxation_cost(n, 0.02, cfg.seed, backend="scipy")}
+        row["gtsam_per_closure_s"] = (
+            relaxation_cost(n, 0.02, cfg.seed, backend="gtsam")
+            if has_gtsam and cfg.fresh_cache
+            else None
+        )
+        out[str(n)] = row
+    if not has_gtsam:
+        out["note"] = 'GTSAM is not installed: pip install "predinav[posegraph]"'
+    elif not cfg.fresh_cache:
+        out["note"] = "quick run: GTSAM not timed"
+    return out
+
+
 def run_bench(
     cfg: BenchConfig | None = None, progress: Callable[[str], None] | None = None
 ) -> dict:
@@ -478,6 +510,8 @@ def run_bench(
     )
     say(f"recognition: N = {', '.join(map(str, RECOGNITION_SIZES))}")
     result["recognition"], result["memory"] = bench_recognition(cfg)
+    say(f"relaxation: cost per loop closure, N = {', '.join(map(str, RELAXATION_SIZES))}")
+    result["relaxation"] = bench_relaxation(cfg)
     say("cache: first call in two fresh processes")
     result["cache"] = bench_cache(cfg.fresh_cache)
     return result
