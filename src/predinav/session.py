@@ -110,6 +110,7 @@ class TruthLog:
         self._poses = np.full((cap, 9), np.nan)  # truth (3), local (3), global (3)
         self._cells = np.full(cap, -1, dtype=int)
         self._quality = np.zeros(cap)
+        self._time = np.zeros(cap)
         self.n = 0
         self.events: list[tuple[str, ...]] = []
         self.cell_true_origin: dict[int, np.ndarray] = {}
@@ -124,9 +125,13 @@ class TruthLog:
         self._poses = np.concatenate([self._poses, np.full_like(self._poses, np.nan)])
         self._cells = np.concatenate([self._cells, np.full_like(self._cells, -1)])
         self._quality = np.concatenate([self._quality, np.zeros_like(self._quality)])
+        self._time = np.concatenate([self._time, np.zeros_like(self._time)])
 
-    def add(self, truth: np.ndarray, est: Estimate, global_pose: np.ndarray) -> None:
-        """Record one step; a new place cell gets its true origin, a recognition its error."""
+    def add(
+        self, truth: np.ndarray, est: Estimate, global_pose: np.ndarray, time_s: float = 0.0
+    ) -> None:
+        """Record one step (``time_s``: when it ended, for rates); a new place cell gets its true
+        origin, a recognition its error."""
         if self.n == self._cells.shape[0]:
             self._grow()
         k = self.n
@@ -136,6 +141,7 @@ class TruthLog:
         self._poses[k, 6:9] = global_pose
         self._cells[k] = -1 if est.place_cell is None else est.place_cell
         self._quality[k] = est.quality
+        self._time[k] = time_s
         self.events.append(tuple(str(e) for e in est.events))
         if Event.CREATED in est.events and est.place_cell is not None:
             self.cell_true_origin[est.place_cell] = true_origin(truth, local)
@@ -181,6 +187,11 @@ class TruthLog:
     def quality(self) -> np.ndarray:
         """Grid match quality per step (T,)."""
         return self._quality[: self.n].copy()
+
+    @property
+    def times(self) -> np.ndarray:
+        """When each step ended (T,), in seconds of ``time.perf_counter`` (for rates)."""
+        return self._time[: self.n].copy()
 
 
 class Drive(StrEnum):
@@ -305,8 +316,9 @@ class Session:
             self.navigator.graph, est.place_cell, est.position, est.heading
         )
         pose = self.sim.true_pose
-        self.log.add(np.array([pose.x, pose.y, pose.heading]), est, self.global_pose)
-        self.elapsed_s += time.perf_counter() - t0
+        t1 = time.perf_counter()
+        self.log.add(np.array([pose.x, pose.y, pose.heading]), est, self.global_pose, t1)
+        self.elapsed_s += t1 - t0
         for hook in self.hooks:
             hook(self, est)
         return est

@@ -106,10 +106,25 @@ class ExplorationRecord:
     """Each place cell's origin in the world, from the true pose at its creation (evaluation)."""
     recognitions: list[Recognition] = field(default_factory=list)
     elapsed_s: float = 0.0
+    step_times: np.ndarray | None = None
+    """When each step ended (T,), seconds of ``time.perf_counter`` (rates over the run)."""
 
     @property
     def steps(self) -> int:
         return int(self.ground_truth.shape[0])
+
+    def rates_by_tenth(self) -> list[float | None]:
+        """Steps per second in each tenth of the run's steps (the first tenth is timed from its
+        first step's end): flat when the cost of a step does not grow with the map."""
+        t = self.step_times
+        if t is None or t.size < 20:
+            return []
+        edges = np.linspace(0, t.size - 1, 11).round().astype(int)
+        out: list[float | None] = []
+        for a, b in zip(edges[:-1], edges[1:], strict=True):
+            dt = float(t[b] - t[a])
+            out.append(round((b - a) / dt, 1) if dt > 0 else None)
+        return out
 
     @property
     def errors(self) -> PoseErrors:
@@ -183,6 +198,7 @@ def exploration_record(session, label: str, seed: int, elapsed_s: float) -> Expl
         cell_true_origin=dict(log.cell_true_origin),
         recognitions=list(log.recognitions),
         elapsed_s=elapsed_s,
+        step_times=log.times,
     )
 
 

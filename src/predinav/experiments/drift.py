@@ -8,7 +8,7 @@ anchored at the true start pose (evaluation only).
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import partial
 
 import numpy as np
@@ -66,6 +66,10 @@ class DriftRun:
     steps: int
     elapsed_s: float
     record: ExplorationRecord
+    steps_per_s_by_tenth: list[float | None] = field(default_factory=list)
+    """Steps per second in each tenth of the run (flat: a step's cost does not grow)."""
+    context_bytes_per_place_cell: float | None = None
+    """Array memory of the stored contexts per place cell at the end (``PlaceCell.nbytes``)."""
 
     def to_json(self) -> dict:
         return {
@@ -81,6 +85,8 @@ class DriftRun:
             "wrong_recognitions": self.wrong_recognitions,
             "steps": self.steps,
             "elapsed_s": round(self.elapsed_s, 3),
+            "steps_per_s_by_tenth": self.steps_per_s_by_tenth,
+            "context_bytes_per_place_cell": self.context_bytes_per_place_cell,
         }
 
 
@@ -136,6 +142,12 @@ def summarise_run(record: ExplorationRecord, closure_radius: float = 3.0) -> Dri
         steps=record.steps,
         elapsed_s=record.elapsed_s,
         record=record,
+        steps_per_s_by_tenth=record.rates_by_tenth(),
+        context_bytes_per_place_cell=(
+            round(sum(record.graph[c].nbytes for c in record.graph.ids) / len(record.graph), 1)
+            if len(record.graph)
+            else None
+        ),
     )
 
 

@@ -79,6 +79,11 @@ class PlaceCell:
         """The stored context as a Context (in the place cell's frame)."""
         return Context(self._types, self._xy)
 
+    @property
+    def nbytes(self) -> int:
+        """Bytes of the stored context's arrays (types, positions, observation counts)."""
+        return int(self._types.nbytes + self._xy.nbytes + self._counts.nbytes)
+
     def __len__(self) -> int:
         return int(self._types.shape[0])
 
