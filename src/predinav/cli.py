@@ -28,9 +28,21 @@ COMMAND_MODULES: tuple[str, ...] = (
 )
 
 
+class UsageError(PredinavError):
+    """A flag or argument the parser refused (its message names the flag)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose usage errors become one line naming the flag and exit code 1,
+    as the library's errors do; the sub-command parsers inherit it."""
+
+    def error(self, message: str):  # type: ignore[override]
+        raise UsageError(f"{message} (see '{self.prog} --help')")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The top-level parser with every command registered."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="predinav",
         description=(
             "Predictive bio-inspired visual navigation (Gay et al., Information 2021): "
@@ -47,7 +59,11 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script; returns the exit code."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except UsageError as exc:
+        print(f"predinav: error: {exc}", file=sys.stderr)
+        return 1
     if not getattr(args, "func", None):
         parser.print_help()
         return 2

@@ -25,3 +25,16 @@ class DatasetError(PredinavError):
 
 class DependencyMissing(PredinavError, ImportError):
     """An optional dependency is needed; the message says which extra to install."""
+
+
+class StepCapError(PredinavError):
+    """A run took more steps than its route can need (see ``predinav.sim.route_step_cap``):
+    the agent is stuck or circling, so the run is stopped instead of looping forever."""
+
+
+class PredinavWarning(UserWarning):
+    """Base class of the warnings predinav emits (filter them with this category)."""
+
+
+class ContextTruncatedWarning(PredinavWarning):
+    """A context longer than ``PlaceCellParams.max_cues`` was cut to that size when stored."""

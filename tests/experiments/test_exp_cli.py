@@ -10,7 +10,7 @@ def test_commands_are_registered():
     args = parser.parse_args(["demo", "--out", "x"])
     assert args.out == "x" and callable(args.func)
     args = parser.parse_args(["experiment", "spacing", "--spacings", "0.1,0.3", "--jobs", "2"])
-    assert args.spacings == "0.1,0.3" and args.jobs == 2 and args.runs == 3
+    assert args.spacings == (0.1, 0.3) and args.jobs == 2 and args.runs == 3
     args = parser.parse_args(["experiment", "drift"])
     assert (args.scenario, args.runs, args.seed, args.angle_noise, args.depth_noise) == (
         "loop", 5, 0, 0.5, 0.01,
@@ -23,7 +23,7 @@ def test_commands_are_registered():
         (["experiment", "drift", "--jobs", "0"], "--jobs"),
         (["experiment", "spacing", "--spacings", "0.1,abc"], "--spacings"),
         (["experiment", "spacing", "--spacings", "0.1,-1", "--runs", "1"], "spacings"),
-        (["experiment", "drift", "--angle-noise", "-1", "--max-steps", "3"], "angle_noise"),
+        (["experiment", "drift", "--angle-noise", "-1", "--max-steps", "3"], "--angle-noise"),
     ],
 )
 def test_bad_flags_are_one_line_errors(argv, needle, capsys):

@@ -132,7 +132,8 @@ def test_cli_dataset_killian(tmp_path, log, result, monkeypatch, capsys) -> None
     assert s["scans"] == N
     assert (tmp_path / "k" / "est.tum").is_file() and (tmp_path / "k" / "killian.png").is_file()
     assert cli.main(["dataset", "killian", "--scans", "1"]) == 1
-    assert "--scans must be at least 2" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "--scans" in err and "in 2.." in err and "got 1" in err
 
 
 def test_the_model_tracks_the_first_300_scans_from_the_scans_alone(cache) -> None:

@@ -1,28 +1,165 @@
-"""Arguments that several commands share, defined once."""
+"""Arguments that several commands share, and the value checks of every flag, defined once.
+
+Each checker is an argparse ``type=``: it turns the text into a value or raises
+``argparse.ArgumentTypeError`` with the allowed range, so that a bad value is refused, naming
+its flag, before any work starts.
+"""
 
 from __future__ import annotations
 
 import argparse
+import math
+import os
+from collections.abc import Callable
+from pathlib import Path
 
 # The simulator's perception-noise defaults (VisionParams, interpretation.md "The visual system"),
 # repeated here so that ``--help`` need not import the simulator; a test holds them equal.
 ANGLE_NOISE_DEG = 0.5
 DEPTH_NOISE = 0.01
 
+MAX_ANGLE_NOISE_DEG = 45.0
+"""Bearing noise beyond this (degrees, one standard deviation) leaves no usable view."""
 
-def add_noise_args(p: argparse.ArgumentParser) -> None:
-    """``--angle-noise DEG`` and ``--depth-noise FRACTION``: the seeded perception noise."""
+MAX_DEPTH_NOISE = 0.5
+"""Depth noise beyond this fraction (one standard deviation) leaves no usable depth."""
+
+JOBS_PER_CPU = 4
+"""``--jobs`` may be at most this many processes per CPU (``os.cpu_count()``)."""
+
+MAX_STEPS = 10**9
+"""The largest step count a flag takes (a day at 10,000 steps per second)."""
+
+MAX_FPS = 240.0
+"""The highest frame rate of the viewer."""
+
+
+def _fail(message: str) -> argparse.ArgumentTypeError:
+    return argparse.ArgumentTypeError(message)
+
+
+def _short(text: str) -> str:
+    """The text as given, cut and quoted for a one-line message."""
+    return repr(text if len(text) <= 40 else text[:37] + "...")
+
+
+def int_range(low: int, high: int | None = None, what: str = "an integer") -> Callable[[str], int]:
+    """A ``type=`` for integers in [low, high] (no upper bound when ``high`` is None)."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text.strip(), 10)
+        except ValueError:
+            raise _fail(f"must be {what}, got {_short(text)}") from None
+        if value < low or (high is not None and value > high):
+            bound = f">= {low}" if high is None else f"in {low}..{high}"
+            raise _fail(f"must be {what} {bound}, got {value}")
+        return value
+
+    parse.__name__ = "integer"  # argparse names the type in its messages
+    return parse
+
+
+def float_range(
+    low: float, high: float, low_open: bool = False, what: str = "a number"
+) -> Callable[[str], float]:
+    """A ``type=`` for finite numbers in [low, high] (or (low, high] with ``low_open``)."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise _fail(f"must be {what}, got {_short(text)}") from None
+        too_low = value <= low if low_open else value < low
+        if not math.isfinite(value) or too_low or value > high:
+            bound = f"{'(' if low_open else '['}{low:g}, {high:g}]"
+            raise _fail(f"must be {what} in {bound}, got {_short(text)}")
+        return value
+
+    parse.__name__ = "number"
+    return parse
+
+
+seed = int_range(0, None, "an integer")
+"""``--seed``: a NumPy seed, a non-negative integer."""
+
+count = int_range(1, MAX_STEPS, "a positive integer")
+"""``--runs``, ``--steps``, ``--max-steps``, ``--scans``: at least 1."""
+
+index = int_range(0, MAX_STEPS, "a non-negative integer")
+"""``--start-cell``, ``--goal-cell``: an index into the route's sequence of place cells."""
+
+angle_noise = float_range(0.0, MAX_ANGLE_NOISE_DEG, what="a bearing noise in degrees")
+depth_noise = float_range(0.0, MAX_DEPTH_NOISE, what="a depth noise fraction")
+fps = float_range(0.0, MAX_FPS, low_open=True, what="a frame rate")
+positive = float_range(0.0, 1e6, low_open=True, what="a positive number")
+non_negative = float_range(0.0, 1e6, what="a non-negative number")
+coordinate = float_range(-1e6, 1e6, what="a finite number")
+
+
+def spacing_list(text: str) -> tuple[float, ...]:
+    """``--spacings``: comma-separated grid spacings in BU, each in (0, 10]."""
+    one = float_range(0.0, 10.0, low_open=True, what="a spacing in BU")
+    items = [v for v in text.split(",") if v.strip()]
+    if not items:
+        raise _fail(f"must be comma-separated spacings in BU, got {_short(text)}")
+    return tuple(one(v) for v in items)
+
+
+def max_jobs() -> int:
+    """The most parallel processes ``--jobs`` takes: ``JOBS_PER_CPU`` per CPU."""
+    return JOBS_PER_CPU * (os.cpu_count() or 1)
+
+
+def jobs(text: str) -> int:
+    """``--jobs``: 1 .. ``max_jobs()`` processes."""
+    return int_range(
+        1, max_jobs(), f"a number of processes (this machine has {os.cpu_count()} CPUs)"
+    )(text)
+
+
+def out_file(suffixes: tuple[str, ...] = (), what: str = "file") -> Callable[[str], str]:
+    """A ``type=`` for an output file: not a folder, its folder existing, the right suffix
+    (``what`` names the kind of file in the message, e.g. "PNG picture")."""
+
+    def parse(text: str) -> str:
+        path = Path(text)
+        if not text or path.is_dir():
+            raise _fail(f"{_short(text)} is a folder; give a file name")
+        if suffixes and path.suffix.lower() not in suffixes:
+            names = " or ".join(f"FILE{s}" for s in suffixes)
+            raise _fail(f"{_short(text)}: the {what} needs a name {names}")
+        parent = path.parent
+        if not parent.is_dir():
+            raise _fail(f"{_short(text)}: folder {_short(str(parent))} does not exist")
+        return text
+
+    parse.__name__ = "file"
+    return parse
+
+
+def add_noise_args(p: argparse.ArgumentParser, defaults: bool = True) -> None:
+    """``--angle-noise DEG`` and ``--depth-noise FRACTION``: the seeded perception noise.
+
+    With ``defaults=False`` both default to None (the command's own defaults apply)."""
     p.add_argument(
         "--angle-noise",
-        type=float,
-        default=ANGLE_NOISE_DEG,
+        type=angle_noise,
+        default=ANGLE_NOISE_DEG if defaults else None,
         metavar="DEG",
-        help=f"bearing noise standard deviation in degrees (default {ANGLE_NOISE_DEG})",
+        help=f"bearing noise standard deviation in degrees, 0..{MAX_ANGLE_NOISE_DEG:g} "
+        f"(default {ANGLE_NOISE_DEG})",
     )
     p.add_argument(
         "--depth-noise",
-        type=float,
-        default=DEPTH_NOISE,
+        type=depth_noise,
+        default=DEPTH_NOISE if defaults else None,
         metavar="FRACTION",
-        help=f"multiplicative depth noise standard deviation (default {DEPTH_NOISE})",
+        help=f"multiplicative depth noise standard deviation, 0..{MAX_DEPTH_NOISE:g} "
+        f"(default {DEPTH_NOISE})",
     )
+
+
+def add_seed_arg(p: argparse.ArgumentParser, help: str = "seed of the perception noise") -> None:
+    """``--seed N``: a non-negative integer (default 0)."""
+    p.add_argument("--seed", type=seed, default=0, metavar="N", help=f"{help} (default 0)")

@@ -1,9 +1,11 @@
-"""``predinav bench [--quick] [--json FILE]``: the performance figures of issue 5, in one run."""
+"""``predinav bench [--quick] [--json FILE]``: the performance figures, in one run."""
 
 from __future__ import annotations
 
 import argparse
 import sys
+
+from predinav.commands import _args
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -22,10 +24,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         action="store_true",
         help="fewer repetitions, steps and queries (a CI-sized run; every key is still filled)",
     )
-    p.add_argument("--json", metavar="FILE", default=None, help="write the results as JSON here")
     p.add_argument(
-        "--seed", type=int, default=0, help="seed of worlds, poses and noise (default 0)"
+        "--json",
+        metavar="FILE",
+        type=_args.out_file(),
+        default=None,
+        help="write the results as JSON here",
     )
+    _args.add_seed_arg(p, "seed of worlds, poses and noise")
     p.set_defaults(func=_run)
 
 

@@ -1,9 +1,11 @@
-"""``predinav dataset killian``: the model on the MIT Killian Court laser log (issue 7)."""
+"""``predinav dataset killian``: the model on the MIT Killian Court laser log."""
 
 from __future__ import annotations
 
 import argparse
 import sys
+
+from predinav.commands import _args
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -19,9 +21,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("name", choices=["killian"], help="the dataset (killian needs rtb-data)")
     p.add_argument("--out", metavar="DIR", default="predinav-out/killian",
                    help="output folder (default: predinav-out/killian)")
-    p.add_argument("--scans", type=int, default=None, metavar="N",
+    p.add_argument("--scans", type=_args.int_range(2, _args.MAX_STEPS, "a number of scans"),
+                   default=None, metavar="N",
                    help="use the first N scans only (default: all 3,873)")
-    p.add_argument("--spacing", type=float, default=None, metavar="M",
+    p.add_argument("--spacing", type=_args.float_range(0.0, 100.0, low_open=True,
+                                                       what="a spacing in metres"),
+                   default=None, metavar="M",
                    help="grid spacing in metres (default: that of building_params)")
     p.add_argument("--detector", choices=["perception", "segments"], default=None,
                    help="cue detector for the matched and stored contexts (default: "
@@ -35,17 +40,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
-    from predinav.errors import PredinavError
+    from predinav.commands._output import prepare_out_dir, write_or_keep
     from predinav.experiments.killian import KillianConfig, building_params, write_outputs
     from predinav.experiments.killian import run as run_killian
     from predinav.sensors.killian import load_killian
 
-    if args.scans is not None and args.scans < 2:
-        raise PredinavError(f"--scans must be at least 2, got {args.scans}")
+    prepare_out_dir(args.out)
     config = KillianConfig(scans=args.scans, cache_dir=args.cache_dir)
     if args.spacing is not None:
-        if not args.spacing > 0:
-            raise PredinavError(f"--spacing must be > 0, got {args.spacing}")
         config = replace(config, params=building_params(args.spacing))
     if args.detector is not None:
         store = None if config.store is None else replace(config.store, detector=args.detector)
@@ -59,7 +61,8 @@ def run(args: argparse.Namespace) -> int:
             print(f"\r  scan {k}/{n}", end="\n" if k == n else "", file=sys.stderr, flush=True)
 
     result = run_killian(config, log=log, progress=None if args.quiet else progress)
-    files = write_outputs(result, args.out)
+    files = write_or_keep("killian", lambda: write_outputs(result, args.out), result.summary,
+                          args.out)
     s = result.summary()
     m, o, lc = s["model"], s["odometry"], s["model"]["loop_closures"]
     print(f"{s['scans']} scans, {s['place_cells']} place cells, {s['seconds']:.1f} s "

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from predinav.commands import _args
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``demo`` command."""
@@ -20,7 +22,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="DIR",
         help="folder for the figures and files (default ./predinav-out)",
     )
-    p.add_argument("--seed", type=int, default=0, help="seed of the perception noise (default 0)")
+    _args.add_seed_arg(p)
     p.set_defaults(func=run)
 
 
@@ -29,10 +31,12 @@ def run(args: argparse.Namespace) -> int:
     import time
     from pathlib import Path
 
-    from predinav.commands.experiment import print_drift_table, write_drift_outputs
+    from predinav.commands._output import prepare_out_dir
+    from predinav.commands.experiment import print_drift_table, save_drift_outputs
     from predinav.experiments.common import resolve_scenario
     from predinav.experiments.drift import DriftConfig, run_drift
 
+    prepare_out_dir(args.out)
     scenario = resolve_scenario("loop")
     config = DriftConfig(scenario="loop", runs=1, seed=args.seed)
     print(f"predinav demo: exploring '{scenario.label}' ({scenario.description})", flush=True)
@@ -43,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"  step {step} ...", file=sys.stderr, flush=True)
 
     result = run_drift(config, progress=progress)
-    paths = write_drift_outputs(result, args.out, scenario)
+    paths = save_drift_outputs(result, args.out, scenario)
     print_drift_table(result)
     out = Path(args.out).resolve()
     print(

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from predinav.commands import _args
 from predinav.commands._args import add_noise_args
 
 
@@ -18,9 +19,11 @@ def _common(p: argparse.ArgumentParser, runs: int) -> None:
         default="loop",
         help="bundled name, path to a .toml, or NAME:VARIANT (default: loop)",
     )
-    p.add_argument("--runs", type=int, default=runs, help=f"runs, one per seed (default {runs})")
     p.add_argument(
-        "--seed", type=int, default=0, help="first seed; run k uses seed + k (default 0)"
+        "--runs", type=_args.count, default=runs, help=f"runs, one per seed (default {runs})"
+    )
+    p.add_argument(
+        "--seed", type=_args.seed, default=0, help="first seed; run k uses seed + k (default 0)"
     )
     add_noise_args(p)
     p.add_argument(
@@ -30,11 +33,15 @@ def _common(p: argparse.ArgumentParser, runs: int) -> None:
         help="folder for the JSON, figures and trajectories (default predinav-out)",
     )
     p.add_argument(
-        "--jobs", type=int, default=1, metavar="N", help="parallel processes (default 1)"
+        "--jobs",
+        type=_args.jobs,
+        default=1,
+        metavar="N",
+        help=f"parallel processes, at most {_args.JOBS_PER_CPU} per CPU (default 1)",
     )
     p.add_argument(
         "--max-steps",
-        type=int,
+        type=_args.count,
         default=None,
         metavar="N",
         help="stop each run after N steps (default: the whole route)",
@@ -81,7 +88,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     _common(s, runs=3)
     s.add_argument(
         "--spacings",
-        default="0.1,0.2,0.3,0.5,0.7,0.9,1.0",
+        type=_args.spacing_list,
+        default=(0.1, 0.2, 0.3, 0.5, 0.7, 0.9, 1.0),
         help="comma-separated spacings in BU (default 0.1,0.2,0.3,0.5,0.7,0.9,1.0)",
     )
     s.set_defaults(func=run_spacing_command)
@@ -103,12 +111,10 @@ def _params(args: argparse.Namespace):
 
 
 def _check(args: argparse.Namespace) -> None:
-    from predinav.errors import PredinavError
+    """What argparse cannot check alone, before any work: the output folder."""
+    from predinav.commands._output import prepare_out_dir
 
-    if args.jobs < 1:
-        raise PredinavError(f"--jobs must be >= 1, got {args.jobs}")
-    if args.runs < 1:
-        raise PredinavError(f"--runs must be >= 1, got {args.runs}")
+    prepare_out_dir(args.out)
 
 
 def write_drift_outputs(result, out_dir, scenario) -> list:
@@ -139,6 +145,18 @@ def write_drift_outputs(result, out_dir, scenario) -> list:
     paths += [out / "drift.png", out / "graph.png"]
     paths += write_tum_files(result, out)
     return paths
+
+
+def save_drift_outputs(result, out_dir, scenario) -> list:
+    """``write_drift_outputs``, keeping drift.json in the temporary folder if that fails."""
+    from predinav.commands._output import write_or_keep
+
+    return write_or_keep(
+        "drift",
+        lambda: write_drift_outputs(result, out_dir, scenario),
+        result.to_json,
+        str(out_dir),
+    )
 
 
 def write_tum_files(result, out) -> list:
@@ -227,7 +245,7 @@ def run_drift_command(args: argparse.Namespace) -> int:
         result = run_drift(config, jobs=args.jobs, progress=progress)
     else:
         result = _run_drift_on_map(config, args.map, progress)
-    paths = write_drift_outputs(result, args.out, scenario)
+    paths = save_drift_outputs(result, args.out, scenario)
     print_drift_table(result)
     print(f"wrote {', '.join(str(p) for p in paths[:3])} and {len(paths) - 3} TUM files")
     return 0
@@ -262,20 +280,14 @@ def run_spacing_command(args: argparse.Namespace) -> int:
 
     import matplotlib.pyplot as plt
 
-    from predinav.errors import PredinavError
+    from predinav.commands._output import write_or_keep
     from predinav.experiments.spacing import SpacingConfig, run_spacing
     from predinav.plotting.drift import plot_grid_activities
 
     _check(args)
-    try:
-        spacings = tuple(float(v) for v in args.spacings.split(",") if v.strip())
-    except ValueError:
-        raise PredinavError(
-            f"--spacings must be comma-separated numbers, got {args.spacings!r}"
-        ) from None
     config = SpacingConfig(
         scenario=args.scenario,
-        spacings=spacings,
+        spacings=args.spacings,
         runs=args.runs,
         seed=args.seed,
         angle_noise_deg=args.angle_noise,
@@ -290,14 +302,20 @@ def run_spacing_command(args: argparse.Namespace) -> int:
 
     result = run_spacing(config, jobs=args.jobs, progress=progress)
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "spacing.json").write_text(
-        json.dumps(result.to_json(), indent=2) + "\n", encoding="utf-8"
-    )
-    sp = list(result.activities)
-    fig, _ = plot_grid_activities([result.activities[s] for s in sp], sp)
-    fig.savefig(out / "spacing.png", dpi=110)
-    plt.close(fig)
+
+    def write() -> None:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "spacing.json").write_text(
+            json.dumps(result.to_json(), indent=2) + "\n", encoding="utf-8"
+        )
+        sp = list(result.activities)
+        fig, _ = plot_grid_activities([result.activities[s] for s in sp], sp)
+        try:
+            fig.savefig(out / "spacing.png", dpi=110)
+        finally:
+            plt.close(fig)
+
+    write_or_keep("spacing", write, result.to_json, str(out))
 
     def f(v, fmt=".3f"):
         return "-" if v is None else format(v, fmt)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from predinav.commands import _args
 from predinav.commands._args import add_noise_args
 
 _EXPERIMENTS = {
@@ -32,8 +33,8 @@ def _arguments(p: argparse.ArgumentParser, default_scenario: str) -> None:
         default=default_scenario,
         help=f"bundled name or path to a .toml (default {default_scenario})",
     )
-    p.add_argument("--runs", type=int, default=5, help="runs, one per seed (default 5)")
-    p.add_argument("--seed", type=int, default=0, help="first seed; run k uses seed + k")
+    p.add_argument("--runs", type=_args.count, default=5, help="runs, one per seed (default 5)")
+    p.add_argument("--seed", type=_args.seed, default=0, help="first seed; run k uses seed + k")
     add_noise_args(p)
     p.add_argument(
         "--out",
@@ -41,8 +42,14 @@ def _arguments(p: argparse.ArgumentParser, default_scenario: str) -> None:
         metavar="DIR",
         help="folder for the JSON and the figure (default predinav-out)",
     )
-    p.add_argument("--jobs", type=int, default=1, metavar="N", help="parallel processes")
-    p.add_argument("--max-steps", type=int, default=None, metavar="N",
+    p.add_argument(
+        "--jobs",
+        type=_args.jobs,
+        default=1,
+        metavar="N",
+        help=f"parallel processes, at most {_args.JOBS_PER_CPU} per CPU (default 1)",
+    )
+    p.add_argument("--max-steps", type=_args.count, default=None, metavar="N",
                    help="step budget of each task run (default 8000)")  # fmt: skip
     p.add_argument(
         "--map",
@@ -74,7 +81,7 @@ def add_task_experiments(sub: argparse._SubParsersAction) -> None:
             p.add_argument("--variant", default="shortcut", help="the opened world's variant")
             p.add_argument(
                 "--start-cell",
-                type=int,
+                type=_args.index,
                 default=2,
                 help="index of the start place cell in the route (default 2: third)",
             )
@@ -85,12 +92,9 @@ def config_from_args(args: argparse.Namespace):
     """The TaskConfig of a parsed command line."""
     from dataclasses import replace
 
-    from predinav.errors import PredinavError
     from predinav.experiments.repeat import TaskConfig
     from predinav.tasks import TaskParams
 
-    if args.runs < 1 or args.jobs < 1:
-        raise PredinavError("--runs and --jobs must be >= 1")
     task = TaskParams()
     if args.max_steps is not None:
         task = replace(task, max_steps=args.max_steps)
@@ -187,14 +191,17 @@ def run_on_map(name: str, config, path: str):
 
 
 def run_task_experiment(args: argparse.Namespace) -> int:
+    from predinav.commands._output import prepare_out_dir, write_or_keep
+
     config = config_from_args(args)
+    prepare_out_dir(args.out)
     name = args.experiment_name
     print(f"{name}: {config.runs} runs on {config.scenario} ...", file=sys.stderr, flush=True)
     if args.map is None:
         result = run_experiment(name, config, jobs=args.jobs)
     else:
         result = run_on_map(name, config, args.map)
-    paths = write_outputs(result, args.out)
+    paths = write_or_keep(name, lambda: write_outputs(result, args.out), result.to_json, args.out)
     print_table(result)
     print(f"wrote {', '.join(str(p) for p in paths)}")
     return 0

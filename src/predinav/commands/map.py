@@ -1,4 +1,4 @@
-"""``predinav map info FILE``: what a saved map holds (issue 6)."""
+"""``predinav map info FILE``: what a saved map holds."""
 
 from __future__ import annotations
 

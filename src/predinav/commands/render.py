@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import math
 
+from predinav.commands import _args
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``render`` command."""
@@ -23,7 +25,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--pose",
         nargs=3,
-        type=float,
+        type=_args.coordinate,
         metavar=("X", "Y", "HEADING"),
         help="pose to view from: x and y in BU, heading in degrees CCW from east "
         "(default: the scenario's start)",
@@ -31,24 +33,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--out",
         metavar="FILE.png",
+        type=_args.out_file((".png",), "PNG picture"),
         default=None,
         help="write the picture here (default: SCENARIO.png in the current folder)",
     )
-    p.add_argument("--seed", type=int, default=0, help="seed of the perception noise (default 0)")
-    p.add_argument(
-        "--angle-noise",
-        type=float,
-        default=None,
-        metavar="DEG",
-        help="bearing noise standard deviation in degrees (default 0.5)",
-    )
-    p.add_argument(
-        "--depth-noise",
-        type=float,
-        default=None,
-        metavar="FRACTION",
-        help="multiplicative depth noise standard deviation (default 0.01)",
-    )
+    _args.add_seed_arg(p)
+    _args.add_noise_args(p, defaults=False)
     p.set_defaults(func=run)
 
 
@@ -80,10 +70,8 @@ def run(args: argparse.Namespace) -> int:
     sim = Simulation(scenario, vision, seed=args.seed, start=pose)
     obs = sim.observe()
     out = Path(args.out) if args.out else Path(f"{scenario.label.replace(':', '_')}.png")
-    if out.suffix.lower() != ".png":
-        raise PredinavError(f"--out {out}: the picture is a PNG, name it FILE.png")
-    if out.parent and not out.parent.exists():
-        raise PredinavError(f"--out {out}: folder {out.parent} does not exist")
+    if out.is_dir():
+        raise PredinavError(f"--out {out}: is a folder; give a file name FILE.png")
 
     from matplotlib.figure import Figure  # no pyplot: no backend, no window
 
@@ -95,6 +83,9 @@ def run(args: argparse.Namespace) -> int:
     )
     fig = Figure(figsize=figure8_size(scenario.world))
     plot_figure8(scenario.world, pose, obs, vision, route=scenario.waypoints, title=title, fig=fig)
-    fig.savefig(out, dpi=110)
+    try:
+        fig.savefig(out, dpi=110)
+    except OSError as exc:
+        raise PredinavError(f"--out {out}: cannot write the picture ({exc.strerror})") from None
     print(f"wrote {out}")
     return 0

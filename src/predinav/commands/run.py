@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 
+from predinav.commands import _args
 from predinav.commands._args import add_noise_args
 
 TASKS = ("explore", "repeat", "homing", "shortcut", "goal")
@@ -22,7 +23,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("scenario", help="bundled name, path to a .toml, or NAME:VARIANT")
     p.add_argument("--task", choices=TASKS, default="repeat", help="the task (default repeat)")
-    p.add_argument("--seed", type=int, default=0, help="perception noise seed (default 0)")
+    _args.add_seed_arg(p, "perception noise seed")
     add_noise_args(p)
     p.add_argument(
         "--variant",
@@ -31,7 +32,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--start-cell",
-        type=int,
+        type=_args.index,
         default=None,
         metavar="K",
         help="index in the route's sequence of the start place cell "
@@ -39,7 +40,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--goal-cell",
-        type=int,
+        type=_args.index,
         default=None,
         metavar="K",
         help="index in the route's sequence of the goal of the goal task (default: a third of "
@@ -58,7 +59,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="recognition of known place cells during the task (default: off for homing, "
         "on otherwise)",
     )
-    p.add_argument("--max-steps", type=int, default=None, metavar="N", help="step budget")
+    p.add_argument("--max-steps", type=_args.count, default=None, metavar="N", help="step budget")
     p.add_argument(
         "--map",
         default=None,
@@ -74,10 +75,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run_command(args: argparse.Namespace) -> int:
     import json
     from dataclasses import replace
-    from pathlib import Path
 
     import matplotlib.pyplot as plt
 
+    from predinav.commands._output import prepare_out_dir, write_or_keep
+    from predinav.errors import PredinavError
     from predinav.experiments.common import resolve_scenario
     from predinav.experiments.repeat import TaskConfig
     from predinav.plotting import tasks as plots
@@ -96,13 +98,16 @@ def run_command(args: argparse.Namespace) -> int:
         context_update=not args.no_context_update,
         recognition=recognition,
     )  # fmt: skip
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    world = resolve_scenario(config.task_scenario).world
     if args.map is not None and args.task != "explore":
-        from predinav.errors import PredinavError
-
         raise PredinavError("--map works with --task explore (the tasks start from a fresh map)")
+    if args.goal_cell is not None and args.task != "goal":
+        raise PredinavError(f"--goal-cell is for --task goal, not --task {args.task}")
+    if args.goal_cell is not None and args.goal_cell <= start:
+        raise PredinavError(
+            f"--goal-cell {args.goal_cell} must come after --start-cell {start} on the route"
+        )
+    out = prepare_out_dir(args.out)
+    world = resolve_scenario(config.task_scenario).world
     if args.task == "explore":
         from predinav.experiments.repeat import build_graph
 
@@ -143,14 +148,25 @@ def run_command(args: argparse.Namespace) -> int:
             goal = args.goal_cell
             if goal is None:
                 goal = max(start + 1, len(open_sequence(built.sequence)) // 3)
+            elif goal >= len(open_sequence(built.sequence)):
+                n = len(open_sequence(built.sequence))
+                raise PredinavError(
+                    f"--goal-cell {goal} is beyond the route's {n} place cells (0..{n - 1})"
+                )
             run = goal_run(config, args.seed, goal, built)
             fig, _ = plots.plot_task_map(world, run.exploration,
                                          [(run.task, plots.REPEAT_COLOUR, "goal")],
                                          f"go to place cell, seed {args.seed}")  # fmt: skip
         figures = dict(run.figures, outcome=str(run.task.outcome))
-    (out / f"run-{args.task}.json").write_text(json.dumps(figures, indent=2) + "\n", "utf-8")
-    fig.savefig(out / f"run-{args.task}.png", dpi=110)
-    plt.close(fig)
+
+    def write() -> None:
+        (out / f"run-{args.task}.json").write_text(json.dumps(figures, indent=2) + "\n", "utf-8")
+        try:
+            fig.savefig(out / f"run-{args.task}.png", dpi=110)
+        finally:
+            plt.close(fig)
+
+    write_or_keep(f"run-{args.task}", write, lambda: figures, str(out))
     for k, v in figures.items():
         if k != "sequence":
             print(f"{k}: {v}")

@@ -12,6 +12,7 @@ import json
 import sys
 from pathlib import Path
 
+from predinav.commands import _args
 from predinav.commands._args import add_noise_args
 
 
@@ -28,19 +29,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("scenario", help="a bundled scenario name (arena) or a .toml path")
     p.add_argument("--motion", choices=("ratinabox", "sargolini"), default="sargolini")
     p.add_argument(
-        "--steps", type=int, default=None, help="simulation steps (default: the whole path)"
+        "--steps", type=_args.count, default=None, help="simulation steps (default: the whole path)"
     )
-    p.add_argument("--seed", type=int, default=0, help="perception noise and foraging seed")
+    _args.add_seed_arg(p, "perception noise and foraging seed")
     p.add_argument(
         "--start",
-        type=float,
+        type=_args.non_negative,
         default=0.0,
         metavar="SECONDS",
         help="start this far into the Sargolini recording (default 0)",
     )
     p.add_argument(
         "--inset",
-        type=float,
+        type=_args.non_negative,
         default=0.0,
         metavar="BU",
         help="keep the rat's box this far inside the arena's walls (default 0: its walls are "
@@ -49,7 +50,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_noise_args(p)
     p.add_argument(
         "--margin",
-        type=float,
+        type=_args.non_negative,
         default=None,
         metavar="BU",
         help="clearance kept beyond the agent's radius when the path is made free",
@@ -76,6 +77,10 @@ def run(args: argparse.Namespace) -> int:
         start_s=args.start,
         inset_bu=args.inset,
     )
+    if args.out:
+        from predinav.commands._output import prepare_out_dir
+
+        prepare_out_dir(args.out)
     navigator = writer = None
     if args.map:
         from predinav.store import open_or_create_map
@@ -122,7 +127,15 @@ def run(args: argparse.Namespace) -> int:
         f"heading {summary['mean_heading_error_deg']} deg mean"
     )
     if args.out:
-        for path in write_outputs(result, summary, Path(args.out), args.scenario):
+        from predinav.commands._output import write_or_keep
+
+        paths = write_or_keep(
+            "track",
+            lambda: write_outputs(result, summary, Path(args.out), args.scenario),
+            lambda: summary,
+            args.out,
+        )
+        for path in paths:
             print(f"wrote {path}")
     return 0
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from predinav.commands import _args
 from predinav.commands._args import add_noise_args
 
 
@@ -35,6 +36,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--record",
         metavar="FILE.gif",
+        type=_args.out_file((".gif", ".mp4"), "recording"),
         default=None,
         help="record every shown frame to a .gif (or .mp4 where ffmpeg exists)",
     )
@@ -45,23 +47,23 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--steps",
-        type=int,
+        type=_args.count,
         default=None,
         metavar="N",
         help="stop after N model steps (headless default: the whole route)",
     )
     p.add_argument(
         "--speed",
-        type=int,
+        type=_args.int_range(1, 64, "a number of steps per frame"),
         default=None,
         metavar="K",
         help="simulation steps per frame (default 1; headless: enough for at most 300 frames)",
     )
     p.add_argument(
         "--fps",
-        type=float,
+        type=_args.fps,
         default=30.0,
-        help="frame rate of the window and the recording (default 30)",
+        help=f"frame rate of the window and the recording, up to {_args.MAX_FPS:g} (default 30)",
     )
     p.add_argument(
         "--route",
@@ -79,7 +81,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=".",
         help="folder for the P screenshots (default: the current folder)",
     )
-    p.add_argument("--seed", type=int, default=0, help="seed of the perception noise (default 0)")
+    _args.add_seed_arg(p)
     add_noise_args(p)
     p.set_defaults(func=run)
 
@@ -95,15 +97,14 @@ def run(args: argparse.Namespace) -> int:
 
     import numpy as np
 
-    from predinav.errors import PredinavError
     from predinav.sim import VisionParams, load_scenario
     from predinav.viewer.app import App
     from predinav.viewer.state import Mode, ViewerParams, ViewerState
 
-    if args.steps is not None and args.steps < 1:
-        raise PredinavError(f"--steps must be >= 1, got {args.steps}")
-    if args.speed is not None and not 1 <= args.speed <= 64:
-        raise PredinavError(f"--speed must be in 1..64, got {args.speed}")
+    if args.screenshots != ".":
+        from predinav.commands._output import prepare_out_dir
+
+        prepare_out_dir(args.screenshots, "--screenshots")
     scenario = load_scenario(args.scenario)
     vision = VisionParams(angle_noise_deg=args.angle_noise, depth_noise=args.depth_noise)
     speed = args.speed

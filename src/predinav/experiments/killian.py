@@ -20,6 +20,7 @@ fraction of the log's loop edges (a, b) joined by a true closure (j, k) whose sc
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from functools import partial
@@ -28,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from predinav.errors import DatasetError
+from predinav.errors import ContextTruncatedWarning, DatasetError
 from predinav.evaluation.trajectory import Trajectory, associate, trajectory_errors
 from predinav.model.params import (
     GraphParams,
@@ -267,6 +268,28 @@ class Tracking:
         return out
 
 
+def stored_context(scan: RangeScan, store_params: ScanContextParams, params: NavigatorParams,
+                   index: int = 0):
+    """The context a place cell created at ``scan`` stores (``store_params``), with a
+    ContextTruncatedWarning when it holds more cues than ``params.place_cell.max_cues`` within
+    ``params.max_cue_distance``: the place cell would keep only the first ``max_cues``."""
+    from predinav.sensors.adapter import scan_to_context
+
+    ctx = scan_to_context(scan, store_params)
+    n = len(ctx)
+    if params.max_cue_distance is not None and n:
+        n = int(np.count_nonzero(np.hypot(ctx.xy[:, 0], ctx.xy[:, 1]) <= params.max_cue_distance))
+    cap = params.place_cell.max_cues
+    if n > cap:
+        warnings.warn(
+            f"scan {index}: the stored context has {n} cues, more than PlaceCellParams.max_cues "
+            f"{cap}; the place cell keeps the first {cap}",
+            ContextTruncatedWarning,
+            stacklevel=3,
+        )
+    return ctx
+
+
 def track_scans(
     scans: Iterable[RangeScan],
     params: NavigatorParams | None = None,
@@ -285,6 +308,7 @@ def track_scans(
 
     scan_params = scan_params or observed_scan_params()
     nav = Navigator(params or building_params())
+    nav_params = nav.params
     local: list[tuple[float, float, float]] = []
     cells: list[int] = []
     online: list[tuple[float, float, float]] = []
@@ -296,7 +320,11 @@ def track_scans(
     cpu_time = 0.0
     for k, scan in enumerate(scans):
         t0, c0 = time.perf_counter(), time.process_time()
-        store = None if store_params is None else partial(scan_to_context, scan, store_params)
+        store = (
+            None
+            if store_params is None
+            else partial(stored_context, scan, store_params, nav_params, k)
+        )
         est = nav.step(scan_to_context(scan, scan_params), store=store)
         model_time += time.perf_counter() - t0
         cpu_time += time.process_time() - c0

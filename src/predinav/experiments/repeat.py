@@ -106,6 +106,19 @@ class Built:
         place_agent(nav, cell, est[:2], float(est[2]))
 
 
+def sequence_cell(sequence: list[int], index: int, what: str = "start_cell") -> int:
+    """The place cell at ``index`` of the route's sequence; a PredinavError naming ``what`` and
+    the sequence's length if there is none (the length is known only after the exploration)."""
+    from predinav.errors import PredinavError
+
+    if not -len(sequence) <= index < len(sequence):
+        n = len(sequence)
+        raise PredinavError(
+            f"{what} {index} is beyond the route's sequence of {n} place cells (0..{n - 1})"
+        )
+    return sequence[index]
+
+
 def build_graph(config: TaskConfig, seed: int, navigator=None, on_step=None) -> Built:
     """Explore the scenario's route once (the experimenter's manual control, Sec. 5.3) and
     return what the tasks start from. The Navigator is a fresh one unless ``navigator`` is given
@@ -239,7 +252,7 @@ def repeat_run(config: TaskConfig, seed: int, built: Built | None = None) -> Tas
     built = build_graph(config, seed) if built is None else built.copy()
     nav = built.nav
     seq = built.sequence
-    start = seq[config.start_cell]
+    start = sequence_cell(seq, config.start_cell)
     sim = task_simulation(config, built, seed, start)
     built.place_at(nav, start)
     if not config.context_update:
@@ -290,7 +303,8 @@ def goal_run(
     built = build_graph(config, seed) if built is None else built.copy()
     nav = built.nav
     seq = open_sequence(built.sequence)
-    start, goal = seq[config.start_cell], seq[goal_index]
+    start = sequence_cell(seq, config.start_cell)
+    goal = sequence_cell(seq, goal_index, "goal cell")
     sim = task_simulation(config, built, seed, start)
     built.place_at(nav, start)
     set_update = config.context_update

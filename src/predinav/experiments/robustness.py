@@ -21,6 +21,7 @@ from predinav.experiments.repeat import (
     build_graph,
     copy_navigator,
     run_seeds,
+    sequence_cell,
     task_simulation,
     trajectory_deviation,
 )
@@ -60,7 +61,7 @@ def activity_probe(point: tuple[float, float], radius: float = 0.3):
 def robustness_run(config: TaskConfig, seed: int, built: Built | None = None) -> TaskRunResult:
     built = build_graph(config, seed) if built is None else built.copy()
     seq = built.sequence
-    start = seq[config.start_cell]
+    start = sequence_cell(seq, config.start_cell)
     results = {}
     for world in ("reference", "modified"):
         nav = copy_navigator(built.nav)

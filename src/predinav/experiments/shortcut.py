@@ -15,6 +15,7 @@ from predinav.experiments.repeat import (
     TaskRunResult,
     build_graph,
     run_seeds,
+    sequence_cell,
     task_simulation,
 )
 from predinav.tasks import ShortcutController, run_task
@@ -45,7 +46,7 @@ def shortcut_run(config: TaskConfig, seed: int, built: Built | None = None) -> T
     nav = built.nav
     seq = homing_sequence(built.sequence)
     removed = disconnect_ends(nav.graph, seq)
-    start, goal = seq[config.start_cell], seq[-1]
+    start, goal = sequence_cell(seq, config.start_cell), seq[-1]
     graph_route = nav.graph.reach_from(start).get(goal)
     sim = task_simulation(config, built, seed, start)
     built.place_at(nav, start)

@@ -14,10 +14,16 @@ just before it.
 (x, y, wrapped theta), the standard SE(2) pose-graph objective, with SciPy's sparse trust-region
 least squares (``scipy.optimize.least_squares``, method 'trf', analytic sparse Jacobian) and the
 first vertex held fixed (it fixes the gauge).
+
+The parser refuses garbage, naming the file, the line and the field: a pose, a measurement or an
+information value that is not a finite number, an id beyond 2**53 (ids are looked up exactly),
+an information matrix that is not positive definite, laser timestamps that run backwards, and a
+file with no vertex.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Literal
@@ -91,6 +97,35 @@ class PoseGraph:
                          self.measurements[keep], self.information[keep])
 
 
+MAX_ID = 2**53
+"""Vertex ids must be below this in magnitude (they are kept exactly as float64 in edges)."""
+
+_EDGE_FIELDS = ("dx", "dy", "dtheta", "I11", "I12", "I13", "I22", "I23", "I33")
+
+
+def _vertex_id(where: str, tag: str, field: str, text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise DatasetError(f"{where}: malformed {tag} field {field} {text[:40]!r}") from None
+    if abs(value) >= MAX_ID:
+        raise DatasetError(f"{where}: {tag} field {field} {text[:40]} is out of range")
+    return value
+
+
+def _numbers(where: str, tag: str, fields: tuple[str, ...], texts: list[str]) -> list[float]:
+    out = []
+    for field, text in zip(fields, texts, strict=True):
+        try:
+            value = float(text)
+        except ValueError:
+            raise DatasetError(f"{where}: malformed {tag} field {field} {text[:40]!r}") from None
+        if not math.isfinite(value):
+            raise DatasetError(f"{where}: {tag} field {field} is {text[:40]}, not finite")
+        out.append(value)
+    return out
+
+
 @dataclass(frozen=True)
 class G2oFile:
     """What a g2o file holds: its pose graph and its laser messages, with each message's vertex."""
@@ -118,36 +153,39 @@ def parse_g2o(lines: Iterable[str], source: str = "<g2o>") -> G2oFile:
             if len(tok) != 5:
                 raise DatasetError(f"{where}: VERTEX_SE2 needs 'id x y theta', got {len(tok) - 1}"
                                    " values")
-            try:
-                ids.append(int(tok[1]))
-                poses.append([float(v) for v in tok[2:5]])
-            except ValueError as exc:
-                raise DatasetError(f"{where}: malformed VERTEX_SE2 ({exc})") from exc
+            ids.append(_vertex_id(where, tag, "id", tok[1]))
+            poses.append(_numbers(where, tag, ("x", "y", "theta"), tok[2:5]))
         elif tag == "EDGE_SE2":
             if len(tok) != 12:
                 raise DatasetError(
                     f"{where}: EDGE_SE2 needs 'i j dx dy dtheta' and 6 information values, got "
                     f"{len(tok) - 1} values"
                 )
-            try:
-                edge_rows.append([float(int(tok[1])), float(int(tok[2]))]
-                                 + [float(v) for v in tok[3:12]])
-            except ValueError as exc:
-                raise DatasetError(f"{where}: malformed EDGE_SE2 ({exc})") from exc
+            i, j = _vertex_id(where, tag, "i", tok[1]), _vertex_id(where, tag, "j", tok[2])
+            edge_rows.append([float(i), float(j)] + _numbers(where, tag, _EDGE_FIELDS, tok[3:12]))
             edge_where.append(where)
         elif tag == ROBOTLASER_TAG:
             if not ids:
                 raise DatasetError(f"{where}: {ROBOTLASER_TAG} before any VERTEX_SE2")
-            lasers.append(parse_robotlaser1(line, where))
+            msg = parse_robotlaser1(line, where)
+            if lasers and msg.scan.timestamp < lasers[-1].scan.timestamp:
+                raise DatasetError(
+                    f"{where}: {ROBOTLASER_TAG} field timestamp {msg.scan.timestamp!r} is earlier "
+                    f"than the previous scan's {lasers[-1].scan.timestamp!r}: time must not run "
+                    "backwards"
+                )
+            lasers.append(msg)
             laser_vertex.append(len(ids) - 1)
         else:
-            raise DatasetError(f"{where}: unsupported g2o line type {tag!r} (predinav reads "
+            raise DatasetError(f"{where}: unsupported g2o line type {tag[:40]!r} (predinav reads "
                                "VERTEX_SE2, EDGE_SE2 and ROBOTLASER1)")
     if not ids:
         raise DatasetError(f"{source}: no VERTEX_SE2 in g2o file")
     id_arr = np.asarray(ids, dtype=np.int64)
     if np.unique(id_arr).size != id_arr.size:
-        raise DatasetError(f"{source}: duplicate vertex ids")
+        values, counts = np.unique(id_arr, return_counts=True)
+        dup = int(values[np.argmax(counts > 1)])
+        raise DatasetError(f"{source}: VERTEX_SE2 id {dup} is declared twice")
     index = {int(v): k for k, v in enumerate(id_arr)}
     rows = np.asarray(edge_rows, dtype=np.float64).reshape(-1, 11)
     edges = np.empty((rows.shape[0], 2), dtype=np.int64)
@@ -162,10 +200,15 @@ def parse_g2o(lines: Iterable[str], source: str = "<g2o>") -> G2oFile:
     info[:, 1, 1], info[:, 1, 2], info[:, 2, 2] = u[:, 3], u[:, 4], u[:, 5]
     info[:, 1, 0], info[:, 2, 0], info[:, 2, 1] = u[:, 1], u[:, 2], u[:, 4]
     # a valid information matrix is symmetric positive definite
-    eig = np.linalg.eigvalsh(info) if rows.shape[0] else np.ones((0, 3))
-    if rows.shape[0] and eig.min() <= 0:
-        bad = int(np.flatnonzero(eig.min(axis=1) <= 0)[0])
-        raise DatasetError(f"{edge_where[bad]}: information matrix is not positive definite")
+    with np.errstate(all="ignore"):
+        eig = np.linalg.eigvalsh(info) if rows.shape[0] else np.ones((0, 3))
+    ok = np.all(np.isfinite(eig), axis=1) & (eig.min(axis=1, initial=np.inf) > 0)
+    if not np.all(ok):
+        bad = int(np.flatnonzero(~ok)[0])
+        raise DatasetError(
+            f"{edge_where[bad]}: EDGE_SE2 information matrix (fields I11..I33) is not positive "
+            "definite"
+        )
     graph = PoseGraph(id_arr, np.asarray(poses, dtype=np.float64), edges, rows[:, 2:5].copy(),
                       info)
     return G2oFile(graph, lasers, np.asarray(laser_vertex, dtype=np.int64))

@@ -4,10 +4,18 @@
 ``pip install 'predinav[ros]'``. Beam i of a LaserScan has the bearing
 ``angle_min + i * angle_increment``; readings outside ``[range_min, range_max]`` (and inf / NaN,
 the REP 117 "no return" values) are no hit; the timestamp is the header stamp.
+
+Garbage is refused with DatasetError naming the bag, the message's index and topic, and the
+field: a message the deserialiser cannot decode, a non-finite or impossible beam geometry
+(``angle_min``, ``angle_increment``, beams spanning more than a full turn, ``range_min`` /
+``range_max``), a header stamp outside the ROS time range or earlier than the previous
+message's, non-finite intensities, and a bag without a single LaserScan message. Ranges keep the
+REP 117 conventions: inf, -inf and NaN readings are allowed and mean no hit.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 from os import PathLike
 from pathlib import Path
@@ -31,16 +39,54 @@ def _rosbags():
     return Reader, get_typestore(Stores.LATEST)
 
 
+_FULL_TURN = 2.0 * math.pi + 1e-6
+
+
+def _field(msg: object, name: str) -> float:
+    value = msg
+    for part in name.split("."):
+        value = getattr(value, part)
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise ScanError(f"field {name} is {value!r}, not a number") from None
+
+
 def laserscan_to_scan(msg: object) -> RangeScan:
-    """A deserialised LaserScan message as a :class:`RangeScan`."""
+    """A deserialised LaserScan message as a :class:`RangeScan` (ScanError naming the field of
+    a value no scanner reports)."""
     ranges = np.asarray(msg.ranges, dtype=np.float64)  # type: ignore[attr-defined]
     intensities = np.asarray(msg.intensities, dtype=np.float64)  # type: ignore[attr-defined]
-    stamp = msg.header.stamp  # type: ignore[attr-defined]
+    angle_min = _field(msg, "angle_min")
+    increment = _field(msg, "angle_increment")
+    range_min, range_max = _field(msg, "range_min"), _field(msg, "range_max")
+    sec, nanosec = _field(msg, "header.stamp.sec"), _field(msg, "header.stamp.nanosec")
+    for name, value in (("angle_min", angle_min), ("angle_increment", increment),
+                        ("range_min", range_min), ("range_max", range_max)):
+        if not math.isfinite(value):
+            raise ScanError(f"field {name} is {value!r}, not a finite number")
+    if ranges.ndim != 1 or ranges.size == 0:
+        raise ScanError("field ranges is empty: a scan without beams")
+    if increment == 0.0 and ranges.size > 1:
+        raise ScanError(f"field angle_increment is 0 for {ranges.size} beams")
+    if abs(increment) * (ranges.size - 1) > _FULL_TURN or abs(angle_min) > _FULL_TURN:
+        raise ScanError(
+            f"fields angle_min {angle_min:g} and angle_increment {increment:g} rad for "
+            f"{ranges.size} beams: the beams span more than a full turn"
+        )
+    if not 0 <= range_min < range_max:
+        raise ScanError(
+            f"fields range_min {range_min:g} and range_max {range_max:g}: need "
+            "0 <= range_min < range_max"
+        )
+    if not (0 <= nanosec < 1e9 and abs(sec) < 2**32):
+        raise ScanError(f"field header.stamp ({sec:g} s, {nanosec:g} ns) is not a ROS time")
+    if intensities.size == ranges.size and not np.all(np.isfinite(intensities)):
+        bad = int(np.flatnonzero(~np.isfinite(intensities))[0])
+        raise ScanError(f"field intensities[{bad}] is {intensities[bad]!r}, not finite")
     return RangeScan.from_sweep(
-        float(msg.angle_min), float(msg.angle_increment), ranges,  # type: ignore[attr-defined]
-        max_range=float(msg.range_max),  # type: ignore[attr-defined]
-        min_range=float(msg.range_min),  # type: ignore[attr-defined]
-        timestamp=float(stamp.sec) + 1e-9 * float(stamp.nanosec),
+        angle_min, increment, ranges, max_range=range_max, min_range=range_min,
+        timestamp=sec + 1e-9 * nanosec,
         intensities=intensities if intensities.size == ranges.size else None,
     )
 
@@ -57,7 +103,7 @@ def iter_rosbag_scans(path: str | PathLike[str], topic: str | None = None
         reader = reader_cls(path)
         reader.open()
     except Exception as exc:  # rosbags raises its own ReaderError and OSError subclasses
-        raise DatasetError(f"{path}: cannot open rosbag2: {exc}") from exc
+        raise DatasetError(f"{path}: cannot open rosbag2: {_one_line(exc)}") from None
     try:
         conns = [c for c in reader.connections if c.msgtype == LASERSCAN]
         topics = sorted({c.topic for c in conns})
@@ -69,14 +115,46 @@ def iter_rosbag_scans(path: str | PathLike[str], topic: str | None = None
         elif len(topics) != 1:
             raise DatasetError(f"{path}: {len(topics)} LaserScan topics "
                                f"({', '.join(topics) or 'none'}): choose one with topic=")
-        for number, (conn, _t, raw) in enumerate(reader.messages(connections=conns)):
-            msg = typestore.deserialize_cdr(raw, conn.msgtype)
+        previous = -math.inf
+        number = -1
+        messages = reader.messages(connections=conns)
+        while True:
             try:
-                yield laserscan_to_scan(msg)
+                conn, _t, raw = next(messages)
+            except StopIteration:
+                break
+            except Exception as exc:  # a corrupt storage file: rosbags' or sqlite's own errors
+                raise DatasetError(
+                    f"{path}: cannot read message {number + 1}: {_one_line(exc)}"
+                ) from None
+            number += 1
+            try:
+                msg = typestore.deserialize_cdr(raw, conn.msgtype)
+            except Exception as exc:  # the deserialiser raises whatever the bytes provoke
+                raise DatasetError(
+                    f"{path}: message {number} on {conn.topic}: not a valid {LASERSCAN} "
+                    f"({type(exc).__name__}: {_one_line(exc)})"
+                ) from None
+            try:
+                scan = laserscan_to_scan(msg)
             except ScanError as exc:
-                raise DatasetError(f"{path}: message {number} on {conn.topic}: {exc}") from exc
+                raise DatasetError(f"{path}: message {number} on {conn.topic}: {exc}") from None
+            if scan.timestamp < previous:
+                raise DatasetError(
+                    f"{path}: message {number} on {conn.topic}: field header.stamp "
+                    f"{scan.timestamp!r} is earlier than the previous message's {previous!r}"
+                )
+            previous = scan.timestamp
+            yield scan
+        if number < 0:
+            raise DatasetError(f"{path}: no LaserScan message on {', '.join(topics)}")
     finally:
         reader.close()
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return text if len(text) <= 200 else text[:197] + "..."
 
 
 def read_rosbag_scans(path: str | PathLike[str], topic: str | None = None) -> list[RangeScan]:

@@ -3,13 +3,23 @@
 It never imports the model. The public names:
 
 - ``load_scenario(spec)``, ``list_scenarios()``, ``Scenario``: scenario files (docs/scenarios.md).
-- ``World``: the block grid. ``Pose``, ``Agent``, ``MoveResult``, ``RouteFollower``: motion.
+- ``World``: the block grid. ``Pose``, ``Agent``, ``MoveResult``, ``RouteFollower``: motion;
+  ``route_steps`` / ``route_step_cap``: the steps a route needs and the cap of a run along it.
 - ``cast_rays`` / ``cast_rays_reference``, ``RayScan``: exact ray casting.
 - ``VisionParams``, ``Eye``, ``Observation``: the visual system (polar image and context).
 - ``Simulation``: one seeded run tying them together.
 """
 
-from predinav.sim.agent import Agent, Command, MoveResult, Pose, RouteFollower, wrap_angle
+from predinav.sim.agent import (
+    Agent,
+    Command,
+    MoveResult,
+    Pose,
+    RouteFollower,
+    route_step_cap,
+    route_steps,
+    wrap_angle,
+)
 from predinav.sim.raycast import RayScan, cast_rays, cast_rays_reference
 from predinav.sim.scenario import Scenario, list_scenarios, load_scenario, load_scenario_file
 from predinav.sim.simulation import Simulation
@@ -34,5 +44,7 @@ __all__ = [
     "list_scenarios",
     "load_scenario",
     "load_scenario_file",
+    "route_step_cap",
+    "route_steps",
     "wrap_angle",
 ]

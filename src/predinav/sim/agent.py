@@ -15,7 +15,7 @@ from typing import Literal
 
 import numpy as np
 
-from predinav.errors import PredinavError
+from predinav.errors import PredinavError, StepCapError
 from predinav.sim.world import World
 
 TWO_PI = 2.0 * math.pi
@@ -165,12 +165,63 @@ class Agent:
         )
 
 
+STEP_CAP_FACTOR: float = 2.0
+"""How many times the steps a route needs a run along it may take (``route_step_cap``)."""
+
+STEP_CAP_MARGIN: int = 1000
+"""Steps a run along a route may take beyond ``STEP_CAP_FACTOR`` times what it needs."""
+
+
+def route_steps(start: Pose, waypoints: np.ndarray, speed: float, turn_rate: float) -> float:
+    """The steps a ``RouteFollower`` needs for ``waypoints`` from ``start``: per leg, the turns
+    in place toward the next waypoint (``ceil(|turn| / turn_rate)``) and the moves along it
+    (``ceil(length / speed)``). A float (``inf`` for an absurd speed), so that a tiny speed or
+    turn rate can be compared with a limit before anything runs."""
+    wp = np.asarray(waypoints, dtype=np.float64).reshape(-1, 2)
+    pts = np.vstack([[start.x, start.y], wp])
+    d = np.diff(pts, axis=0)  # (L, 2)
+    lengths = np.hypot(d[:, 0], d[:, 1])
+    moving = lengths > 1e-6  # the follower's tolerance: a waypoint that near is reached
+    if not np.any(moving):
+        return 0.0
+    bearings = np.arctan2(d[moving, 1], d[moving, 0])
+    previous = np.concatenate([[start.heading], bearings[:-1]])
+    turns = np.abs(np.angle(np.exp(1j * (bearings - previous))))  # wrapped into [0, pi]
+    with np.errstate(over="ignore", divide="ignore"):
+        forward = np.sum(np.ceil(lengths[moving] / float(speed)))
+        turning = np.sum(np.ceil(turns / float(turn_rate) - 1e-9))
+    return float(forward + turning)
+
+
+def route_step_cap(start: Pose, waypoints: np.ndarray, speed: float, turn_rate: float) -> int:
+    """The most steps any run along this route should take: ``STEP_CAP_FACTOR`` times
+    ``route_steps(...)`` plus ``STEP_CAP_MARGIN``.
+
+    A run loop that drives the agent along a route (or a task that follows one) stops with
+    StepCapError beyond this: the agent is stuck against a block or circling, and the run would
+    otherwise never end. The factor leaves room for the follower's heading corrections and for a
+    controller that is slower than the scripted follower; the margin for short routes.
+    """
+    need = route_steps(start, waypoints, speed, turn_rate)
+    cap = STEP_CAP_FACTOR * need + STEP_CAP_MARGIN
+    if not np.isfinite(cap) or cap > 2**62:
+        raise StepCapError(
+            f"the route needs {need:.3g} steps at speed {speed:g} BU and turn rate "
+            f"{math.degrees(turn_rate):g} deg per step: too many to run"
+        )
+    return int(cap)
+
+
 class RouteFollower:
     """The scripted "manual control" of the paper: a person with arrow keys following waypoints.
 
     Given the agent's TRUE pose, ``next_command(pose)`` turns in place toward the next waypoint
     (at most ``turn_rate`` per step) until it faces it, then moves toward it (at most ``speed``
     per step); a waypoint within ``tolerance`` BU is reached. None when the route is done.
+
+    With ``max_steps`` (``Simulation.route_follower`` sets it to ``route_step_cap``), asking for
+    more than that many commands raises StepCapError: an agent held by a block would otherwise
+    be sent forward for ever.
     """
 
     def __init__(
@@ -180,6 +231,7 @@ class RouteFollower:
         turn_rate: float,
         tolerance: float = 1e-6,
         heading_tolerance: float = 1e-9,
+        max_steps: int | None = None,
     ) -> None:
         wp = np.asarray(waypoints, dtype=np.float64).reshape(-1, 2)
         if not np.all(np.isfinite(wp)):
@@ -190,6 +242,9 @@ class RouteFollower:
         self.tolerance = float(tolerance)
         self.heading_tolerance = float(heading_tolerance)
         self.index = 0
+        self.max_steps = None if max_steps is None else int(max_steps)
+        self.commands = 0
+        """How many commands this follower has given."""
 
     @property
     def done(self) -> bool:
@@ -205,10 +260,21 @@ class RouteFollower:
             if dist <= self.tolerance:
                 self.index += 1
                 continue
+            self._count()
             err = wrap_angle(math.atan2(dy, dx) - pose.heading)
             if abs(err) > self.heading_tolerance and abs(err) * dist > 0.1 * self.tolerance:
                 return ("turn", float(np.clip(err, -self.turn_rate, self.turn_rate)))
             return ("forward", min(dist, self.speed))
         return None
+
+    def _count(self) -> None:
+        self.commands += 1
+        if self.max_steps is not None and self.commands > self.max_steps:
+            raise StepCapError(
+                f"the route follower was asked for more than {self.max_steps} commands, the cap "
+                f"derived from its route (predinav.sim.route_step_cap), with waypoint "
+                f"{self.index} of {len(self.waypoints)} still to reach: the agent is stuck or "
+                f"the route cannot be followed"
+            )
 
     __call__ = next_command

@@ -23,6 +23,7 @@ A scenario is named by a bundled name (``loop``), a path to a ``.toml`` file, ei
 from __future__ import annotations
 
 import math
+import reprlib
 import tomllib
 from dataclasses import dataclass, field, replace
 from importlib import resources
@@ -32,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from predinav.errors import ScenarioError
-from predinav.sim.agent import Pose
+from predinav.sim.agent import Pose, route_steps
 from predinav.sim.world import LAYOUT_CODES, World
 
 DEFAULT_SPEED = 0.05
@@ -44,6 +45,27 @@ _WORLD_KEYS = {"layout"}
 _AGENT_KEYS = {"start", "speed", "turn_rate", "radius"}
 _ROUTE_KEYS = {"waypoints"}
 _VARIANT_KEYS = {"layout", "description"}
+
+MAX_NAME_LENGTH = 100
+"""The longest scenario or variant name (characters): names are printed in lists and titles."""
+
+MAX_DESCRIPTION_LENGTH = 1000
+"""The longest description (characters)."""
+
+MAX_ROUTE_STEPS = 100_000_000
+"""The most steps a scenario's route may need at its speed and turn rate (``route_steps``):
+about a day of stepping at 1,300 steps per second; a tiny speed or turn rate beyond it is an
+error, not a run that never ends."""
+
+_SHOW = reprlib.Repr()
+_SHOW.maxstring = _SHOW.maxother = _SHOW.maxlong = 40
+_SHOW.maxlist = _SHOW.maxdict = 4
+_SHOW.maxlevel = 2
+
+
+def _show(value: Any) -> str:
+    """A short one-line repr for messages: long strings, huge numbers and deep lists cut."""
+    return _SHOW.repr(value)
 
 
 @dataclass(frozen=True, eq=False)
@@ -149,6 +171,10 @@ def load_scenario_file(path: str | Path) -> Scenario:
         raise ScenarioError(f"{src}: the scenario file is not UTF-8 text") from None
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{src}: invalid TOML: {exc}") from None
+    except RecursionError:
+        raise ScenarioError(f"{src}: invalid TOML: arrays or tables nested too deeply") from None
+    except ValueError as exc:  # e.g. an integer of more than 4300 digits
+        raise ScenarioError(f"{src}: invalid TOML: {exc}".split(";")[0]) from None
     return parse_scenario(data, src)
 
 
@@ -159,9 +185,11 @@ def _fail(src: str, msg: str) -> ScenarioError:
 def _check_keys(src: str, table: dict[str, Any], allowed: set[str], where: str) -> None:
     extra = sorted(set(table) - allowed)
     if extra:
+        shown = ", ".join(_show(k) if not k.isidentifier() else k for k in extra[:5])
+        more = f" and {len(extra) - 5} more" if len(extra) > 5 else ""
         raise _fail(
             src,
-            f"unknown key(s) {', '.join(extra)} in {where} (allowed: {', '.join(sorted(allowed))})",
+            f"unknown key(s) {shown}{more} in {where} (allowed: {', '.join(sorted(allowed))})",
         )
 
 
@@ -176,10 +204,13 @@ def _table(src: str, data: dict[str, Any], key: str, where: str) -> dict[str, An
 
 def _number(src: str, value: Any, where: str) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise _fail(src, f"{where} must be a number, got {value!r}")
-    v = float(value)
+        raise _fail(src, f"{where} must be a number, got {_show(value)}")
+    try:
+        v = float(value)
+    except OverflowError:
+        raise _fail(src, f"{where} is too large for a number, got {_show(value)}") from None
     if not math.isfinite(v):
-        raise _fail(src, f"{where} must be finite, got {value!r}")
+        raise _fail(src, f"{where} must be finite, got {_show(value)}")
     return v
 
 
@@ -220,51 +251,86 @@ def parse_layout(src: str, text: Any, where: str) -> World:
 
 def _point(src: str, value: Any, n: int, where: str) -> list[float]:
     if not isinstance(value, list) or len(value) != n:
-        raise _fail(src, f"{where} must be a list of {n} numbers, got {value!r}")
+        raise _fail(src, f"{where} must be a list of {n} numbers, got {_show(value)}")
     return [_number(src, v, f"{where}[{k}]") for k, v in enumerate(value)]
 
 
 def _check_placements(
     src: str, world: World, start: Pose, waypoints: np.ndarray, radius: float, where: str
 ) -> None:
+    """Start and waypoints free, every leg free for the disc: time linear in the route."""
     if not world.is_free(start.x, start.y, radius):
         raise _fail(
             src,
             f"agent.start ({start.x:g}, {start.y:g}) is inside a block or closer than the radius "
             f"{radius:g} BU to one (or outside the {world.width}x{world.height} world) in {where}",
         )
-    prev = (start.x, start.y)
-    for k, (x, y) in enumerate(waypoints):
-        if not world.is_free(x, y, radius):
-            raise _fail(
-                src,
-                f"route.waypoints[{k}] ({x:g}, {y:g}) is inside a block or closer than the radius "
-                f"{radius:g} BU to one (or outside the {world.width}x{world.height} world) "
-                f"in {where}",
-            )
-        ok, at = world.segment_is_free(prev[0], prev[1], x, y, radius)
-        if not ok:
-            assert at is not None
-            frm = "agent.start" if k == 0 else f"route.waypoints[{k - 1}]"
-            raise _fail(
-                src,
-                f"the route from {frm} to route.waypoints[{k}] ({x:g}, {y:g}) is blocked near "
-                f"({at[0]:.2f}, {at[1]:.2f}) for an agent of radius {radius:g} in {where}",
-            )
-        prev = (x, y)
+    bad_point = next(
+        (k for k, (x, y) in enumerate(waypoints) if not world.is_free(x, y, radius)), None
+    )
+    points = np.vstack([[start.x, start.y], waypoints])
+    if bad_point is not None:
+        points = points[: bad_point + 1]  # the legs before the first bad waypoint
+    blocked = world.first_blocked_leg(points, radius)
+    if blocked is not None:
+        k, at = blocked
+        x, y = waypoints[k]
+        frm = "agent.start" if k == 0 else f"route.waypoints[{k - 1}]"
+        raise _fail(
+            src,
+            f"the route from {frm} to route.waypoints[{k}] ({x:g}, {y:g}) is blocked near "
+            f"({at[0]:.2f}, {at[1]:.2f}) for an agent of radius {radius:g} in {where}",
+        )
+    if bad_point is not None:
+        x, y = waypoints[bad_point]
+        raise _fail(
+            src,
+            f"route.waypoints[{bad_point}] ({x:g}, {y:g}) is inside a block or closer than the "
+            f"radius {radius:g} BU to one (or outside the {world.width}x{world.height} world) "
+            f"in {where}",
+        )
+
+
+def _name(src: str, value: Any, where: str) -> str:
+    if not isinstance(value, str) or not value.strip():
+        raise _fail(src, f"missing '{where}' (a non-empty string)")
+    if len(value) > MAX_NAME_LENGTH:
+        raise _fail(src, f"{where} is {len(value)} characters long (at most {MAX_NAME_LENGTH})")
+    if not value.isprintable():
+        raise _fail(src, f"{where} {_show(value)} must be printable (no line breaks or tabs)")
+    if ":" in value:
+        raise _fail(src, f"{where} {_show(value)} must not contain ':' (it separates variants)")
+    return value
+
+
+def _description(src: str, value: Any, where: str) -> str:
+    if not isinstance(value, str):
+        raise _fail(src, f"'{where}' must be a string")
+    if len(value) > MAX_DESCRIPTION_LENGTH:
+        raise _fail(
+            src, f"{where} is {len(value)} characters long (at most {MAX_DESCRIPTION_LENGTH})"
+        )
+    return value
+
+
+def _check_route_length(
+    src: str, start: Pose, waypoints: np.ndarray, speed: float, turn_rate: float
+) -> None:
+    need = route_steps(start, waypoints, speed, turn_rate)
+    if need > MAX_ROUTE_STEPS:
+        raise _fail(
+            src,
+            f"the route needs {need:.3g} steps at agent.speed {speed:g} BU and agent.turn_rate "
+            f"{math.degrees(turn_rate):g} deg per step, more than {MAX_ROUTE_STEPS:,}: raise "
+            "the speed or the turn rate",
+        )
 
 
 def parse_scenario(data: dict[str, Any], src: str = "<scenario>") -> Scenario:
     """Validate a parsed TOML document and build the Scenario (main layout)."""
     _check_keys(src, data, _TOP_KEYS, "the top level")
-    name = data.get("name")
-    if not isinstance(name, str) or not name.strip():
-        raise _fail(src, "missing 'name' (a non-empty string)")
-    if ":" in name:
-        raise _fail(src, f"name {name!r} must not contain ':' (it separates variants)")
-    description = data.get("description", "")
-    if not isinstance(description, str):
-        raise _fail(src, "'description' must be a string")
+    name = _name(src, data.get("name"), "name")
+    description = _description(src, data.get("description", ""), "description")
 
     world_t = _table(src, data, "world", "")
     _check_keys(src, world_t, _WORLD_KEYS, "[world]")
@@ -295,6 +361,7 @@ def parse_scenario(data: dict[str, Any], src: str = "<scenario>") -> Scenario:
         [_point(src, w, 2, f"route.waypoints[{k}]") for k, w in enumerate(wps)], dtype=np.float64
     )
     waypoints.flags.writeable = False
+    _check_route_length(src, start, waypoints, speed, turn_rate)
     _check_placements(src, world, start, waypoints, radius, "the main layout")
 
     variants_t = data.get("variants", {})
@@ -303,6 +370,7 @@ def parse_scenario(data: dict[str, Any], src: str = "<scenario>") -> Scenario:
     worlds: dict[str, World] = {}
     descriptions: dict[str, str] = {}
     for vname, vt in variants_t.items():
+        _name(src, vname, "variant name")
         where = f"variants.{vname}"
         if not isinstance(vt, dict):
             raise _fail(src, f"{where} must be a table with a layout")
@@ -316,9 +384,7 @@ def parse_scenario(data: dict[str, Any], src: str = "<scenario>") -> Scenario:
                 f"{where}.layout is {vworld.width}x{vworld.height} but the main layout is "
                 f"{world.width}x{world.height}: a variant must have the same size",
             )
-        vdesc = vt.get("description", "")
-        if not isinstance(vdesc, str):
-            raise _fail(src, f"{where}.description must be a string")
+        vdesc = _description(src, vt.get("description", ""), f"{where}.description")
         worlds[vname] = vworld
         descriptions[vname] = vdesc
     return Scenario(

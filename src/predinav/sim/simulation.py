@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from predinav.sim.agent import Agent, Command, MoveResult, Pose, RouteFollower
+from predinav.sim.agent import Agent, Command, MoveResult, Pose, RouteFollower, route_step_cap
 from predinav.sim.scenario import Scenario
 from predinav.sim.vision import Eye, Observation, VisionParams
 
@@ -52,6 +52,14 @@ class Simulation:
         return self.agent.apply(command)
 
     def route_follower(self, waypoints: np.ndarray | None = None) -> RouteFollower:
-        """A new follower of the scenario's route (or of ``waypoints``) at its speed and rate."""
+        """A new follower of the scenario's route (or of ``waypoints``) at its speed and rate, from
+        where the agent stands; it raises StepCapError beyond ``step_cap(waypoints)`` commands."""
         wp = self.scenario.waypoints if waypoints is None else waypoints
-        return RouteFollower(wp, self.scenario.speed, self.scenario.turn_rate)
+        sc = self.scenario
+        return RouteFollower(wp, sc.speed, sc.turn_rate, max_steps=self.step_cap(wp))
+
+    def step_cap(self, waypoints: np.ndarray | None = None) -> int:
+        """The most steps a run along the scenario's route (or ``waypoints``) from the agent's
+        pose now should take (``predinav.sim.route_step_cap``): a run loop stops beyond it."""
+        wp = self.scenario.waypoints if waypoints is None else waypoints
+        return route_step_cap(self.agent.pose, wp, self.scenario.speed, self.scenario.turn_rate)

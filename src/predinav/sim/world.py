@@ -149,6 +149,71 @@ class World:
                 return False, (x, y)
         return True, None
 
+    def first_blocked_leg(
+        self, points: np.ndarray, radius: float, chunk: int = 200_000
+    ) -> tuple[int, tuple[float, float]] | None:
+        """The first leg of the polyline ``points`` (K, 2) that a disc of ``radius`` cannot slide
+        along, with a point near where it meets a block; None if every leg is free.
+
+        Exact, unlike the sampled ``segment_is_free``: a leg is blocked when its distance to a
+        block (closed unit square) is less than ``radius`` (``1e-9`` BU of numerical slack; with
+        radius 0, when it touches one). Vectorised over all legs, in chunks of about ``chunk``
+        candidate samples, so that checking a route costs time linear in its length. The legs'
+        end points are not checked to lie in the grid (the caller checks the points).
+        """
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        if len(p) < 2:
+            return None
+        a, b = p[:-1], p[1:]  # (L, 2) leg starts and ends
+        lengths = np.hypot(*(b - a).T)  # (L,)
+        # samples at most 1 BU apart; a block within radius of the leg is then within
+        # radius + 0.5 < 1 BU of a sample, inside the 5 x 5 cells around it
+        n_samples = np.ceil(lengths).astype(np.int64) + 1  # (L,)
+        ends = np.cumsum(n_samples)
+        first = 0
+        while first < len(a):
+            last = int(np.searchsorted(ends, ends[first] - n_samples[first] + chunk, "right"))
+            last = max(last, first + 1)
+            hit = self._blocked_legs(a[first:last], b[first:last], n_samples[first:last], radius)
+            if hit is not None:
+                return first + hit[0], hit[1]
+            first = last
+        return None
+
+    def _blocked_legs(
+        self, a: np.ndarray, b: np.ndarray, n_samples: np.ndarray, radius: float
+    ) -> tuple[int, tuple[float, float]] | None:
+        leg = np.repeat(np.arange(len(a)), n_samples)  # (S,) leg of each sample
+        start = np.cumsum(n_samples) - n_samples
+        k = np.arange(leg.size) - start[leg]
+        t = k / np.maximum(n_samples[leg] - 1, 1)
+        s = a[leg] + t[:, None] * (b[leg] - a[leg])  # (S, 2)
+        off = np.arange(-2, 3)
+        cols = (np.floor(s[:, 0])[:, None, None] + off[None, None, :]).astype(np.int64)
+        rows = (np.floor(s[:, 1])[:, None, None] + off[None, :, None]).astype(np.int64)
+        cols, rows = np.broadcast_arrays(cols, rows)  # (S, 5, 5)
+        legs = np.broadcast_to(leg[:, None, None], cols.shape)
+        inside = (cols >= 0) & (cols < self.width) & (rows >= 0) & (rows < self.height)
+        cols, rows, legs = cols[inside], rows[inside], legs[inside]
+        block = self.grid[rows, cols] != FREE
+        if not np.any(block):
+            return None
+        size = self.width * self.height
+        key = np.unique(legs[block] * size + rows[block] * self.width + cols[block])
+        li, cell = key // size, key % size
+        r0, c0 = (cell // self.width).astype(np.float64), (cell % self.width).astype(np.float64)
+        dist, where = _segment_box_distance(a[li], b[li], c0, r0)
+        blocked = dist < radius - 1e-9 if radius > 1e-9 else dist <= 0.0
+        if not np.any(blocked):
+            return None
+        bad = np.flatnonzero(blocked)
+        leg_first = li[bad].min()
+        mine = bad[li[bad] == leg_first]
+        j = mine[np.argmin(where[mine])]
+        pa, pb = a[leg_first], b[leg_first]
+        point = pa + where[j] * (pb - pa)
+        return int(leg_first), (float(point[0]), float(point[1]))
+
     def free_cells(self) -> np.ndarray:
         """Centres (K, 2) of the free cells, in row-major order from the south-west."""
         rows, cols = np.nonzero(self.grid == FREE)
@@ -158,3 +223,52 @@ class World:
         """The layout as scenario-file rows (north first)."""
         chars = {v: k for k, v in LAYOUT_CODES.items() if k != " "}
         return ["".join(chars[int(c)] for c in row) for row in self.grid[::-1]]
+
+
+def _point_box_distance(x: np.ndarray, y: np.ndarray, c0: np.ndarray, r0: np.ndarray) -> np.ndarray:
+    """Distance (N,) of points to the unit squares [c0, c0 + 1] x [r0, r0 + 1]."""
+    dx = np.maximum(np.maximum(c0 - x, 0.0), x - (c0 + 1.0))
+    dy = np.maximum(np.maximum(r0 - y, 0.0), y - (r0 + 1.0))
+    return np.hypot(dx, dy)
+
+
+def _segment_box_distance(
+    a: np.ndarray, b: np.ndarray, c0: np.ndarray, r0: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Distance (N,) of segments a-b (N, 2) to unit squares with lower-left corners (c0, r0),
+    and the segment parameter t in [0, 1] (N,) of (one of) the closest points.
+
+    Two disjoint convex polygons are closest at a vertex of one of them, so the distance is the
+    least of the end points' distances to the square and the corners' distances to the segment;
+    it is 0 when the segment crosses the (closed) square (slab clipping).
+    """
+    d = b - a
+    # slab clipping of the segment against the closed square
+    lo, hi = np.zeros(len(a)), np.ones(len(a))
+    crosses = np.ones(len(a), dtype=bool)
+    for axis, low in ((0, c0), (1, r0)):
+        da, pa = d[:, axis], a[:, axis]
+        flat = da == 0.0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t1 = np.where(flat, -np.inf, (low - pa) / da)
+            t2 = np.where(flat, np.inf, (low + 1.0 - pa) / da)
+        crosses &= ~flat | ((pa >= low) & (pa <= low + 1.0))
+        lo = np.maximum(lo, np.minimum(t1, t2))
+        hi = np.minimum(hi, np.maximum(t1, t2))
+    crosses &= lo <= hi
+    cand_d = [
+        _point_box_distance(a[:, 0], a[:, 1], c0, r0),
+        _point_box_distance(b[:, 0], b[:, 1], c0, r0),
+    ]
+    cand_t = [np.zeros(len(a)), np.ones(len(a))]
+    dd = np.maximum(np.sum(d * d, axis=1), 1e-300)
+    for cx, cy in ((c0, r0), (c0 + 1.0, r0), (c0, r0 + 1.0), (c0 + 1.0, r0 + 1.0)):
+        t = np.clip(((cx - a[:, 0]) * d[:, 0] + (cy - a[:, 1]) * d[:, 1]) / dd, 0.0, 1.0)
+        cand_d.append(np.hypot(a[:, 0] + t * d[:, 0] - cx, a[:, 1] + t * d[:, 1] - cy))
+        cand_t.append(t)
+    dist_all, t_all = np.stack(cand_d), np.stack(cand_t)  # (6, N)
+    pick = np.argmin(dist_all, axis=0)
+    idx = np.arange(len(a))
+    dist = np.where(crosses, 0.0, dist_all[pick, idx])
+    where = np.where(crosses, np.clip(lo, 0.0, 1.0), t_all[pick, idx])
+    return dist, where

@@ -1,4 +1,4 @@
-"""The saved map: a navigation graph in one SQLite file (issue 6).
+"""The saved map: a navigation graph in one SQLite file.
 
 What is in it (schema 1, see ``SCHEMA_SQL``): ``meta`` (magic, schema, the predinav version that
 created and last wrote it, created/updated UTC times, the NavigatorParams as JSON and the
@@ -14,11 +14,24 @@ killed at any moment loses nothing that was committed and leaves a file that ope
 replayed by the next writer; readers see it too). A new map is built in a temporary file beside
 the target and linked into place only when complete.
 
+One writer per map: a store opened for writing holds an exclusive ``flock`` on the map file for
+as long as it is open (POSIX systems), so a second writer, in this process or another, fails at
+once with MapFileError naming the map. Readers take no lock and keep working meanwhile (WAL).
+A new map's temporary file is locked the same way while it is built; on the next create or
+writable open of that map, temporary files that nobody holds (left by a killed process) are
+removed.
+
 Safety: ``MapStore.open`` validates before any write. It first reads the 100-byte SQLite header
 with plain file I/O (magic, application id, schema), then opens the file read-only
 (``file:...?mode=ro``, with ``immutable=1`` when no WAL is beside it, so that SQLite creates no
 -wal/-shm files) to check integrity and the tables. A file that fails any of this raises
-MapFileError and is left byte-identical, with nothing created beside it.
+MapFileError and is left byte-identical, with nothing created beside it. Only regular files
+are opened: a directory, FIFO, device or socket is refused before anything reads it. A map
+opened read-only has nothing created beside it either: when a -wal file lies beside it without
+its -shm (left by a killed writer), the map and its WAL are read from a private copy in the
+temporary folder rather than letting SQLite create the -shm. Every value is type-checked
+(``meta`` values are text, the pose state has its fields, numbers are numbers), so that a
+hand-edited map fails with one line, not later in the model.
 """
 
 from __future__ import annotations
@@ -27,7 +40,9 @@ import contextlib
 import json
 import math
 import os
+import shutil
 import sqlite3
+import stat
 import struct
 import sys
 import tempfile
@@ -41,6 +56,11 @@ import numpy as np
 
 from predinav.errors import MapFileError, PredinavError
 from predinav.store import params_json
+
+try:  # POSIX: one writer per map through an exclusive flock
+    import fcntl
+except ImportError:  # pragma: no cover - Windows: no lock (documented)
+    fcntl = None  # type: ignore[assignment]
 
 if TYPE_CHECKING:  # the model is imported lazily: ``predinav map info`` needs none of it
     from predinav.model.graph import NavigationGraph
@@ -122,18 +142,57 @@ class _Header:
     pages: int | None
 
 
-def _read_header(path: Path) -> _Header:
-    """The SQLite header fields we check, read with plain file I/O (no SQLite, no side effect)."""
+def _kind(mode: int) -> str:
+    if stat.S_ISDIR(mode):
+        return "a directory"
+    if stat.S_ISFIFO(mode):
+        return "a FIFO"
+    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
+        return "a device"
+    if stat.S_ISSOCK(mode):
+        return "a socket"
+    return "not a regular file"
+
+
+def _regular(path: Path, what: str = "map file") -> os.stat_result:
+    """``os.stat(path)``, refusing anything but a regular file before it is opened."""
     try:
-        with open(path, "rb") as fh:
-            head = fh.read(100)
-        size = path.stat().st_size
+        st = os.stat(path)
     except FileNotFoundError:
-        raise MapFileError(f"{path}: no such map file") from None
-    except IsADirectoryError:
-        raise MapFileError(f"{path}: is a directory, not a map file") from None
+        raise MapFileError(f"{path}: no such {what}") from None
     except OSError as exc:
         raise MapFileError(f"{path}: cannot be read ({exc.strerror})") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise MapFileError(f"{path}: is {_kind(st.st_mode)}, not a {what}")
+    return st
+
+
+def _open_regular(path: Path, flags: int = os.O_RDONLY) -> int:
+    """A file descriptor on the regular file ``path``; never blocks on a FIFO swapped in."""
+    _regular(path)
+    try:
+        fd = os.open(path, flags | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except FileNotFoundError:
+        raise MapFileError(f"{path}: no such map file") from None
+    except OSError as exc:
+        raise MapFileError(f"{path}: cannot be read ({exc.strerror})") from None
+    mode = os.fstat(fd).st_mode
+    if not stat.S_ISREG(mode):
+        os.close(fd)
+        raise MapFileError(f"{path}: is {_kind(mode)}, not a map file")
+    return fd
+
+
+def _read_header(path: Path) -> _Header:
+    """The SQLite header fields we check, read with plain file I/O (no SQLite, no side effect)."""
+    fd = _open_regular(path)
+    try:
+        head = os.pread(fd, 100, 0)
+        size = os.fstat(fd).st_size
+    except OSError as exc:
+        raise MapFileError(f"{path}: cannot be read ({exc.strerror})") from None
+    finally:
+        os.close(fd)
     if len(head) < 100 or not head.startswith(_SQLITE_MAGIC):
         raise MapFileError(f"{path}: not a predinav map (not an SQLite database)")
     (page_size,) = struct.unpack(">H", head[16:18])
@@ -176,22 +235,65 @@ def _wal_path(path: Path) -> Path:
     return path.with_name(path.name + "-wal")
 
 
+def _shm_path(path: Path) -> Path:
+    return path.with_name(path.name + "-shm")
+
+
+class _ReadView:
+    """How to read a map without creating anything beside it: the SQLite URI to open, and the
+    private copy (map and WAL) to delete afterwards when one was needed."""
+
+    def __init__(self, path: Path) -> None:
+        self.copy_dir: Path | None = None
+        wal, shm = _wal_path(path), _shm_path(path)
+        for side in (wal, shm):
+            if os.path.lexists(side):
+                _regular(side, "SQLite side file")
+        has_wal = wal.exists() and wal.stat().st_size > 0
+        if not has_wal:
+            # no committed transactions beside the file: read it as it is, creating nothing
+            self.uri = _ro_uri(path, immutable=True)
+        elif shm.exists():
+            # a writer is running (or was killed): its -shm is there, SQLite creates nothing
+            self.uri = _ro_uri(path, immutable=False)
+        else:
+            # a WAL without its -shm: SQLite would create the -shm; read a private copy instead
+            self.copy_dir = Path(tempfile.mkdtemp(prefix="predinav-map-"))
+            try:
+                copy = self.copy_dir / path.name
+                shutil.copyfile(path, copy)
+                shutil.copyfile(wal, _wal_path(copy))
+            except OSError as exc:
+                self.close()
+                raise MapFileError(f"{path}: cannot be read ({exc.strerror})") from None
+            self.uri = _ro_uri(copy, immutable=False)
+
+    def connect(self) -> sqlite3.Connection:
+        return sqlite3.connect(self.uri, uri=True, isolation_level=None)
+
+    def close(self) -> None:
+        if self.copy_dir is not None:
+            shutil.rmtree(self.copy_dir, ignore_errors=True)
+            self.copy_dir = None
+
+
 def _validate(path: Path) -> dict[str, str]:
     """Check that ``path`` is a readable predinav map without changing it; return its meta."""
     header = _read_header(path)
-    # with no WAL beside it, immutable=1 keeps SQLite from creating -wal/-shm files; with a WAL
-    # (left by a killed writer) its committed transactions must be read, so open it plainly
-    immutable = not _wal_path(path).exists()
+    view = _ReadView(path)
     try:
-        con = sqlite3.connect(_ro_uri(path, immutable), uri=True, isolation_level=None)
-    except sqlite3.Error as exc:
-        raise MapFileError(f"{path}: cannot be opened as a map ({exc})") from None
-    try:
-        return _check_contents(con, path, header)
-    except sqlite3.Error as exc:
-        raise MapFileError(f"{path}: corrupt map file ({exc})") from None
+        try:
+            con = view.connect()
+        except sqlite3.Error as exc:
+            raise MapFileError(f"{path}: cannot be opened as a map ({exc})") from None
+        try:
+            return _check_contents(con, path, header)
+        except sqlite3.Error as exc:
+            raise MapFileError(f"{path}: corrupt map file ({exc})") from None
+        finally:
+            con.close()
     finally:
-        con.close()
+        view.close()
 
 
 def _check_contents(con: sqlite3.Connection, path: Path, header: _Header) -> dict[str, str]:
@@ -209,6 +311,10 @@ def _check_contents(con: sqlite3.Connection, path: Path, header: _Header) -> dic
     missing = [t for t in _TABLES if t not in tables]
     if missing:
         raise MapFileError(f"{path}: not a predinav map (missing table(s) {missing})")
+    for key, kind in con.execute(
+        "SELECT key, typeof(value) FROM meta WHERE typeof(key) != 'text' OR typeof(value) != 'text'"
+    ):
+        raise MapFileError(f"{path}: corrupt map file (meta {key!r} holds {kind}, not text)")
     meta = dict(con.execute("SELECT key, value FROM meta").fetchall())
     if meta.get("magic") != MAGIC:
         raise MapFileError(f"{path}: not a predinav map (meta magic {meta.get('magic')!r})")
@@ -218,13 +324,18 @@ def _check_contents(con: sqlite3.Connection, path: Path, header: _Header) -> dic
     for key in ("params", "state"):
         if key in meta:
             try:
-                json.loads(meta[key])
-            except json.JSONDecodeError:
+                value = json.loads(meta[key])
+            except (json.JSONDecodeError, RecursionError):
                 raise MapFileError(f"{path}: corrupt map file (meta {key} is not JSON)") from None
+            if key == "params" and not isinstance(value, dict):
+                raise MapFileError(f"{path}: corrupt map file (meta params is not an object)")
+            if key == "state":
+                _check_state(path, value)
     if meta["schema"] != str(uv):
         raise MapFileError(
             f"{path}: corrupt map file (meta schema {meta['schema']} but user_version {uv})"
         )
+    _check_column_types(con, path)
     dangling = con.execute("PRAGMA foreign_key_check").fetchall()
     if dangling:
         table, rowid = dangling[0][0], dangling[0][1]
@@ -238,7 +349,226 @@ def _check_contents(con: sqlite3.Connection, path: Path, header: _Header) -> dic
             raise MapFileError(f"{path}: corrupt map file (place cell {cid} context not a blob)")
         if len(tb) != n or len(xb) != 16 * n or (cb is not None and len(cb) != 8 * n):
             raise MapFileError(f"{path}: corrupt map file (place cell {cid} context size)")
+        if cb is not None and not isinstance(cb, bytes):
+            raise MapFileError(f"{path}: corrupt map file (place cell {cid} counts not a blob)")
     return meta
+
+
+_COLUMN_TYPES: dict[str, dict[str, tuple[str, ...]]] = {
+    "grid_modules": {
+        "idx": ("integer",),
+        "size": ("integer",),
+        "spacing": ("real", "integer"),
+        "orientation_deg": ("real", "integer"),
+        "params": ("text",),
+    },
+    "place_cells": {
+        "id": ("integer",),
+        "n_cues": ("integer",),
+        "types": ("blob",),
+        "xy": ("blob",),
+        "counts": ("blob", "null"),
+        "created": ("text",),
+        "updated": ("text",),
+    },
+    "grid_cells": {
+        "place_cell": ("integer",),
+        "module": ("integer",),
+        "i": ("integer",),
+        "j": ("integer",),
+    },
+    "edges": {
+        "a": ("integer",),
+        "b": ("integer",),
+        "dx": ("real", "integer"),
+        "dy": ("real", "integer"),
+    },
+}
+"""The SQLite storage class each column must hold (SQLite itself accepts any value anywhere)."""
+
+
+def _check_column_types(con: sqlite3.Connection, path: Path) -> None:
+    for table, columns in _COLUMN_TYPES.items():
+        for column, kinds in columns.items():
+            allowed = ", ".join(f"'{k}'" for k in kinds)
+            row = con.execute(
+                f"SELECT rowid, typeof({column}) FROM {table} "
+                f"WHERE typeof({column}) NOT IN ({allowed}) LIMIT 1"
+            ).fetchone()
+            if row is not None:
+                raise MapFileError(
+                    f"{path}: corrupt map file ({table}.{column} of row {row[0]} holds {row[1]}, "
+                    f"not {' or '.join(kinds)})"
+                )
+    bad = con.execute(
+        "SELECT a, b FROM edges WHERE abs(dx) > 1e300 OR abs(dy) > 1e300 LIMIT 1"
+    ).fetchone()
+    if bad is not None:
+        raise MapFileError(f"{path}: corrupt map file (edge {bad[0]}-{bad[1]} is not finite)")
+    bad = con.execute(
+        "SELECT idx FROM grid_modules WHERE size < 1 OR NOT abs(spacing) < 1e300 "
+        "OR NOT abs(orientation_deg) < 1e300 LIMIT 1"
+    ).fetchone()
+    if bad is not None:
+        raise MapFileError(f"{path}: corrupt map file (grid module {bad[0]} out of range)")
+    bad = con.execute("SELECT id FROM place_cells WHERE n_cues < 0 LIMIT 1").fetchone()
+    if bad is not None:
+        raise MapFileError(f"{path}: corrupt map file (place cell {bad[0]} has < 0 cues)")
+
+
+def _finite_number(value: Any) -> bool:
+    return (
+        isinstance(value, int | float)
+        and not isinstance(value, bool)
+        and math.isfinite(float(value))
+    )
+
+
+def _check_state(path: Path, state: Any) -> None:
+    """The stored pose state has the fields ``navigator_state`` writes, of the right types."""
+
+    def fail(what: str) -> MapFileError:
+        return MapFileError(f"{path}: corrupt map file (meta state: {what})")
+
+    if not isinstance(state, dict):
+        raise fail("not an object")
+    active = state.get("active")
+    if active is not None and (not isinstance(active, int) or isinstance(active, bool)):
+        raise fail(f"active must be a place cell id or null, got {type(active).__name__}")
+    for key in ("position", "velocity"):
+        if key in state:
+            v = state[key]
+            if not (isinstance(v, list) and len(v) == 2 and all(map(_finite_number, v))):
+                raise fail(f"{key} must be two finite numbers")
+    for key in ("heading", "omega"):
+        if key in state and not _finite_number(state[key]):
+            raise fail(f"{key} must be a finite number")
+    step = state.get("step", 0)
+    if not isinstance(step, int) or isinstance(step, bool):
+        raise fail("step must be an integer")
+
+
+# ---------------------------------------------------------------------------------------------
+# one writer per map; temporary files of a killed create
+# ---------------------------------------------------------------------------------------------
+_TMP_SUFFIX = ".tmp"
+_TMP_CHARS = frozenset("abcdefghijklmnopqrstuvwxyz0123456789_")  # tempfile's random names
+
+
+class _WriterLock:
+    """An exclusive ``flock`` on a map file, held while a writer has it open.
+
+    flock locks belong to the open file, so a second writer fails even in the same process;
+    they are separate from the POSIX locks SQLite takes, which a close of any descriptor on the
+    file would drop: a map already locked by this process is refused before a second
+    descriptor is opened, and the lock's descriptor is closed only after SQLite's connection.
+    """
+
+    _held: dict[tuple[int, int], Path] = {}
+    """(device, inode) of the maps this process holds."""
+
+    def __init__(self, path: Path, fd: int | None, key: tuple[int, int]) -> None:
+        self.path, self._fd, self._key = path, fd, key
+
+    @classmethod
+    def acquire(cls, path: Path) -> _WriterLock:
+        st = _regular(path)
+        key = (st.st_dev, st.st_ino)
+        if key in cls._held:
+            raise MapFileError(f"{path}: {_BUSY} (by this process)")
+        if fcntl is None:  # pragma: no cover - no flock on this platform
+            cls._held[key] = path
+            return cls(path, None, key)
+        fd = _open_regular(path)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            raise MapFileError(f"{path}: {_BUSY}") from None
+        except OSError as exc:
+            os.close(fd)
+            raise MapFileError(f"{path}: cannot lock the map ({exc.strerror})") from None
+        if os.fstat(fd).st_ino != st.st_ino:  # replaced between the stat and the open
+            os.close(fd)
+            raise MapFileError(f"{path}: the map file was replaced while it was opened")
+        cls._held[key] = path
+        return cls(path, fd, key)
+
+    def release(self) -> None:
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+        self._held.pop(self._key, None)
+
+
+_BUSY = (
+    "the map is being written by another predinav run (one writer per map; "
+    "'predinav map info' can read it meanwhile)"
+)
+
+
+def _is_orphan_name(name: str, prefix: str) -> str | None:
+    """The temporary file ``name`` belongs to (without -wal/-shm), if it is one of the map's."""
+    base = name
+    for side in ("-wal", "-shm", "-journal"):
+        if base.endswith(side):
+            base = base[: -len(side)]
+            break
+    if not (base.startswith(prefix) and base.endswith(_TMP_SUFFIX)):
+        return None
+    middle = base[len(prefix) : -len(_TMP_SUFFIX)]
+    return base if middle and set(middle) <= _TMP_CHARS else None
+
+
+def remove_orphans(path: str | os.PathLike) -> list[Path]:
+    """Remove the temporary files that a killed ``MapStore.create`` of ``path`` left beside it
+    (``.NAME.XXXXXXXX.tmp`` and their -wal/-shm); a create still running holds a lock on its
+    file and is left alone. Returns what was removed."""
+    path = Path(path)
+    prefix = f".{path.name}."
+    try:
+        names = os.listdir(path.parent)
+    except OSError:
+        return []
+    groups: dict[str, list[str]] = {}
+    for name in names:
+        base = _is_orphan_name(name, prefix)
+        if base is not None:
+            groups.setdefault(base, []).append(name)
+    removed: list[Path] = []
+    for base, members in sorted(groups.items()):
+        tmp = path.parent / base
+        if base in members and not _unlocked_regular(tmp):
+            continue  # being built right now, or not ours to touch
+        for name in members:
+            victim = path.parent / name
+            try:
+                if stat.S_ISREG(os.lstat(victim).st_mode):
+                    victim.unlink()
+                    removed.append(victim)
+            except OSError:
+                pass  # vanished meanwhile, or not removable: leave it
+    return removed
+
+
+def _unlocked_regular(path: Path) -> bool:
+    """Whether ``path`` is a regular file that no process holds a flock on."""
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except OSError:
+        return False
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            return False
+        if fcntl is None:  # pragma: no cover
+            return True
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            return False
+        return True
+    finally:
+        os.close(fd)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -299,10 +629,19 @@ class MapStore:
     ``with``). Reading: ``params``, ``info()``, ``cells()``, ``edges()``, ``load_graph()``,
     ``load()``. Writing: ``writer(...)`` (incremental) or ``append_graph`` (one transaction)."""
 
-    def __init__(self, path: Path, con: sqlite3.Connection, readonly: bool) -> None:
+    def __init__(
+        self,
+        path: Path,
+        con: sqlite3.Connection,
+        readonly: bool,
+        lock: _WriterLock | None = None,
+        view: _ReadView | None = None,
+    ) -> None:
         self.path = path
         self._con = con
         self.readonly = readonly
+        self._lock = lock
+        self._view = view
 
     # construction ------------------------------------------------------------------------------
     @classmethod
@@ -310,23 +649,33 @@ class MapStore:
         """A new, empty map at ``path`` (which must not exist) for a Navigator with ``params``.
 
         The file appears complete or not at all: it is built in a temporary file in the same
-        folder and hard-linked into place (which fails if ``path`` appeared meanwhile).
+        folder (locked while it is built) and hard-linked into place (which fails if ``path``
+        appeared meanwhile). Temporary files of this map left by a killed process are removed.
         """
         from predinav.model.params import NavigatorParams
 
         path = Path(path)
         params = params if params is not None else NavigatorParams()
-        if path.exists() or path.is_symlink():
+        if os.path.lexists(path):
+            if not path.is_file():
+                raise MapFileError(f"{path}: already exists and is not a map file")
             raise MapFileError(f"{path}: already exists (open it to continue the map)")
         if not path.parent.is_dir():
             raise MapFileError(f"{path}: folder {path.parent} does not exist")
-        fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-        os.close(fd)
-        tmp = Path(tmp_name)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it private; a map is an ordinary file
+        remove_orphans(path)
         try:
+            fd, tmp_name = tempfile.mkstemp(
+                prefix=f".{path.name}.", suffix=_TMP_SUFFIX, dir=path.parent
+            )
+        except OSError as exc:
+            raise MapFileError(f"{path}: cannot create the map ({exc.strerror})") from None
+        tmp = Path(tmp_name)
+        try:
+            if fcntl is not None:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)  # "being built": not an orphan
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it private; a map is an ordinary file
             con = sqlite3.connect(tmp, isolation_level=None)
             try:
                 _initialise(con, params)
@@ -341,9 +690,10 @@ class MapStore:
                     raise MapFileError(f"{path}: already exists (created meanwhile)") from None
                 os.replace(tmp, path)
         finally:
-            for leftover in (tmp, _wal_path(tmp), tmp.with_name(tmp.name + "-shm")):
+            for leftover in (tmp, _wal_path(tmp), _shm_path(tmp)):
                 with contextlib.suppress(FileNotFoundError):
                     leftover.unlink()
+            os.close(fd)  # after SQLite closed the file: closing releases this process's locks
         return cls.open(path)
 
     @classmethod
@@ -351,30 +701,54 @@ class MapStore:
         """Open an existing map, validating it first without changing it.
 
         Raises MapFileError for a missing file, a file that is not a predinav map, a map from a
-        newer schema, or a corrupt one; such a file is left byte-identical.
+        newer schema, or a corrupt one; such a file is left byte-identical. For writing, the map
+        is locked first (MapFileError at once if another writer holds it) and temporary files
+        of a killed ``create`` are removed; read-only, nothing is locked, created or removed.
         """
         path = Path(path)
-        _validate(path)
+        if readonly:
+            _validate(path)
+            view = _ReadView(path)
+            try:
+                con = view.connect()
+            except sqlite3.Error as exc:
+                view.close()
+                raise MapFileError(f"{path}: cannot be opened ({exc})") from None
+            return cls(path, con, True, view=view)
+        lock = _WriterLock.acquire(path)
         try:
-            if readonly:
-                immutable = not _wal_path(path).exists()
-                con = sqlite3.connect(_ro_uri(path, immutable), uri=True, isolation_level=None)
-            else:
-                con = sqlite3.connect(path, isolation_level=None, timeout=10.0)
+            _validate(path)
+            remove_orphans(path)
+            con = sqlite3.connect(path, isolation_level=None, timeout=10.0)
+            try:
                 mode = con.execute("PRAGMA journal_mode = WAL").fetchone()[0]
                 if mode != "wal":
                     raise MapFileError(f"{path}: cannot switch to WAL journal (got {mode})")
                 con.execute("PRAGMA synchronous = NORMAL")
                 con.execute("PRAGMA foreign_keys = ON")
+            except BaseException:
+                con.close()
+                raise
         except sqlite3.Error as exc:
+            lock.release()
             raise MapFileError(f"{path}: cannot be opened for writing ({exc})") from None
-        return cls(path, con, readonly)
+        except BaseException:
+            lock.release()
+            raise
+        return cls(path, con, False, lock=lock)
 
     def close(self) -> None:
-        """Close the file (a clean close checkpoints the WAL into the main file)."""
+        """Close the file (a clean close checkpoints the WAL into the main file), then release
+        the writer's lock."""
         if self._con is not None:
             self._con.close()
             self._con = None  # type: ignore[assignment]
+        if self._lock is not None:
+            self._lock.release()
+            self._lock = None
+        if self._view is not None:
+            self._view.close()
+            self._view = None
 
     def __enter__(self) -> MapStore:
         return self
