@@ -185,7 +185,7 @@ def _fail(src: str, msg: str) -> ScenarioError:
 def _check_keys(src: str, table: dict[str, Any], allowed: set[str], where: str) -> None:
     extra = sorted(set(table) - allowed)
     if extra:
-        shown = ", ".join(_show(k) if not k.isidentifier() else k for k in extra[:5])
+        shown = ", ".join(k if k.isidentifier() and len(k) <= 40 else _show(k) for k in extra[:5])
         more = f" and {len(extra) - 5} more" if len(extra) > 5 else ""
         raise _fail(
             src,

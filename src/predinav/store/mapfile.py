@@ -475,7 +475,7 @@ class _WriterLock:
         st = _regular(path)
         key = (st.st_dev, st.st_ino)
         if key in cls._held:
-            raise MapFileError(f"{path}: {_BUSY} (by this process)")
+            raise MapFileError(f"{path}: the map is already open for writing in this process")
         if fcntl is None:  # pragma: no cover - no flock on this platform
             cls._held[key] = path
             return cls(path, None, key)
