@@ -37,7 +37,10 @@ class _Parser(argparse.ArgumentParser):
     as the library's errors do; the sub-command parsers inherit it."""
 
     def error(self, message: str):  # type: ignore[override]
-        raise UsageError(f"{message} (see '{self.prog} --help')")
+        line = " ".join(message.split())  # argparse quotes the value given, however long
+        if len(line) > 300:
+            line = line[:297] + "..."
+        raise UsageError(f"{line} (see '{self.prog} --help')")
 
 
 def build_parser() -> argparse.ArgumentParser:

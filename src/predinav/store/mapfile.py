@@ -120,6 +120,12 @@ _TABLES = ("meta", "grid_modules", "place_cells", "grid_cells", "edges")
 _REQUIRED_META = ("magic", "schema", "predinav_version", "created", "updated", "params")
 
 
+def _one(text: object, limit: int = 300) -> str:
+    """``text`` on one line (SQLite's reports span lines), cut to ``limit`` characters."""
+    line = " ".join(str(text).split())
+    return line if len(line) <= limit else line[: limit - 3] + "..."
+
+
 def _now() -> str:
     return datetime.now(UTC).isoformat(timespec="milliseconds").replace("+00:00", "Z")
 
@@ -285,11 +291,11 @@ def _validate(path: Path) -> dict[str, str]:
         try:
             con = view.connect()
         except sqlite3.Error as exc:
-            raise MapFileError(f"{path}: cannot be opened as a map ({exc})") from None
+            raise MapFileError(f"{path}: cannot be opened as a map ({_one(exc)})") from None
         try:
             return _check_contents(con, path, header)
-        except sqlite3.Error as exc:
-            raise MapFileError(f"{path}: corrupt map file ({exc})") from None
+        except (sqlite3.Error, UnicodeDecodeError) as exc:  # text columns decode as UTF-8
+            raise MapFileError(f"{path}: corrupt map file ({_one(exc)})") from None
         finally:
             con.close()
     finally:
@@ -297,9 +303,10 @@ def _validate(path: Path) -> dict[str, str]:
 
 
 def _check_contents(con: sqlite3.Connection, path: Path, header: _Header) -> dict[str, str]:
-    rows = con.execute("PRAGMA quick_check").fetchall()
+    # integrity_check, not quick_check: it also checks that the indexes match their tables
+    rows = con.execute("PRAGMA integrity_check").fetchall()
     if [r[0] for r in rows] != ["ok"]:
-        detail = "; ".join(str(r[0]) for r in rows[:3])
+        detail = _one("; ".join(str(r[0]) for r in rows[:3]))
         raise MapFileError(f"{path}: corrupt map file (integrity check: {detail})")
     uv = con.execute("PRAGMA user_version").fetchone()[0]
     if uv > SCHEMA_VERSION:
@@ -624,6 +631,20 @@ class SyncStats:
     committed: bool = False
 
 
+def _sqlite_errors(method):
+    """A MapStore read whose SQLite error (a page damaged after the checks) is a MapFileError."""
+    import functools
+
+    @functools.wraps(method)
+    def wrapper(self, *args, **kwargs):
+        try:
+            return method(self, *args, **kwargs)
+        except (sqlite3.Error, UnicodeDecodeError) as exc:
+            raise MapFileError(f"{self.path}: corrupt map file ({_one(exc)})") from None
+
+    return wrapper
+
+
 class MapStore:
     """An open map file. Build with ``MapStore.create`` or ``MapStore.open``; close it (or use
     ``with``). Reading: ``params``, ``info()``, ``cells()``, ``edges()``, ``load_graph()``,
@@ -713,7 +734,7 @@ class MapStore:
                 con = view.connect()
             except sqlite3.Error as exc:
                 view.close()
-                raise MapFileError(f"{path}: cannot be opened ({exc})") from None
+                raise MapFileError(f"{path}: cannot be opened ({_one(exc)})") from None
             return cls(path, con, True, view=view)
         lock = _WriterLock.acquire(path)
         try:
@@ -731,7 +752,7 @@ class MapStore:
                 raise
         except sqlite3.Error as exc:
             lock.release()
-            raise MapFileError(f"{path}: cannot be opened for writing ({exc})") from None
+            raise MapFileError(f"{path}: cannot be opened for writing ({_one(exc)})") from None
         except BaseException:
             lock.release()
             raise
@@ -763,6 +784,7 @@ class MapStore:
         return self._con
 
     # reading -----------------------------------------------------------------------------------
+    @_sqlite_errors
     def meta(self) -> dict[str, str]:
         return dict(self.con.execute("SELECT key, value FROM meta").fetchall())
 
@@ -775,13 +797,14 @@ class MapStore:
         try:
             return params_json.loads(NavigatorParams, text)
         except PredinavError as exc:
-            raise MapFileError(f"{self.path}: stored parameters do not fit: {exc}") from None
+            raise MapFileError(f"{self.path}: stored parameters do not fit: {_one(exc)}") from None
 
     def state(self) -> dict[str, Any] | None:
         """The navigator's pose state at the last sync (see ``navigator_state``), or None."""
         text = self.meta().get("state")
         return None if text is None else json.loads(text)
 
+    @_sqlite_errors
     def cells(self) -> list[StoredCell]:
         """Every stored place cell, by id."""
         grid: dict[int, dict[int, tuple[int, int]]] = {}
@@ -798,6 +821,7 @@ class MapStore:
             out.append(StoredCell(int(cid), types, xy, tuple(g[m] for m in sorted(g)), counts))
         return out
 
+    @_sqlite_errors
     def edges(self) -> list[tuple[int, int, np.ndarray]]:
         """Every edge once as (a, b, position of b relative to a) with a < b, sorted."""
         return [
@@ -805,6 +829,7 @@ class MapStore:
             for a, b, dx, dy in self.con.execute("SELECT a, b, dx, dy FROM edges ORDER BY a, b")
         ]
 
+    @_sqlite_errors
     def info(self) -> MapInfo:
         """A summary of the map (``predinav map info``)."""
         meta = self.meta()
@@ -845,7 +870,7 @@ class MapStore:
         except MapFileError:
             raise
         except (PredinavError, ValueError, KeyError) as exc:
-            raise MapFileError(f"{self.path}: corrupt map file ({exc})") from None
+            raise MapFileError(f"{self.path}: corrupt map file ({_one(exc)})") from None
 
     def _rebuild(self, graph: NavigationGraph) -> NavigationGraph:
         for cell in self.cells():
@@ -1134,7 +1159,7 @@ class MapWriter:
             if con.in_transaction:
                 con.execute("ROLLBACK")
             if isinstance(exc, sqlite3.Error):
-                raise MapFileError(f"{self.store.path}: writing failed ({exc})") from None
+                raise MapFileError(f"{self.store.path}: writing failed ({_one(exc)})") from None
             raise
         for cid in (*new, *upd):
             pc = graph[cid]
