@@ -12,7 +12,7 @@ closures make it jump back).
 Loop closures: a RECOGNISED event at scan k, linking place cell c, claims that the agent is at
 the recognised position in c's frame; the scan j < k localised in c whose estimated position is
 nearest to that claim is the scan the model matched. The closure (j, k) is true when the
-reference positions of the two scans are within ``closure_distance`` (2 m, issue 7). Recall: the
+reference positions of the two scans are within ``closure_distance`` (2 m). Recall: the
 fraction of the log's loop edges (a, b) joined by a true closure (j, k) whose scans lie within
 ``closure_distance`` of a and b (in either order).
 """
@@ -128,7 +128,7 @@ class KillianConfig:
     store: ScanContextParams | None = field(default_factory=stored_scan_params)
     """How scans become the contexts new place cells store (None: the matched ones)."""
     rpe_delta: float = 10.0
-    """Segment length (m) of the RPE (issue 7: per 10 m travelled)."""
+    """Segment length (m) of the RPE (per 10 m travelled)."""
     closure_distance: float = 2.0
     """A found loop closure is true when the reference poses of its scans are this close (m)."""
     cache_dir: str | None = None
@@ -177,7 +177,7 @@ class KillianResult:
         return self.log.duration / self.seconds if self.seconds > 0 else float("inf")
 
     def summary(self) -> dict:
-        """``killian.json``: the keys of issue 7, then details."""
+        """``killian.json``: the headline figures, then details."""
         ref = self.log.reference
         model = _errors(ref, self.estimate, self.config.rpe_delta)
         online = _errors(ref, self.estimate_online, self.config.rpe_delta)

@@ -1,4 +1,4 @@
-"""Real range sensors: scans, their depth model, scans into contexts, log readers (issue 7).
+"""Real range sensors: scans, their depth model, scans into contexts, log readers.
 
 - :mod:`~predinav.sensors.scan`: :class:`RangeScan`, :class:`RangeSensorModel`,
   :class:`ScanContextParams`;

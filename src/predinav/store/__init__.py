@@ -1,4 +1,4 @@
-"""Saved maps (issue 6): the navigation graph in a versioned SQLite file, written as it grows.
+"""Saved maps: the navigation graph in a versioned SQLite file, written as it grows.
 
 - ``open_or_create_map(path, params)`` -> (Navigator, MapWriter): the one call behind ``--map``.
 - ``MapStore.create(path, params)`` / ``MapStore.open(path)``: the file; ``load()`` a Navigator,
