@@ -233,3 +233,26 @@ def test_wrong_types_in_a_hand_edited_map_are_one_line_errors(tmp_path, sql, nee
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and needle in err
     assert _snapshot(tmp_path) == before
+
+
+def test_two_writers_creating_the_same_map_at_once(tmp_path):
+    """Both find no file and race to create it: one writes, the other is refused naming the map
+    (never a UNIQUE constraint failure late in the run, never two silent successes)."""
+    path = tmp_path / "new.map"
+    procs = [
+        subprocess.Popen([sys.executable, str(CHILD), str(path), "40", "0.05"],
+                         stdout=subprocess.PIPE, text=True, env=_env())
+        for _ in range(2)
+    ]  # fmt: skip
+    outs = [p.communicate(timeout=120)[0] for p in procs]
+    codes = sorted(p.returncode for p in procs)
+    assert codes == [0, 1], outs
+    failed = next(o for o, p in zip(outs, procs, strict=True) if p.returncode == 1)
+    assert str(path) in failed and ("being written" in failed or "already exists" in failed)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["new.map"]  # no temporary file left
+    con = sqlite3.connect(f"file:{path}?mode=ro&immutable=1", uri=True)
+    try:
+        assert con.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+        assert con.execute("SELECT COUNT(*) FROM place_cells").fetchone()[0] == 40
+    finally:
+        con.close()

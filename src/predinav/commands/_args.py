@@ -124,14 +124,17 @@ def out_file(suffixes: tuple[str, ...] = (), what: str = "file") -> Callable[[st
 
     def parse(text: str) -> str:
         path = Path(text)
-        if not text or path.is_dir():
-            raise _fail(f"{_short(text)} is a folder; give a file name")
-        if suffixes and path.suffix.lower() not in suffixes:
-            names = " or ".join(f"FILE{s}" for s in suffixes)
-            raise _fail(f"{_short(text)}: the {what} needs a name {names}")
-        parent = path.parent
-        if not parent.is_dir():
-            raise _fail(f"{_short(text)}: folder {_short(str(parent))} does not exist")
+        try:
+            if not text or path.is_dir():
+                raise _fail(f"{_short(text)} is a folder; give a file name")
+            if suffixes and path.suffix.lower() not in suffixes:
+                names = " or ".join(f"FILE{s}" for s in suffixes)
+                raise _fail(f"{_short(text)}: the {what} needs a name {names}")
+            parent = path.parent
+            if not parent.is_dir():
+                raise _fail(f"{_short(text)}: folder {_short(str(parent))} does not exist")
+        except OSError as exc:  # e.g. a name too long for the file system
+            raise _fail(f"{_short(text)}: {exc.strerror or exc}") from None
         return text
 
     parse.__name__ = "file"

@@ -28,20 +28,25 @@ def _reason(exc: OSError) -> str:
 def prepare_out_dir(path: str | os.PathLike[str], flag: str = "--out") -> Path:
     """Create the folder ``path`` if needed and check that files can be written in it."""
     out = Path(path)
-    if out.exists() and not out.is_dir():
-        raise PredinavError(f"{flag} {out}: is a file, not a folder")
+    shown = str(out) if len(str(out)) <= 200 else str(out)[:197] + "..."
+    try:
+        is_file = out.exists() and not out.is_dir()
+    except OSError as exc:  # e.g. a name too long for the file system
+        raise PredinavError(f"{flag} {shown}: unusable ({_reason(exc)})") from None
+    if is_file:
+        raise PredinavError(f"{flag} {shown}: is a file, not a folder")
     try:
         out.mkdir(parents=True, exist_ok=True)
     except FileExistsError:
-        raise PredinavError(f"{flag} {out}: a part of the path is a file, not a folder") from None
+        raise PredinavError(f"{flag} {shown}: a part of the path is a file, not a folder") from None
     except OSError as exc:
-        raise PredinavError(f"{flag} {out}: cannot create the folder ({_reason(exc)})") from None
+        raise PredinavError(f"{flag} {shown}: cannot create the folder ({_reason(exc)})") from None
     try:
         fd, probe = tempfile.mkstemp(prefix=".predinav-write-test-", dir=out)
         os.close(fd)
         os.unlink(probe)
     except OSError as exc:
-        raise PredinavError(f"{flag} {out}: cannot write in the folder ({_reason(exc)})") from None
+        raise PredinavError(f"{flag} {shown}: cannot write in the folder ({_reason(exc)})") from None
     return out
 
 

@@ -100,7 +100,7 @@ class Scenario:
         if name not in self._variant_worlds:
             known = ", ".join(self.variant_names) or "none"
             raise ScenarioError(
-                f"{self.source}: unknown variant {name!r} of scenario {self.name!r} "
+                f"{self.source}: unknown variant {_show(name)} of scenario {self.name!r} "
                 f"(variants: {known})"
             )
         world = self._variant_worlds[name]
@@ -130,11 +130,19 @@ def list_scenarios() -> list[tuple[str, str]]:
     return out
 
 
+def _is_file(path: str | Path) -> bool:
+    """``Path.is_file`` that is False, not an OSError, for a name the system refuses (too long)."""
+    try:
+        return Path(path).is_file()
+    except OSError:
+        return False
+
+
 def load_scenario(spec: str) -> Scenario:
     """Load a scenario by bundled name, ``.toml`` path, or either with ``:variant``."""
     spec = str(spec)
     base, variant = spec, None
-    if ":" in spec and not Path(spec).is_file():
+    if ":" in spec and not _is_file(spec):
         head, _, tail = spec.rpartition(":")
         # a Windows drive letter ("C:\\...") is not a variant separator
         if head and not (len(head) == 1 and tail.startswith(("\\", "/"))):
@@ -144,15 +152,15 @@ def load_scenario(spec: str) -> Scenario:
         path = bundled[base]
     else:
         path = Path(base)
-        if not path.is_file():
+        if not _is_file(path):
             names = ", ".join(bundled) or "none"
             raise ScenarioError(
-                f"scenario {base!r} is neither a bundled scenario ({names}) nor a .toml file"
+                f"scenario {_show(base)} is neither a bundled scenario ({names}) nor a .toml file"
             )
     scenario = load_scenario_file(path)
     if variant is not None:
         if not variant:
-            raise ScenarioError(f"{path}: empty variant name in {spec!r}")
+            raise ScenarioError(f"{path}: empty variant name in {_show(spec)}")
         scenario = scenario.with_variant(variant)
     return scenario
 

@@ -678,10 +678,10 @@ class MapStore:
         path = Path(path)
         params = params if params is not None else NavigatorParams()
         if os.path.lexists(path):
-            if not path.is_file():
+            if not os.path.isfile(path):
                 raise MapFileError(f"{path}: already exists and is not a map file")
             raise MapFileError(f"{path}: already exists (open it to continue the map)")
-        if not path.parent.is_dir():
+        if not os.path.isdir(path.parent):
             raise MapFileError(f"{path}: folder {path.parent} does not exist")
         remove_orphans(path)
         try:
@@ -1222,7 +1222,7 @@ def open_or_create_map(
     from predinav.model.navigator import Navigator
 
     p = Path(path)
-    if p.exists():
+    if os.path.lexists(p):  # False, not an OSError, for a name too long: create then says why
         store = MapStore.open(p)
         try:
             stored = store.params
@@ -1238,7 +1238,17 @@ def open_or_create_map(
             store.close()
             raise
     else:
-        store = MapStore.create(p, params)
+        try:
+            store = MapStore.create(p, params)
+        except MapFileError:
+            if not os.path.isfile(p):
+                raise
+            # another run created it meanwhile: open it (MapFileError naming the map if that run
+            # still writes it)
+            return open_or_create_map(
+                p, params, resume=resume, on_params_mismatch=on_params_mismatch,
+                **navigator_kwargs,
+            )  # fmt: skip
         nav = Navigator(store.params, **navigator_kwargs)
         writer = store.writer(nav.graph)
     writer.owns_store = True
