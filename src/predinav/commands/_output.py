@@ -46,7 +46,9 @@ def prepare_out_dir(path: str | os.PathLike[str], flag: str = "--out") -> Path:
         os.close(fd)
         os.unlink(probe)
     except OSError as exc:
-        raise PredinavError(f"{flag} {shown}: cannot write in the folder ({_reason(exc)})") from None
+        raise PredinavError(
+            f"{flag} {shown}: cannot write in the folder ({_reason(exc)})"
+        ) from None
     return out
 
 
