@@ -272,9 +272,9 @@ class RouteFollower:
         if self.max_steps is not None and self.commands > self.max_steps:
             raise StepCapError(
                 f"the route follower was asked for more than {self.max_steps} commands, the cap "
-                f"derived from its route (predinav.sim.route_step_cap), with waypoint "
-                f"{self.index} of {len(self.waypoints)} still to reach: the agent is stuck or "
-                f"the route cannot be followed"
+                f"derived from its route (predinav.sim.route_step_cap), before reaching "
+                f"waypoint {self.index + 1} of {len(self.waypoints)}: the agent is stuck or the "
+                f"route cannot be followed"
             )
 
     __call__ = next_command
