@@ -256,3 +256,24 @@ def test_two_writers_creating_the_same_map_at_once(tmp_path):
         assert con.execute("SELECT COUNT(*) FROM place_cells").fetchone()[0] == 40
     finally:
         con.close()
+
+
+def test_a_stored_context_longer_than_max_cues_is_refused_not_cut(tmp_path):
+    import json
+
+    from store_synth import build
+
+    path = tmp_path / "m.map"
+    graph = build(4)
+    longest = max(len(pc) for pc in graph.place_cells)
+    with MapStore.create(path) as store:
+        store.append_graph(graph)
+    con = sqlite3.connect(path)
+    params = json.loads(con.execute("SELECT value FROM meta WHERE key = 'params'").fetchone()[0])
+    params["place_cell"]["max_cues"] = longest - 1
+    con.execute("UPDATE meta SET value = ? WHERE key = 'params'", (json.dumps(params),))
+    con.commit()
+    con.close()
+    needle = f"stores {longest} cues, more than .* {longest - 1}"
+    with MapStore.open(path, readonly=True) as store, pytest.raises(MapFileError, match=needle):
+        store.load()

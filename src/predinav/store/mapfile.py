@@ -873,10 +873,16 @@ class MapStore:
             raise MapFileError(f"{self.path}: corrupt map file ({_one(exc)})") from None
 
     def _rebuild(self, graph: NavigationGraph) -> NavigationGraph:
+        cap = graph.place_cell_params.max_cues
         for cell in self.cells():
             if cell.counts is not None and len(cell.counts) != len(cell.types):
                 raise MapFileError(
                     f"place cell {cell.id}: {len(cell.counts)} counts for {len(cell.types)} cues"
+                )
+            if len(cell.types) > cap:  # the model would keep only the first max_cues
+                raise MapFileError(
+                    f"{self.path}: place cell {cell.id} stores {len(cell.types)} cues, more than "
+                    f"the map's PlaceCellParams.max_cues {cap}: loading it would drop cues"
                 )
             pc = graph.add_place_cell(cell.types, cell.xy, cell.grid_cells, cell.counts)
             if pc.id != cell.id:
