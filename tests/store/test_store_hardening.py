@@ -199,7 +199,7 @@ def test_a_stray_wal_gets_no_shm_and_its_transactions_are_read(tmp_path):
     ("sql", "needle"),
     [
         ("UPDATE meta SET value = X'00' WHERE key = 'created'", "meta 'created' holds blob"),
-        ("UPDATE meta SET value = 'abc' WHERE key = 'schema'", "meta schema abc"),
+        ("UPDATE meta SET value = 'abc' WHERE key = 'schema'", "meta schema 'abc'"),
         ("INSERT OR REPLACE INTO meta VALUES ('state', '{\"position\": \"x\"}')", "position"),
         ("INSERT OR REPLACE INTO meta VALUES ('state', '{\"heading\": \"north\"}')", "heading"),
         ("INSERT OR REPLACE INTO meta VALUES ('state', '{\"active\": 1.5}')", "active"),

@@ -126,6 +126,12 @@ def _one(text: object, limit: int = 300) -> str:
     return line if len(line) <= limit else line[: limit - 3] + "..."
 
 
+def _short(value: object, limit: int = 60) -> str:
+    """A stored value for a message: its repr, cut (a hand-edited value can be of any size)."""
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 def _now() -> str:
     return datetime.now(UTC).isoformat(timespec="milliseconds").replace("+00:00", "Z")
 
@@ -321,10 +327,10 @@ def _check_contents(con: sqlite3.Connection, path: Path, header: _Header) -> dic
     for key, kind in con.execute(
         "SELECT key, typeof(value) FROM meta WHERE typeof(key) != 'text' OR typeof(value) != 'text'"
     ):
-        raise MapFileError(f"{path}: corrupt map file (meta {key!r} holds {kind}, not text)")
+        raise MapFileError(f"{path}: corrupt map file (meta {_short(key)} holds {kind}, not text)")
     meta = dict(con.execute("SELECT key, value FROM meta").fetchall())
     if meta.get("magic") != MAGIC:
-        raise MapFileError(f"{path}: not a predinav map (meta magic {meta.get('magic')!r})")
+        raise MapFileError(f"{path}: not a predinav map (meta magic {_short(meta.get('magic'))})")
     absent = [k for k in _REQUIRED_META if k not in meta]
     if absent:
         raise MapFileError(f"{path}: corrupt map file (meta lacks {absent})")
@@ -340,7 +346,7 @@ def _check_contents(con: sqlite3.Connection, path: Path, header: _Header) -> dic
                 _check_state(path, value)
     if meta["schema"] != str(uv):
         raise MapFileError(
-            f"{path}: corrupt map file (meta schema {meta['schema']} but user_version {uv})"
+            f"{path}: corrupt map file (meta schema {_short(meta['schema'])} but user_version {uv})"
         )
     _check_column_types(con, path)
     dangling = con.execute("PRAGMA foreign_key_check").fetchall()
@@ -1234,8 +1240,9 @@ def open_or_create_map(
             stored = store.params
             if params is not None and params != stored and on_params_mismatch == "error":
                 diff = _param_diff(params_json.to_jsonable(stored), params_json.to_jsonable(params))
+                more = f" and {len(diff) - 5} more" if len(diff) > 5 else ""
                 raise MapFileError(
-                    f"{p}: the map was built with other parameters ({', '.join(diff)}); "
+                    f"{p}: the map was built with other parameters ({', '.join(diff[:5])}{more}); "
                     "use the map's parameters or another map file"
                 )
             nav = store.load(resume=resume, **navigator_kwargs)
@@ -1272,4 +1279,4 @@ def _param_diff(a: Any, b: Any, where: str = "") -> list[str]:
         for i, (x, y) in enumerate(zip(a, b, strict=True)):
             out += _param_diff(x, y, f"{where}[{i}]")
         return out
-    return [] if a == b else [f"{where}: map {a!r}, given {b!r}"]
+    return [] if a == b else [f"{where}: map {_short(a)}, given {_short(b)}"]
