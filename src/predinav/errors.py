@@ -30,3 +30,16 @@ class DependencyMissing(PredinavError, ImportError):
 class SweepError(PredinavError):
     """A sweep spec is malformed (an unknown parameter path, a value of the wrong type), or a
     results table does not belong to the sweep that is writing to it."""
+
+
+class StepCapError(PredinavError):
+    """A run took more steps than its route can need (see ``predinav.sim.route_step_cap``):
+    the agent is stuck or circling, so the run is stopped instead of looping forever."""
+
+
+class PredinavWarning(UserWarning):
+    """Base class of the warnings predinav emits (filter them with this category)."""
+
+
+class ContextTruncatedWarning(PredinavWarning):
+    """A context longer than ``PlaceCellParams.max_cues`` was cut to that size when stored."""
