@@ -73,9 +73,9 @@ def test_all_is_every_kind_but_campus():
     ("argv", "expected"),
     [
         (["--kind", "bogus"], "--kind must be one of"),
-        (["--worlds", "0"], "--worlds must be >= 1"),
-        (["--seed", "-2"], "--seed must be >= 0"),
-        (["--jobs", "0"], "--jobs must be >= 1"),
+        (["--worlds", "0"], "--worlds: must be a positive integer"),
+        (["--seed", "-2"], "--seed: must be an integer >= 0"),
+        (["--jobs", "0"], "--jobs: must be a number of processes"),
         (["--kind", "maze", "--size", "5", "5"], "too small for kind 'maze'"),
     ],
 )

@@ -219,7 +219,7 @@ def test_generate_writes_the_file_and_a_picture(tmp_path, capsys):
     ("argv", "expected"),
     [
         (["bogus"], "unknown world kind 'bogus'"),
-        (["maze", "--seed", "-1"], "the seed must be an integer >= 0"),
+        (["maze", "--seed", "-1"], "--seed: must be an integer >= 0"),
         (["maze", "--size", "10", "30"], "too small for kind 'maze' (at least 11 x 11 BU)"),
         (["rooms", "--size", "13", "20"], "too small for kind 'rooms'"),
         (["arena", "--size", "9", "9"], "too small for kind 'arena'"),

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from predinav.commands import _args
 from predinav.commands._args import add_noise_args
 
 _KINDS = ("rooms", "maze", "arena", "campus", "all")
@@ -31,12 +32,14 @@ def add_generalise_experiment(sub: argparse._SubParsersAction) -> None:
         metavar="KIND",
         help="rooms, maze, arena, campus, or all (rooms, maze and arena; default rooms)",
     )
-    p.add_argument("--worlds", type=int, default=20, help="worlds of each kind (default 20)")
-    p.add_argument("--seed", type=int, default=0, help="first world seed (default 0)")
+    p.add_argument(
+        "--worlds", type=_args.count, default=20, help="worlds of each kind (default 20)"
+    )
+    p.add_argument("--seed", type=_args.seed, default=0, help="first world seed (default 0)")
     p.add_argument(
         "--size",
         nargs=2,
-        type=int,
+        type=_args.int_range(1, 100_000, "a size in BU"),
         default=None,
         metavar=("W", "H"),
         help="world size in BU (default: each kind's default)",
@@ -48,10 +51,10 @@ def add_generalise_experiment(sub: argparse._SubParsersAction) -> None:
         metavar="DIR",
         help="folder for the JSON and the figure (default predinav-out)",
     )
-    p.add_argument("--jobs", type=int, default=1, metavar="N", help="parallel processes")
+    p.add_argument("--jobs", type=_args.jobs, default=1, metavar="N", help="parallel processes")
     p.add_argument(
         "--max-steps",
-        type=int,
+        type=_args.count,
         default=None,
         metavar="N",
         help="stop each run after N steps (default: the whole route)",
@@ -71,12 +74,6 @@ def run_generalise_command(args: argparse.Namespace) -> int:
 
     if args.kind not in _KINDS:
         raise PredinavError(f"--kind must be one of {', '.join(_KINDS)}, got {args.kind!r}")
-    if args.jobs < 1:
-        raise PredinavError(f"--jobs must be >= 1, got {args.jobs}")
-    if args.worlds < 1:
-        raise PredinavError(f"--worlds must be >= 1, got {args.worlds}")
-    if args.seed < 0:
-        raise PredinavError(f"--seed must be >= 0, got {args.seed}")
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise PredinavError(f"--out {out}: is a file, not a folder")

@@ -8,6 +8,8 @@ import sys
 from functools import partial
 from pathlib import Path
 
+from predinav.commands import _args
+
 
 def add_kidnap_experiment(sub: argparse._SubParsersAction, common, params) -> None:
     """Add ``experiment kidnap``: ``common(parser, runs)`` adds the flags every experiment
@@ -21,17 +23,17 @@ def add_kidnap_experiment(sub: argparse._SubParsersAction, common, params) -> No
         "and kidnap.png. The model's lost-and-found is switched on for it.",
     )
     common(p, runs=5)
-    p.add_argument("--kidnaps", type=int, default=10, help="kidnaps per run (default 10)")
+    p.add_argument("--kidnaps", type=_args.count, default=10, help="kidnaps per run (default 10)")
     p.add_argument(
         "--steps-after",
-        type=int,
+        type=_args.count,
         default=300,
         metavar="N",
         help="steps driven after each kidnap (default 300)",
     )
     p.add_argument(
         "--route-distance",
-        type=float,
+        type=_args.non_negative,
         default=1.0,
         metavar="BU",
         help="kidnap poses within this distance of the route (default 1; 0: anywhere free)",

@@ -7,6 +7,8 @@ import os
 import sys
 from pathlib import Path
 
+from predinav.commands import _args
+
 # The generator's kinds and routes, repeated here so that ``--help`` need not import the
 # simulator; a test holds them equal to predinav.sim.generate's.
 KINDS = ("rooms", "maze", "arena", "campus")
@@ -34,11 +36,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "ground, 300 x 300 BU).",
     )
     g.add_argument("kind", metavar="KIND", help=f"one of {', '.join(KINDS)}")
-    g.add_argument("--seed", type=int, default=0, help="seed, an integer >= 0 (default 0)")
+    g.add_argument("--seed", type=_args.seed, default=0, help="seed, an integer >= 0 (default 0)")
     g.add_argument(
         "--size",
         nargs=2,
-        type=int,
+        type=_args.int_range(1, 100_000, "a size in BU"),
         metavar=("W", "H"),
         default=None,
         help="width and height in BU (default: rooms 40 30, maze 31 31, arena 24 24, "

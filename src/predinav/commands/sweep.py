@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from predinav.commands import _args
 from predinav.errors import PredinavError
 
 
@@ -64,7 +65,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     where = r.add_mutually_exclusive_group()
     where.add_argument(
         "--workers",
-        type=int,
+        type=_args.jobs,
         default=None,
         metavar="N",
         help="worker processes of a local Dask cluster (default: the CPUs)",
@@ -126,7 +127,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="DIR",
         help="folder for the tables (default predinav-out/sweep-bench)",
     )
-    b.add_argument("--repeat", type=int, default=1, metavar="R",
+    b.add_argument("--repeat", type=_args.count, default=1, metavar="R",
                    help="rounds, the worker counts alternating; the best of each is compared "
                    "(default 1)")  # fmt: skip
     b.add_argument("--json", default=None, metavar="FILE", help="write the figures as JSON")
