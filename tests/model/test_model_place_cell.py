@@ -92,3 +92,16 @@ def test_context_update_merges_and_caps():
     added = pc.add_cues(np.array([3, 3, 3, 6]), np.array([[0, 0], [0.05, 0], [5, 5], [6, 6.0]]))
     assert added == 2 and len(pc) == 13
     assert pc.add_cues(np.array([6]), np.array([[9.0, 9.0]])) == 0
+
+
+def test_a_context_longer_than_max_cues_is_cut_with_a_warning():
+    import pytest
+
+    from predinav.errors import ContextTruncatedWarning
+
+    ctx = _wall_context()
+    n = len(ctx)
+    with pytest.warns(ContextTruncatedWarning, match=f"{n} cues is stored as its first 5"):
+        pc = PlaceCell(7, ctx.types, ctx.xy, PlaceCellParams(max_cues=5))
+    assert len(pc) == 5
+    np.testing.assert_array_equal(pc.xy, ctx.xy[:5])

@@ -8,9 +8,12 @@ cells share the orientation frame kept by the head direction cells (``docs/inter
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from predinav.context import Context
+from predinav.errors import ContextTruncatedWarning
 from predinav.model import kernels
 from predinav.model.params import PlaceCellParams
 
@@ -39,6 +42,12 @@ class PlaceCell:
         """Incremented whenever the stored context changes (scorers are rebuilt then)."""
         self._self_sim: float | None = None
         if self._types.shape[0] > self.params.max_cues:
+            warnings.warn(
+                f"place cell {self.id}: a context of {self._types.shape[0]} cues is stored as its "
+                f"first {self.params.max_cues} (PlaceCellParams.max_cues)",
+                ContextTruncatedWarning,
+                stacklevel=3,
+            )
             self._types = self._types[: self.params.max_cues]
             self._xy = self._xy[: self.params.max_cues]
         self._counts = np.ones(self._types.shape[0])
