@@ -377,7 +377,8 @@ class _TaskDriver(Driver):
             view_points(obs.polar_depth, obs.scan.angles, session.sim.vision.depth_scale)
         )
         if self.probe is not None and self.probed is None:
-            self.probed = self.probe(nav, session.log.ground_truth[-1].copy(), t)
+            pose = session.true_pose
+            self.probed = self.probe(nav, np.array([pose.x, pose.y, pose.heading]), t)
         # stuck detection on the model's own estimate, relative to a fixed place cell
         rel = None if self.anchor is None else nav.place_cell_position(self.anchor)
         if rel is None:
