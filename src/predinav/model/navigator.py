@@ -127,6 +127,8 @@ class Navigator:
         self._surprises = 0
         self._lost = False
         self._fragment: set[int] = set()
+        self._abandoned: set[int] = set()
+        """Place cells of lost fragments already left: their frames are not the map's."""
         self._hypothesis: _Hypothesis | None = None
         self._recognizer: PlaceRecognizer | None = None
         self._indexed: dict[int, int] = {}
@@ -387,7 +389,8 @@ class Navigator:
             if found is not None:
                 cid, m = found
                 self._lost = False
-                self._fragment.clear()
+                self._abandoned |= self._fragment
+                self._fragment = set()
                 self._hypothesis = None
                 self._activate(cid)
                 self._pos = m.position.copy()
@@ -448,10 +451,11 @@ class Navigator:
         rp = self.params.relocalisation
         hdp = self.params.head_direction
         best: ModuleMatch | None = None
+        excluded = self._fragment | self._abandoned
         for cid, _score, heading in self._place_index().query(
-            ctx, k=rp.candidates + len(self._fragment)
+            ctx, k=rp.candidates + len(excluded)
         ):
-            if cid in self._fragment:
+            if cid in excluded:
                 continue
             pc = self.graph[cid]
             idx, hs = self.head_direction.window(heading, hdp.recognition_window_deg)
