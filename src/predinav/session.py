@@ -145,23 +145,23 @@ class TruthLog:
         self.events.append(tuple(str(e) for e in est.events))
         if Event.CREATED in est.events and est.place_cell is not None:
             self.cell_true_origin[est.place_cell] = true_origin(truth, local)
-        if Event.RECOGNISED in est.events and est.linked is not None:
-            origin = self.cell_true_origin.get(est.linked)
-            error = math.nan
-            if origin is not None:
-                error = float(np.hypot(*(true_origin(truth, local) - origin)))
-            prev = -1 if est.previous_place_cell is None else int(est.previous_place_cell)
-            self.recognitions.append(Recognition(k, prev, int(est.linked), error))
+        if est.linked is not None and Event.RECOGNISED in est.events:
+            self.recognitions.append(self._judge(k, truth, local, est))
+        if est.linked is not None and Event.RELOCALISED in est.events:
+            self.relocalisations.append(self._judge(k, truth, local, est))
         if Event.LOST in est.events:
             self.lost_steps.append(k)
-        if Event.RELOCALISED in est.events and est.linked is not None:
-            origin = self.cell_true_origin.get(est.linked)
-            error = math.nan
-            if origin is not None:
-                error = float(np.hypot(*(true_origin(truth, local) - origin)))
-            prev = -1 if est.previous_place_cell is None else int(est.previous_place_cell)
-            self.relocalisations.append(Recognition(k, prev, int(est.linked), error))
         self.n += 1
+
+    def _judge(self, k: int, truth: np.ndarray, local: np.ndarray, est: Estimate) -> Recognition:
+        """Step ``k``'s link to a known place cell, with the truth's verdict on it (NaN when that
+        place cell's true origin is unknown)."""
+        origin = self.cell_true_origin.get(est.linked)
+        error = math.nan
+        if origin is not None:
+            error = float(np.hypot(*(true_origin(truth, local) - origin)))
+        prev = -1 if est.previous_place_cell is None else int(est.previous_place_cell)
+        return Recognition(k, prev, int(est.linked), error)
 
     @property
     def ground_truth(self) -> np.ndarray:
