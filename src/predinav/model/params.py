@@ -415,9 +415,9 @@ class RelocalisationParams:
     enabled: bool = False
     """Off (the default for now): the paper's model, never lost, never relocalised. On the
     bundled ``loop`` (``predinav experiment kidnap --runs 5 --kidnaps 10``: 50 kidnaps to free
-    poses within 1 BU of the route), 38 were noticed and relocalised, 28 at the right place and
-    10 at a wrong one: ``loop`` is almost symmetric, and aliases that hold over a block of travel
-    remain. Kidnaps that land where a view fits the model's belief go unnoticed."""
+    poses within 1 BU of the route), 37 were noticed and 37 relocalised, 31 at the right place
+    and 6 at a wrong one: ``loop`` is almost symmetric, and aliases that hold over a block of
+    travel remain. Kidnaps that land where a view fits the model's belief go unnoticed."""
     surprise_ratio: float = 0.25
     surprise_quality: float = 0.25
     memory_steps: int = 20
