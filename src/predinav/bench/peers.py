@@ -14,8 +14,6 @@ import math
 import time
 from importlib import metadata
 
-import numpy as np
-
 RATINABOX_MISSING = (
     'RatInABox is not installed (pip install "predinav[ratinabox]"): no peer figures'
 )
@@ -40,33 +38,21 @@ def ratinabox_rate(updates: int, seed: int, warmup: int = 50) -> dict:
     Returns ``ratinabox_steps_per_s`` (None, with a ``note``, when RatInABox is missing).
     RatInABox draws from NumPy's global generator: it is seeded from ``seed`` and restored.
     """
-    from predinav.motion.sources import ForagingParams
+    from predinav.motion.sources import ForagingParams, foraging_agent, seeded_global_numpy
 
     rib = _ratinabox()
     if rib is None:
         return {"ratinabox_steps_per_s": None, "ratinabox_updates": 0, "note": RATINABOX_MISSING}
     params = ForagingParams()
-    state = np.random.get_state()  # noqa: NPY002 - RatInABox draws from the global generator
-    try:
-        np.random.seed(np.random.SeedSequence(seed).generate_state(1)[0])  # noqa: NPY002
+    with seeded_global_numpy(seed):
         env = rib.Environment(params={"scale": 1.0, "aspect": 1.0, "dimensionality": "2D"})
-        agent = rib.Agent(
-            env,
-            params={
-                "dt": params.dt,
-                "speed_mean": params.speed_mean,
-                "thigmotaxis": params.thigmotaxis,
-                "save_history": False,
-            },
-        )
+        agent = foraging_agent(rib, env, params)
         for _ in range(warmup):
             agent.update(dt=params.dt)
         t0 = _clock()
         for _ in range(updates):
             agent.update(dt=params.dt)
         elapsed = _clock() - t0
-    finally:
-        np.random.set_state(state)  # noqa: NPY002
     return {
         "ratinabox_steps_per_s": updates / elapsed if elapsed > 0 else math.inf,
         "ratinabox_updates": updates,

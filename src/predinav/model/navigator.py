@@ -198,9 +198,13 @@ class Navigator:
             self._hd_activity = (self._t, act[:, 0].copy())
         return self._hd_activity[1].copy()
 
-    def place_cell_activities(self, ids: list[int] | None = None) -> dict[int, float]:
-        """Eq. 1 activity of place cells (all by default) for the last context."""
-        angles = self.head_direction.angles
+    def place_cell_activities(
+        self, ids: list[int] | None = None, headings: np.ndarray | None = None
+    ) -> dict[int, float]:
+        """Eq. 1 activity of place cells (all by default) for the last context, maximised over
+        ``headings`` (rad; default: every head direction cell). The view's own Eq. 4 is computed
+        once for them all."""
+        angles = self.head_direction.angles if headings is None else headings
         chosen = self.graph.ids if ids is None else ids
         s_obs: dict[float, float] = {}
         out: dict[int, float] = {}

@@ -15,8 +15,11 @@ from __future__ import annotations
 
 import importlib
 import math
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from importlib import resources
+from typing import Any
 
 import numpy as np
 
@@ -168,27 +171,40 @@ def foraging_path(
     env = rib.Environment(params={"scale": 1.0, "aspect": 1.0, "dimensionality": "2D"})
     for hole in holes:
         env.add_hole(hole)
-    state = np.random.get_state()  # noqa: NPY002 - RatInABox draws from the global generator
-    try:
-        np.random.seed(np.random.SeedSequence(seed).generate_state(1)[0])  # noqa: NPY002
-        agent = rib.Agent(
-            env,
-            params={
-                "dt": params.dt,
-                "speed_mean": params.speed_mean,
-                "thigmotaxis": params.thigmotaxis,
-                "save_history": False,
-            },
-        )
+    with seeded_global_numpy(seed):
+        agent = foraging_agent(rib, env, params)
         n = max(2, int(math.ceil(duration_s / params.dt)))
         pos = np.empty((n, 2))  # (T, 2) m
         t = np.arange(n) * params.dt
         for k in range(n):
             agent.update(dt=params.dt)
             pos[k] = agent.pos
+    return mapping.to_world(pos), RatTrajectory(t, pos, 1.0)
+
+
+@contextmanager
+def seeded_global_numpy(seed: int) -> Iterator[None]:
+    """RatInABox draws from NumPy's global generator: for the block it is seeded from ``seed``,
+    and the caller's state is given back afterwards."""
+    state = np.random.get_state()  # noqa: NPY002 - RatInABox draws from the global generator
+    try:
+        np.random.seed(np.random.SeedSequence(seed).generate_state(1)[0])  # noqa: NPY002
+        yield
     finally:
         np.random.set_state(state)  # noqa: NPY002
-    return mapping.to_world(pos), RatTrajectory(t, pos, 1.0)
+
+
+def foraging_agent(rib: Any, env: Any, params: ForagingParams) -> Any:
+    """RatInABox's ``Agent`` in ``env`` with the foraging parameters (no history kept)."""
+    return rib.Agent(
+        env,
+        params={
+            "dt": params.dt,
+            "speed_mean": params.speed_mean,
+            "thigmotaxis": params.thigmotaxis,
+            "save_history": False,
+        },
+    )
 
 
 def _holes(world: World, radius: float, mapping: BoxMapping) -> list[list[list[float]]]:

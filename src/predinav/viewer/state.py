@@ -572,14 +572,7 @@ class ViewerState:
         start = self._place_cursor % len(order)
         rest = [c for c in order[start:] + order[:start] if c not in first]
         todo = (first + rest)[:budget]
-        s_obs: dict[float, float] = {}  # the view's own Eq. 4, once per frame
-        for cid in todo:
-            pc = nav.graph[cid]
-            alpha = pc.params.alpha
-            if alpha not in s_obs:
-                s_obs[alpha] = pc.observed_similarity(ctx)
-            acts = pc.activities(ctx, headings, observed_self_similarity=s_obs[alpha])
-            cache[cid] = float(np.max(acts))
+        cache.update(nav.place_cell_activities(todo, headings))
         self._place_cursor = start + max(0, len(todo) - len(first))
         return np.array([cache.get(c, 0.0) for c in order])
 
