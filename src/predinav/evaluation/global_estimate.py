@@ -5,6 +5,10 @@ The model only knows poses in the active place cell's frame. To compare it with 
 edges of the graph are chained from the first place cell (through the shortest sequence, Sec. 4.8)
 and anchored at the true start pose: the first place cell was created where the agent started,
 with the head direction cells' heading 0 along the agent's first heading.
+
+When the map corrects itself (``MapRelaxationParams``), the graph holds each place cell's relaxed
+pose (x, y, heading) in the first place cell's frame, and those are used instead: the agent's
+world pose is the anchored composition of its place cell's pose with its local pose.
 """
 
 from __future__ import annotations
@@ -79,7 +83,8 @@ class GlobalEstimator:
     """World poses from (graph, active place cell, local estimate), anchored at the true start.
 
     The positions of the place cells relative to the first one are recomputed only when the graph
-    changes (its ``version``).
+    changes (its ``version``): the graph's relaxed poses when it has them, else the sums of the
+    edges along the shortest sequences.
     """
 
     def __init__(self, start_pose: np.ndarray, origin: int = 0) -> None:
@@ -87,19 +92,44 @@ class GlobalEstimator:
         self.origin = int(origin)
         self._version = -1
         self._positions: dict[int, np.ndarray] = {}
+        self._headings: dict[int, float] = {}
         self._world_version = -2
         self._world: dict[int, np.ndarray] = {}
 
     def cell_positions(self, graph: NavigationGraph) -> dict[int, np.ndarray]:
         """Every place cell reachable from the origin, relative to it (model frame, BU)."""
         if graph.version != self._version:
-            if self.origin in graph:
+            self._headings = {}
+            if self.origin in graph and graph.has_poses:
+                self._from_poses(graph)
+            elif self.origin in graph:
                 reach = graph.reach_from(self.origin)
                 self._positions = {k: r.position for k, r in reach.items()}
             else:
                 self._positions = {}
             self._version = graph.version
         return self._positions
+
+    def cell_headings(self, graph: NavigationGraph) -> dict[int, float]:
+        """Every place cell's frame rotation relative to the origin's (rad): its relaxed
+        heading, 0 for every one without relaxed poses (the paper's aligned frames)."""
+        positions = self.cell_positions(graph)
+        if self._headings:
+            return dict(self._headings)
+        return dict.fromkeys(positions, 0.0)
+
+    def _from_poses(self, graph: NavigationGraph) -> None:
+        from predinav.model.posegraph import se2_relative
+
+        origin = graph.pose(self.origin)
+        poses = graph.poses()
+        if origin is None:
+            self._positions = {}
+            return
+        ids = list(poses)
+        rel = se2_relative(origin[None], np.array([poses[k] for k in ids]).reshape(-1, 3))
+        self._positions = {k: rel[i, :2].copy() for i, k in enumerate(ids)}
+        self._headings = {k: float(rel[i, 2]) for i, k in enumerate(ids)}
 
     def world_cell_positions(self, graph: NavigationGraph) -> dict[int, np.ndarray]:
         """Every reachable place cell's estimated position in the world (BU), anchored all at
@@ -127,7 +157,13 @@ class GlobalEstimator:
         cell = self.cell_positions(graph).get(place_cell)
         if cell is None:
             return np.full(3, np.nan)
-        return anchor(self.start_pose, cell + np.asarray(position, float), heading)
+        rot = self._headings.get(place_cell)
+        if rot is None:  # aligned frames: a translation
+            return anchor(self.start_pose, cell + np.asarray(position, float), heading)
+        p = np.asarray(position, float)
+        c, s = np.cos(rot), np.sin(rot)
+        xy = cell + np.array([c * p[0] - s * p[1], s * p[0] + c * p[1]])
+        return anchor(self.start_pose, xy, rot + heading)
 
 
 @dataclass(frozen=True)

@@ -1,9 +1,18 @@
 """The navigation graph (Sec. 4.5-4.7): place cells linked by the relative positions of their grid
-cells, and the shortest sequences between them (Sec. 4.8, Eq. 3)."""
+cells, and the shortest sequences between them (Sec. 4.8, Eq. 3).
+
+A link is an SE(2) measurement: b's pose in a's frame, the translation (``offset``) and the
+rotation of b's frame relative to a's (0 in the paper's model, where every place cell's frame is
+aligned with the head direction cells), with its information matrix (3 x 3, for the pose graph
+of ``model.map_relaxation``) and whether it was made at a place cell's creation or by a loop
+closure (a recognition). The graph may also hold a pose (x, y, heading) per place cell in one
+map frame, written by the map's relaxation; without it, positions come from the links alone.
+"""
 
 from __future__ import annotations
 
 import heapq
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,6 +40,43 @@ class Reach:
     """The place cell before it on the sequence (None for the source)."""
 
 
+@dataclass(frozen=True)
+class Link:
+    """One edge as seen from its end ``a``: b's pose in a's frame, and how well it is known."""
+
+    offset: np.ndarray
+    """b's position in a's frame (2,), BU."""
+    rotation: float
+    """b's frame relative to a's (rad): a heading h in b's frame is h + rotation in a's."""
+    information: np.ndarray | None
+    """Information matrix (3, 3) of (x, y, heading) in a's frame, or None when not measured."""
+    closure: bool
+    """Made by a loop closure (a recognition) rather than at the creation of b or a."""
+
+    @property
+    def pose(self) -> np.ndarray:
+        """(x, y, rotation) (3,): b's pose in a's frame."""
+        return np.array([self.offset[0], self.offset[1], self.rotation])
+
+
+def _inverse_information(info: np.ndarray, offset: np.ndarray, rotation: float) -> np.ndarray:
+    """The information of the inverse pose: the first-order propagation through SE(2)'s inverse
+    (J^-T I J^-1 with J the inverse's Jacobian at the measured pose)."""
+    c, s = math.cos(rotation), math.sin(rotation)
+    x, y = float(offset[0]), float(offset[1])
+    # inverse: (-R^T t, -theta); d/d(x, y, theta)
+    jac = np.array(
+        [
+            [-c, -s, s * x - c * y],
+            [s, -c, c * x + s * y],
+            [0.0, 0.0, -1.0],
+        ]
+    )
+    jinv = np.linalg.inv(jac)
+    out = jinv.T @ info @ jinv
+    return 0.5 * (out + out.T)
+
+
 class NavigationGraph:
     """Place cells (nodes) and edges storing the position of one end relative to the other."""
 
@@ -38,6 +84,12 @@ class NavigationGraph:
         self.place_cell_params = place_cell_params or PlaceCellParams()
         self._cells: dict[int, PlaceCell] = {}
         self._adj: dict[int, dict[int, np.ndarray]] = {}
+        """Translations by a then b: b's position relative to a (the reverse is its negation, the
+        paper's aligned frames; ``edge_pose`` gives the exact SE(2) inverse)."""
+        self._links: dict[tuple[int, int], tuple[float, np.ndarray | None, bool]] = {}
+        """Per edge, keyed (a, b) as linked: (rotation, information, closure)."""
+        self._poses: dict[int, np.ndarray] = {}
+        """Place cell poses (x, y, heading) in the map frame, when the map is relaxed."""
         self._length: dict[tuple[int, int], float] = {}
         """Edge lengths by (a, b), both directions (Dijkstra's weights)."""
         self._next_id = 0
@@ -83,14 +135,36 @@ class NavigationGraph:
         return tuple(self._cells)
 
     # edges --------------------------------------------------------------------------------------
-    def link(self, a: int, b: int, offset: np.ndarray) -> None:
-        """Connect a and b; ``offset`` is b's position relative to a (BU). Replaces an old edge."""
+    def link(
+        self,
+        a: int,
+        b: int,
+        offset: np.ndarray,
+        rotation: float = 0.0,
+        information: np.ndarray | None = None,
+        closure: bool = False,
+    ) -> None:
+        """Connect a and b; ``offset`` is b's position relative to a (BU), ``rotation`` b's frame
+        relative to a's (rad), ``information`` (3, 3) how well (x, y, rotation) are known, and
+        ``closure`` whether a loop closure made it. Replaces an old edge."""
         self[a], self[b]  # noqa: B018 - validates both ids
         if a == b:
             raise GraphError(f"cannot link place cell {a} to itself")
         off = np.asarray(offset, float).reshape(2).copy()
+        rot = float(rotation)
+        if not (math.isfinite(rot) and np.all(np.isfinite(off))):
+            raise GraphError(f"link {a}-{b}: offset and rotation must be finite")
+        info = None
+        if information is not None:
+            info = np.asarray(information, float).reshape(3, 3).copy()
+            if not np.all(np.isfinite(info)) or not np.allclose(info, info.T):
+                raise GraphError(f"link {a}-{b}: information must be finite and symmetric")
+        if b in self._adj[a]:
+            self._links.pop((a, b), None)
+            self._links.pop((b, a), None)
         self._adj[a][b] = off
         self._adj[b][a] = -off
+        self._links[(a, b)] = (rot, info, bool(closure))
         self._length[(a, b)] = self._length[(b, a)] = float(np.hypot(off[0], off[1]))
         self.version += 1
 
@@ -101,7 +175,79 @@ class NavigationGraph:
         del self._adj[a][b]
         del self._adj[b][a]
         del self._length[(a, b)], self._length[(b, a)]
+        self._links.pop((a, b), None)
+        self._links.pop((b, a), None)
         self.version += 1
+
+    def edge(self, a: int, b: int) -> Link:
+        """The edge between a and b as seen from a (the exact SE(2) inverse when it was linked
+        from b)."""
+        if b not in self._adj.get(a, {}):
+            raise GraphError(f"no edge between place cells {a} and {b}")
+        stored = self._links.get((a, b))
+        if stored is not None:
+            rot, info, closure = stored
+            return Link(self._adj[a][b].copy(), rot, None if info is None else info.copy(), closure)
+        rot, info, closure = self._links[(b, a)]
+        off = self._adj[b][a]
+        if rot == 0.0:
+            inv_off = -off
+        else:
+            c, s = math.cos(rot), math.sin(rot)
+            inv_off = -np.array([c * off[0] + s * off[1], -s * off[0] + c * off[1]])
+        inv_info = None if info is None else _inverse_information(info, off, rot)
+        return Link(inv_off, -rot, inv_info, closure)
+
+    def edge_pose(self, a: int, b: int) -> np.ndarray:
+        """b's pose (x, y, rotation) (3,) in a's frame, through their edge."""
+        return self.edge(a, b).pose
+
+    def links(self) -> list[tuple[int, int, Link]]:
+        """Every edge once, as linked (a, b, Link), in the order they were made."""
+        return [(a, b, self.edge(a, b)) for (a, b) in self._links]
+
+    # poses ----------------------------------------------------------------------------------
+    def set_poses(self, poses: dict[int, np.ndarray]) -> None:
+        """Replace the place cells' poses (x, y, heading) in the map frame (the map's
+        relaxation writes them; place cells left out have none)."""
+        out = {}
+        for k, p in poses.items():
+            self[k]  # noqa: B018
+            v = np.asarray(p, float).reshape(3)
+            if not np.all(np.isfinite(v)):
+                raise GraphError(f"place cell {k}'s pose must be finite, got {v.tolist()}")
+            out[int(k)] = v.copy()
+        self._poses = out
+        self.version += 1
+
+    def set_pose(self, cell_id: int, pose: np.ndarray) -> None:
+        """Set one place cell's pose (x, y, heading) in the map frame."""
+        self[cell_id]  # noqa: B018
+        v = np.asarray(pose, float).reshape(3)
+        if not np.all(np.isfinite(v)):
+            raise GraphError(f"place cell {cell_id}'s pose must be finite, got {v.tolist()}")
+        self._poses[int(cell_id)] = v.copy()
+        self.version += 1
+
+    def clear_poses(self) -> None:
+        """Forget every pose (positions come from the links again)."""
+        if self._poses:
+            self._poses = {}
+            self.version += 1
+
+    @property
+    def has_poses(self) -> bool:
+        """Whether the graph holds relaxed poses (see ``model.map_relaxation``)."""
+        return bool(self._poses)
+
+    def pose(self, cell_id: int) -> np.ndarray | None:
+        """The place cell's pose (x, y, heading) (3,) in the map frame, or None."""
+        p = self._poses.get(cell_id)
+        return None if p is None else p.copy()
+
+    def poses(self) -> dict[int, np.ndarray]:
+        """Every place cell's pose in the map frame (empty without relaxation)."""
+        return {k: v.copy() for k, v in self._poses.items()}
 
     def has_edge(self, a: int, b: int) -> bool:
         return b in self._adj.get(a, {})

@@ -39,8 +39,10 @@ from predinav.errors import ContextError
 from predinav.model.graph import NavigationGraph
 from predinav.model.grid_module import GridModule, ModuleMatch, ScorerFactory
 from predinav.model.head_direction import HeadDirectionCells, wrap_angle
+from predinav.model.map_relaxation import MapRelaxation, link_information
 from predinav.model.params import NavigatorParams, ParameterError
 from predinav.model.place_cell import PlaceCell
+from predinav.model.posegraph import se2_compose, se2_relative
 from predinav.model.recognition import PlaceRecognizer, RecognitionParams
 
 SwitchFilter = Callable[[int], "set[int] | None"]
@@ -123,6 +125,8 @@ class Navigator:
         self._switch_filter: SwitchFilter | None = None
         self._hd_activity: tuple[int, np.ndarray] | None = None
         self._relocalise = bool(self.params.relocalisation.enabled)
+        self._relax = bool(self.params.relaxation.enabled)
+        self._map: MapRelaxation | None = None
         self._recent_quality: float | None = None
         self._surprises = 0
         self._lost = False
@@ -221,6 +225,13 @@ class Navigator:
         shortest sequence of the graph, or None when it is not connected (Sec. 4.10)."""
         if self._active is None:
             return None
+        mp = self.map_relaxation
+        if mp is not None and mp.in_map(self._active):
+            # the relaxed poses (in the map frame), seen from the active place cell's frame
+            pose = mp.pose(cell_id)
+            if pose is None:
+                return None
+            return se2_relative(mp.pose(self._active), pose)[:2] - self._pos
         rel = self.graph.relative_position(self._active, cell_id)
         return None if rel is None else rel - self._pos
 
@@ -296,6 +307,31 @@ class Navigator:
     @relocalisation.setter
     def relocalisation(self, enabled: bool) -> None:
         self._relocalise = _as_switch("relocalisation", enabled)
+
+    @property
+    def relaxation(self) -> bool:
+        """Whether the map corrects itself (``MapRelaxationParams``): relaxed place cell poses,
+        links with rotations, the gate on loop closures. Starts as
+        ``params.relaxation.enabled``; off, the graph's poses are forgotten."""
+        return self._relax
+
+    @relaxation.setter
+    def relaxation(self, enabled: bool) -> None:
+        self._relax = _as_switch("relaxation", enabled)
+        if not self._relax:
+            self._map = None
+            self.graph.clear_poses()
+
+    @property
+    def map_relaxation(self) -> MapRelaxation | None:
+        """The pose graph kept with the navigation graph while ``relaxation`` is on (made from
+        the graph on first use, so a loaded map or a switch turned on mid-run works), else
+        None."""
+        if not self._relax:
+            return None
+        if self._map is None or self._map.graph is not self.graph:
+            self._map = MapRelaxation.from_graph(self.graph, self.params.relaxation)
+        return self._map
 
     @property
     def lost(self) -> bool:
@@ -700,7 +736,11 @@ class Navigator:
         residual = self._pos - centre
         grid_cells = tuple(m.cell_of(centre) for m in self.modules)
         pc = self._create(ctx, self._heading, residual, grid_cells)
-        self.graph.link(self._active, pc.id, centre)
+        quality = 1.0 if self._match is None else self._match.quality
+        self.graph.link(self._active, pc.id, centre, information=self._link_information(quality))
+        mp = self.map_relaxation
+        if mp is not None:
+            mp.add_created(self._active, pc.id)
         self._pos = residual
         self._activate(pc.id)
         return pc.id
@@ -759,6 +799,8 @@ class Navigator:
                 act, _ = self.graph[nb].activity(ctx, self._activity_angles())
                 if act < 0.0:
                     self.graph.unlink(self._active, nb)
+                    if self._map is not None:
+                        self._map.remove_link(self._active, nb)
                     events.append(Event.LINK_REMOVED)
                     continue
             if match[1] < gp.switch_quality_ratio * current_quality:
@@ -796,16 +838,12 @@ class Navigator:
         or None."""
         gp = self.params.graph
         hdp = self.params.head_direction
-        reach = self.graph.reach_from(self._active)
-        candidates: list[tuple[float, int, np.ndarray, float]] = []
+        candidates: list[tuple[float, int, np.ndarray, float, float]] = []
         angles = self._activity_angles()
-        ids = [c for c, r in reach.items() if c != self._active and r.hops >= gp.min_hops]
-        if not ids:
+        gate = self._recognition_gate()
+        if gate is None:
             return None
-        # the gate, for all place cells at once: the agent's expected position in each
-        positions = np.array([reach[c].position for c in ids]).reshape(-1, 2)
-        bounds = gp.drift_bound + gp.drift_per_bu * np.array([reach[c].length for c in ids])
-        expected_all = self._pos[None, :] - positions
+        ids, expected_all, bounds, expected_heading, implied_at = gate
         gated = np.max(np.abs(expected_all), axis=1) <= self.primary.params.extent + bounds
         s_obs: dict[float, float] = {}  # the view's own Eq. 4, the same for every candidate
         for k in np.flatnonzero(gated):
@@ -816,14 +854,14 @@ class Navigator:
                 s_obs[alpha] = pc.observed_similarity(ctx)
             act, _ = pc.activity(ctx, angles, observed_self_similarity=s_obs[alpha])  # Eq. 1
             if act >= gp.recognition_threshold:
-                candidates.append((act, cid, expected, bound))
+                candidates.append((act, cid, expected, bound, expected_heading[cid]))
         candidates.sort(key=lambda c: (-c[0], c[1]))
         module = self.primary
         # confirm each candidate by the grid match against its context (Sec. 4.4)
         matched: list[tuple[int, ModuleMatch, float, bool, np.ndarray]] = []
-        for _act, cid, expected, bound in candidates[: gp.max_candidates]:
+        for _act, cid, expected, bound, heading in candidates[: gp.max_candidates]:
             candidate = self.graph[cid]
-            idx, hs = self.head_direction.window(self._heading, hdp.recognition_window_deg)
+            idx, hs = self.head_direction.window(heading, hdp.recognition_window_deg)
             m = module.localise(
                 ctx.types, ctx.xy, hs, idx, expected, radius=None, place_cell=candidate
             )
@@ -848,7 +886,7 @@ class Navigator:
                 )
             )
             # where this match puts the agent, in the active place cell's frame
-            implied = reach[cid].position + m.position
+            implied = implied_at(cid, m)
             matched.append((cid, m, quality, ok, implied))
         # neighbouring place cells that match must agree on where the agent is: an alias one or
         # two blocks away is outvoted by the cells around the true place
@@ -869,11 +907,93 @@ class Navigator:
         if best is None:
             return None
         _, cid, m = best
-        self.graph.link(self._active, cid, self._pos - m.position)
+        info = self._link_information(m.quality)
+        mp = self.map_relaxation
+        if mp is None:
+            offset = self._pos - m.position
+            self.graph.link(self._active, cid, offset, information=info, closure=True)
+        else:
+            # b's frame in a's: the heading re-anchors from a's frame to b's, and the agent's
+            # position in both gives b's origin in a's frame
+            rot = float(wrap_angle(self._heading - m.heading))
+            c, s = math.cos(rot), math.sin(rot)
+            p = m.position
+            offset = self._pos - np.array([c * p[0] - s * p[1], s * p[0] + c * p[1]])
+            self.graph.link(self._active, cid, offset, rot, information=info, closure=True)
+            if not mp.close_loop(self._active, cid):
+                return None  # the gate rejected it (and unlinked it): not followed
         self._pos = m.position.copy()
         self._heading = float(wrap_angle(m.heading))
         self._activate(cid)
         return cid
+
+    def _recognition_gate(self):
+        """Where each candidate place cell expects the agent: (ids, expected positions (K, 2),
+        drift bounds (K,), expected heading per id, and a function giving the map position a
+        match implies), or None without candidates.
+
+        From the relaxed poses when the map has them (the candidate's pose inverse applied to
+        the agent's map pose; the bound grows with the distance dead-reckoned since the last
+        accepted closure); otherwise from the graph's shortest sequences (Eq. 3 sums, the bound
+        growing with the length of the sequence)."""
+        gp = self.params.graph
+        mp = self.map_relaxation
+        if mp is not None and mp.in_map(self._active):
+            near = self._within_hops(self._active, gp.min_hops - 1)
+            ids_a, poses = mp.map_arrays()
+            keep = ~np.isin(ids_a, np.fromiter(near, dtype=np.int64, count=len(near)))
+            ids_a, poses = ids_a[keep], poses[keep]
+            if ids_a.size == 0:
+                return None
+            agent = mp.agent_pose(self._active, self._pos, self._heading)
+            local = se2_relative(poses, agent[None, :])  # (K, 3) the agent in each candidate
+            bound = gp.drift_bound + gp.drift_per_bu * mp.since_closure
+            bounds = np.full(ids_a.size, bound)
+            ids = ids_a.tolist()
+            heads = dict(zip(ids, local[:, 2].tolist(), strict=True))
+            pose_of = dict(zip(ids, poses, strict=True))
+
+            def implied_map(cid: int, m: ModuleMatch) -> np.ndarray:
+                return se2_compose(pose_of[cid], np.array([*m.position, m.heading]))[:2]
+
+            return ids, local[:, :2], bounds, heads, implied_map
+        reach = self.graph.reach_from(self._active)
+        ids = [c for c, r in reach.items() if c != self._active and r.hops >= gp.min_hops]
+        if not ids:
+            return None
+        # the gate, for all place cells at once: the agent's expected position in each
+        positions = np.array([reach[c].position for c in ids]).reshape(-1, 2)
+        bounds = gp.drift_bound + gp.drift_per_bu * np.array([reach[c].length for c in ids])
+        heads = dict.fromkeys(ids, self._heading)
+
+        def implied_sums(cid: int, m: ModuleMatch) -> np.ndarray:
+            # where this match puts the agent, in the active place cell's frame
+            return reach[cid].position + m.position
+
+        return ids, self._pos[None, :] - positions, bounds, heads, implied_sums
+
+    def _within_hops(self, source: int, hops: int) -> set[int]:
+        """The place cells at most ``hops`` edges from ``source`` (itself included)."""
+        seen = {source}
+        frontier = [source]
+        for _ in range(max(hops, 0)):
+            nxt = []
+            for a in frontier:
+                for b in self.graph.neighbours(a):
+                    if b not in seen:
+                        seen.add(b)
+                        nxt.append(b)
+            frontier = nxt
+        return seen
+
+    def _link_information(self, quality: float) -> np.ndarray:
+        """A link's information from the grid match that made it (``MapRelaxationParams``)."""
+        return link_information(
+            self.params.relaxation,
+            self.primary.params.spacing,
+            self.head_direction.params.n_cells,
+            quality,
+        )
 
     def _distinct(
         self, module: GridModule, ctx: Context, m: ModuleMatch, place_cell: PlaceCell

@@ -453,6 +453,113 @@ class RelocalisationParams:
             _positive("RelocalisationParams", "distinct_shifts", v)
 
 
+Backend = Literal["scipy", "gtsam"]
+"""Which solver relaxes the graph: SciPy's sparse least squares, or GTSAM's iSAM2."""
+
+Method = Literal["gauss-newton", "trf"]
+"""The SciPy back end's algorithm: damped Gauss-Newton on the normal equations, or SciPy's
+trust-region reflective ``least_squares``."""
+
+GateStatistic = Literal["normalised", "weighted"]
+"""What the gate tests: the residual normalised by its own covariance, or by the edge's
+information only (see the module docstring)."""
+
+
+@dataclass(frozen=True)
+class RelaxParams:
+    """How a pose graph is relaxed and gated."""
+
+    backend: Backend = "scipy"
+    """``"scipy"`` (default) or ``"gtsam"`` (needs the ``posegraph`` extra)."""
+    method: Method = "gauss-newton"
+    """The SciPy back end's algorithm (ignored by GTSAM)."""
+    max_iterations: int = 100
+    """Iterations per relaxation (GTSAM: iSAM2 updates). A warm start after one new closure
+    converges in a few; a limit of 1-3 gives a cheap partial relaxation."""
+    tolerance: float = 1e-12
+    """Stop when an iteration lowers the cost by less than this fraction of it (SciPy), or when no
+    pose moves by more than this many length units or radians (GTSAM)."""
+    gtsam_relinearize_threshold: float = 1e-4
+    """iSAM2 relinearises a variable whose update exceeds this (length units and radians)."""
+    gate_probability: float | None = 0.999
+    """The chi-square quantile a loop closure's statistic must stay below, or None for no gate.
+    0.999: a closure consistent with the map is rejected once in a thousand tests."""
+    gate_statistic: GateStatistic = "normalised"
+    """The statistic the gate tests (see the module docstring)."""
+
+    def __post_init__(self) -> None:
+        if self.backend not in ("scipy", "gtsam"):
+            raise ParameterError(
+                f"RelaxParams.backend must be 'scipy' or 'gtsam', got {self.backend!r}"
+            )
+        if self.method not in ("gauss-newton", "trf"):
+            raise ParameterError(
+                f"RelaxParams.method must be 'gauss-newton' or 'trf', got {self.method!r}"
+            )
+        if not isinstance(self.max_iterations, int) or self.max_iterations < 1:
+            raise ParameterError(
+                f"RelaxParams.max_iterations must be an int >= 1, got {self.max_iterations!r}"
+            )
+        for name in ("tolerance", "gtsam_relinearize_threshold"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
+                raise ParameterError(f"RelaxParams.{name} must be a finite number >= 0, got {v!r}")
+        p = self.gate_probability
+        if p is not None and not (isinstance(p, int | float) and 0.0 < p < 1.0):
+            raise ParameterError(
+                f"RelaxParams.gate_probability must be in (0, 1) or None, got {p!r}"
+            )
+        if self.gate_statistic not in ("normalised", "weighted"):
+            raise ParameterError(
+                f"RelaxParams.gate_statistic must be 'normalised' or "
+                f"'weighted', got {self.gate_statistic!r}"
+            )
+
+
+@dataclass(frozen=True)
+class MapRelaxationParams:
+    """A map that corrects itself (``model.map_relaxation``): every place cell gets a pose (x, y,
+    heading) in the first place cell's frame, kept by an SE(2) pose graph of the navigation
+    graph's links, relaxed at each loop closure; a closure the chi-square gate rejects is
+    unlinked. Links then carry the rotation a recognition measures between two place cells'
+    frames (the paper's model takes every frame as aligned with the head direction cells).
+
+    The uncertainty of a link comes from the grid match that made it (quality q, Eq. 5 activity
+    per observed cue, floored at ``min_quality``): independent errors of standard deviation
+    ``sigma_xy * spacing / q`` on x and y (``spacing``: the primary module's) and
+    ``sigma_heading_cells * (360 / n_cells) / q`` degrees on the rotation (a head direction
+    cell's width). A creation link's translation is a lattice position and its rotation is 0,
+    but the pose the agent reached there was tracked through the place cell, so the same rule
+    weighs it by the match at creation. Only the ratios matter for where the poses relax to;
+    the absolute values set how far a closure may disagree with the map before the gate (whose
+    probability is ``relax.gate_probability``) rejects it.
+    """
+
+    enabled: bool = False
+    """Off: the paper's model (aligned frames, positions summed along the graph, no gate). On:
+    relaxed poses for the global estimate, Eq. 3 and the recognition gate."""
+    relax: RelaxParams = field(default_factory=RelaxParams)
+    """Back end (SciPy or GTSAM), iterations and the gate."""
+    sigma_xy: float = 0.5
+    """Standard deviation of a link's x and y at match quality 1, in grid spacings."""
+    sigma_heading_cells: float = 1.0
+    """Standard deviation of a link's rotation at match quality 1, in head direction cells."""
+    min_quality: float = 0.1
+    """Match qualities below this count as this (a link is never weightless)."""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.enabled, bool):
+            raise ParameterError("MapRelaxationParams.enabled must be a bool")
+        if not isinstance(self.relax, RelaxParams):
+            raise ParameterError("MapRelaxationParams.relax must be a RelaxParams")
+        _positive("MapRelaxationParams", "sigma_xy", self.sigma_xy)
+        _positive("MapRelaxationParams", "sigma_heading_cells", self.sigma_heading_cells)
+        if not (isinstance(self.min_quality, int | float) and 0.0 < self.min_quality <= 1.0):
+            raise ParameterError(
+                f"MapRelaxationParams.min_quality must be in (0, 1], got {self.min_quality!r}"
+            )
+
+
 @renamed_fields(match_max_distance="max_match_distance")
 @dataclass(frozen=True)
 class NavigatorParams:
@@ -464,6 +571,7 @@ class NavigatorParams:
     grid_modules: tuple[GridModuleParams, ...] = (GridModuleParams(),)
     graph: GraphParams = field(default_factory=GraphParams)
     relocalisation: RelocalisationParams = field(default_factory=RelocalisationParams)
+    relaxation: MapRelaxationParams = field(default_factory=MapRelaxationParams)
     extrapolate: bool = True
     """Predict the next pose by repeating the last estimated movement (path integration from the
     model's own estimates; ``docs/interpretation.md``, "Predictive tracking"). Off: predict no
@@ -522,6 +630,7 @@ class NavigatorParams:
             ("place_cell", PlaceCellParams),
             ("graph", GraphParams),
             ("relocalisation", RelocalisationParams),
+            ("relaxation", MapRelaxationParams),
         )
         for name, cls in checks:
             if not isinstance(getattr(self, name), cls):

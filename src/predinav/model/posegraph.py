@@ -54,21 +54,16 @@ from typing import Any, Literal
 import numpy as np
 
 from predinav.errors import DependencyMissing, PredinavError
-from predinav.model.params import ParameterError
-
-Backend = Literal["scipy", "gtsam"]
-"""Which solver relaxes the graph: SciPy's sparse least squares, or GTSAM's iSAM2."""
-
-Method = Literal["gauss-newton", "trf"]
-"""The SciPy back end's algorithm: damped Gauss-Newton on the normal equations, or SciPy's
-trust-region reflective ``least_squares``."""
+from predinav.model.params import (  # noqa: F401 - re-exported: their home is params
+    Backend,
+    GateStatistic,
+    Method,
+    ParameterError,
+    RelaxParams,
+)
 
 EdgeKind = Literal["link", "loop"]
 """A link (odometry: trusted, never gated) or a loop closure (tested by the chi-square gate)."""
-
-GateStatistic = Literal["normalised", "weighted"]
-"""What the gate tests: the residual normalised by its own covariance, or by the edge's
-information only (see the module docstring)."""
 
 _GAUGE_SIGMA = 1e-6
 """GTSAM holds a fixed node by a prior this tight (m or BU, and rad): it moves by about 1e-10."""
@@ -120,57 +115,6 @@ def information_from_sigmas(sigma_xy: float, sigma_heading: float) -> np.ndarray
 
 
 # parameters and results -------------------------------------------------------------------------
-@dataclass(frozen=True)
-class RelaxParams:
-    """How a pose graph is relaxed and gated."""
-
-    backend: Backend = "scipy"
-    """``"scipy"`` (default) or ``"gtsam"`` (needs the ``posegraph`` extra)."""
-    method: Method = "gauss-newton"
-    """The SciPy back end's algorithm (ignored by GTSAM)."""
-    max_iterations: int = 100
-    """Iterations per relaxation (GTSAM: iSAM2 updates). A warm start after one new closure
-    converges in a few; a limit of 1-3 gives a cheap partial relaxation."""
-    tolerance: float = 1e-12
-    """Stop when an iteration lowers the cost by less than this fraction of it (SciPy), or when no
-    pose moves by more than this many length units or radians (GTSAM)."""
-    gtsam_relinearize_threshold: float = 1e-4
-    """iSAM2 relinearises a variable whose update exceeds this (length units and radians)."""
-    gate_probability: float | None = 0.999
-    """The chi-square quantile a loop closure's statistic must stay below, or None for no gate.
-    0.999: a closure consistent with the map is rejected once in a thousand tests."""
-    gate_statistic: GateStatistic = "normalised"
-    """The statistic the gate tests (see the module docstring)."""
-
-    def __post_init__(self) -> None:
-        if self.backend not in ("scipy", "gtsam"):
-            raise ParameterError(
-                f"RelaxParams.backend must be 'scipy' or 'gtsam', got {self.backend!r}"
-            )
-        if self.method not in ("gauss-newton", "trf"):
-            raise ParameterError(
-                f"RelaxParams.method must be 'gauss-newton' or 'trf', got {self.method!r}"
-            )
-        if not isinstance(self.max_iterations, int) or self.max_iterations < 1:
-            raise ParameterError(
-                f"RelaxParams.max_iterations must be an int >= 1, got {self.max_iterations!r}"
-            )
-        for name in ("tolerance", "gtsam_relinearize_threshold"):
-            v = getattr(self, name)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
-                raise ParameterError(f"RelaxParams.{name} must be a finite number >= 0, got {v!r}")
-        p = self.gate_probability
-        if p is not None and not (isinstance(p, int | float) and 0.0 < p < 1.0):
-            raise ParameterError(
-                f"RelaxParams.gate_probability must be in (0, 1) or None, got {p!r}"
-            )
-        if self.gate_statistic not in ("normalised", "weighted"):
-            raise ParameterError(
-                f"RelaxParams.gate_statistic must be 'normalised' or "
-                f"'weighted', got {self.gate_statistic!r}"
-            )
-
-
 @dataclass(frozen=True)
 class Rejection:
     """A loop closure removed by the gate: its edge id, its nodes' keys, and the test."""
