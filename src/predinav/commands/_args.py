@@ -12,6 +12,7 @@ import math
 import os
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 # The simulator's perception-noise defaults (VisionParams; docs/interpretation.md, "The visual
 # system"),
@@ -167,3 +168,23 @@ def add_noise_args(p: argparse.ArgumentParser, defaults: bool = True) -> None:
 def add_seed_arg(p: argparse.ArgumentParser, help: str = "seed of the perception noise") -> None:
     """``--seed N``: a non-negative integer (default 0)."""
     p.add_argument("--seed", type=seed, default=0, metavar="N", help=f"{help} (default 0)")
+
+
+def add_relaxation_arg(p: argparse.ArgumentParser) -> None:
+    """``--relaxation on|off``: whether the map corrects itself (``MapRelaxationParams``)."""
+    p.add_argument(
+        "--relaxation",
+        choices=("on", "off"),
+        default=None,
+        help="pose-graph relaxation of the map at each loop closure, with the chi-square gate "
+        "(default: the model's default, MapRelaxationParams.enabled)",
+    )
+
+
+def with_relaxation(params: Any, choice: str | None) -> Any:
+    """``params`` (NavigatorParams) with ``--relaxation`` applied (None: unchanged)."""
+    if choice is None:
+        return params
+    from dataclasses import replace
+
+    return replace(params, relaxation=replace(params.relaxation, enabled=choice == "on"))

@@ -26,6 +26,7 @@ def _common(p: argparse.ArgumentParser, runs: int) -> None:
         "--seed", type=_args.seed, default=0, help="first seed; run k uses seed + k (default 0)"
     )
     add_noise_args(p)
+    _args.add_relaxation_arg(p)
     p.add_argument(
         "--out",
         default="predinav-out",
@@ -112,7 +113,7 @@ def _params(args: argparse.Namespace):
     if args.kernel is not None:
         modules = tuple(replace(m, kernel=args.kernel) for m in params.grid_modules)
         params = replace(params, grid_modules=modules)
-    return params
+    return _args.with_relaxation(params, getattr(args, "relaxation", None))
 
 
 def _check(args: argparse.Namespace) -> None:

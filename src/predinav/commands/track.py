@@ -59,12 +59,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--map", metavar="FILE", help="load this map and keep adding to it (or create it)"
     )
     p.add_argument("--out", metavar="DIR", help="write track.json, TUM files and track.png here")
+    _args.add_relaxation_arg(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
+    from predinav.model.params import NavigatorParams
     from predinav.motion import FollowerParams, TrackConfig, track_motion
 
     follower = FollowerParams()
@@ -104,6 +106,9 @@ def run(args: argparse.Namespace) -> int:
             config=config,
             navigator=navigator,
             on_step=on_step,
+            params=None
+            if args.relaxation is None or navigator is not None
+            else _args.with_relaxation(NavigatorParams(), args.relaxation),
         )
     finally:
         if writer is not None:

@@ -132,7 +132,7 @@ class MapRelaxation:
         """The place cells with a pose in the map frame and their poses: ids (K,), poses (K, 3)."""
         keys = np.asarray(self._pg.keys, dtype=np.int64)
         mask = np.fromiter((k in self._in_map for k in keys.tolist()), bool, keys.size)
-        return keys[mask], self._pg.poses()[mask]
+        return keys[mask], self._pg.poses[mask]
 
     @property
     def since_closure(self) -> float:
@@ -242,7 +242,7 @@ class MapRelaxation:
 
     def _publish(self) -> None:
         keys = self._pg.keys
-        poses = self._pg.poses()
+        poses = self._pg.poses
         self.graph.set_poses({k: poses[i] for i, k in enumerate(keys) if k in self._in_map})
 
     def agent_pose(self, cell_id: int, position: np.ndarray, heading: float) -> np.ndarray | None:
