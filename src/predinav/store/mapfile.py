@@ -6,7 +6,12 @@ navigator's pose state), ``grid_modules`` (one row per module), ``place_cells`` 
 context as little-endian blobs: types int8 (M,), xy float64 (M, 2), in the place cell's own frame),
 ``counts`` float64 (M,) the observations each cue's position averages, when the model keeps them),
 ``grid_cells`` (the grid cell each place cell is associated with in each module) and ``edges``
-(a < b, position of b relative to a, BU). ``PRAGMA application_id`` is ``APPLICATION_ID`` and
+(a < b, position of b relative to a, BU), and, for maps written since links carry SE(2)
+frames, ``edge_frames`` (per edge: whether it was linked from a to b, the rotation of the far
+end's frame, its information matrix as 9 float64, whether a loop closure made it) and
+``cell_poses`` (the relaxed pose of each place cell, x, y, heading in the first place cell's
+frame). These two tables are optional: a map without them (an older one) loads with rotations 0,
+no information, no closures and no poses. ``PRAGMA application_id`` is ``APPLICATION_ID`` and
 ``PRAGMA user_version`` the schema number.
 
 Durability: the file is in WAL mode and every ``MapWriter.sync`` is one transaction, so a process
@@ -115,6 +120,27 @@ CREATE TABLE edges (
     CHECK (a < b)
 );
 """
+
+FRAMES_SQL = """
+CREATE TABLE IF NOT EXISTS edge_frames (
+    a           INTEGER NOT NULL REFERENCES place_cells(id),
+    b           INTEGER NOT NULL REFERENCES place_cells(id),
+    forward     INTEGER NOT NULL,
+    rotation    REAL NOT NULL,
+    information BLOB,
+    closure     INTEGER NOT NULL,
+    PRIMARY KEY (a, b),
+    CHECK (a < b)
+);
+CREATE TABLE IF NOT EXISTS cell_poses (
+    place_cell INTEGER PRIMARY KEY REFERENCES place_cells(id),
+    x          REAL NOT NULL,
+    y          REAL NOT NULL,
+    heading    REAL NOT NULL
+);
+"""
+"""The optional tables of SE(2) links and relaxed poses (created by the first write that needs
+them; absent from older maps)."""
 
 _TABLES = ("meta", "grid_modules", "place_cells", "grid_cells", "edges")
 _REQUIRED_META = ("magic", "schema", "predinav_version", "created", "updated", "params")
@@ -396,12 +422,29 @@ _COLUMN_TYPES: dict[str, dict[str, tuple[str, ...]]] = {
         "dx": ("real", "integer"),
         "dy": ("real", "integer"),
     },
+    "edge_frames": {
+        "a": ("integer",),
+        "b": ("integer",),
+        "forward": ("integer",),
+        "rotation": ("real", "integer"),
+        "information": ("blob", "null"),
+        "closure": ("integer",),
+    },
+    "cell_poses": {
+        "place_cell": ("integer",),
+        "x": ("real", "integer"),
+        "y": ("real", "integer"),
+        "heading": ("real", "integer"),
+    },
 }
 """The SQLite storage class each column must hold (SQLite itself accepts any value anywhere)."""
 
 
 def _check_column_types(con: sqlite3.Connection, path: Path) -> None:
+    tables = {r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
     for table, columns in _COLUMN_TYPES.items():
+        if table not in tables:  # the optional tables of older maps
+            continue
         for column, kinds in columns.items():
             allowed = ", ".join(f"'{k}'" for k in kinds)
             row = con.execute(
@@ -418,6 +461,20 @@ def _check_column_types(con: sqlite3.Connection, path: Path) -> None:
     ).fetchone()
     if bad is not None:
         raise MapFileError(f"{path}: corrupt map file (edge {bad[0]}-{bad[1]} is not finite)")
+    if "edge_frames" in tables:
+        bad = con.execute(
+            "SELECT a, b FROM edge_frames WHERE NOT abs(rotation) < 1e300 "
+            "OR (information IS NOT NULL AND length(information) != 72) LIMIT 1"
+        ).fetchone()
+        if bad is not None:
+            raise MapFileError(f"{path}: corrupt map file (edge frame {bad[0]}-{bad[1]})")
+    if "cell_poses" in tables:
+        bad = con.execute(
+            "SELECT place_cell FROM cell_poses WHERE NOT abs(x) < 1e300 OR NOT abs(y) < 1e300 "
+            "OR NOT abs(heading) < 1e300 LIMIT 1"
+        ).fetchone()
+        if bad is not None:
+            raise MapFileError(f"{path}: corrupt map file (pose of place cell {bad[0]})")
     bad = con.execute(
         "SELECT idx FROM grid_modules WHERE size < 1 OR NOT abs(spacing) < 1e300 "
         "OR NOT abs(orientation_deg) < 1e300 LIMIT 1"
@@ -835,6 +892,36 @@ class MapStore:
             for a, b, dx, dy in self.con.execute("SELECT a, b, dx, dy FROM edges ORDER BY a, b")
         ]
 
+    def _has_table(self, name: str) -> bool:
+        row = self.con.execute(
+            "SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = ?", (name,)
+        ).fetchone()
+        return row is not None
+
+    @_sqlite_errors
+    def edge_frames(self) -> dict[tuple[int, int], tuple[bool, float, np.ndarray | None, bool]]:
+        """Per edge (a < b): (linked from a to b, rotation, information (3, 3) or None,
+        closure); empty for a map without SE(2) links."""
+        if not self._has_table("edge_frames"):
+            return {}
+        out = {}
+        for a, b, fwd, rot, info, closure in self.con.execute(
+            "SELECT a, b, forward, rotation, information, closure FROM edge_frames"
+        ):
+            mat = None if info is None else np.frombuffer(info, "<f8").astype(float).reshape(3, 3)
+            out[(int(a), int(b))] = (bool(fwd), float(rot), mat, bool(closure))
+        return out
+
+    @_sqlite_errors
+    def cell_poses(self) -> dict[int, np.ndarray]:
+        """The place cells' relaxed poses (x, y, heading); empty for a map without them."""
+        if not self._has_table("cell_poses"):
+            return {}
+        return {
+            int(c): np.array([x, y, h], float)
+            for c, x, y, h in self.con.execute("SELECT place_cell, x, y, heading FROM cell_poses")
+        }
+
     @_sqlite_errors
     def info(self) -> MapInfo:
         """A summary of the map (``predinav map info``)."""
@@ -896,8 +983,20 @@ class MapStore:
                     f"{self.path}: place cell ids are not 0..N-1 in order (stored {cell.id}, "
                     f"rebuilt {pc.id}); this predinav cannot restore such a map"
                 )
+        frames = self.edge_frames()
         for a, b, off in self.edges():
-            graph.link(a, b, off)
+            frame = frames.get((a, b))
+            if frame is None:
+                graph.link(a, b, off)
+                continue
+            forward, rot, info, closure = frame
+            if forward:
+                graph.link(a, b, off, rot, info, closure)
+            else:
+                graph.link(b, a, -off, rot, info, closure)
+        poses = self.cell_poses()
+        if poses:
+            graph.set_poses(poses)
         return graph
 
     def load(
@@ -919,6 +1018,8 @@ class MapStore:
 
         nav = Navigator(params if params is not None else self.params, **navigator_kwargs)
         graph = self.load_graph()
+        if not nav.relaxation:  # the paper's model places cells by the links, not by poses
+            graph.clear_poses()
         _install_graph(nav, graph)
         if resume == "origin" and len(graph):
             nav.set_pose(graph.ids[0], np.zeros(2), 0.0)
@@ -1031,6 +1132,10 @@ class _Written:
     cell_versions: dict[int, tuple[int, int]] = field(default_factory=dict)
     """id -> (PlaceCell.version, number of cues) last written."""
     edges: dict[tuple[int, int], tuple[float, float]] = field(default_factory=dict)
+    frames: dict[tuple[int, int], tuple[int, float, bytes | None, int]] = field(
+        default_factory=dict
+    )
+    poses: dict[int, tuple[float, float, float]] = field(default_factory=dict)
     graph_version: int = -1
 
 
@@ -1074,6 +1179,13 @@ class MapWriter:
         self._w.edges = {
             (int(a), int(b)): (float(dx), float(dy))
             for a, b, dx, dy in con.execute("SELECT a, b, dx, dy FROM edges")
+        }
+        self._w.frames = {
+            k: (int(fwd), rot, None if info is None else _info_blob(info), int(closure))
+            for k, (fwd, rot, info, closure) in self.store.edge_frames().items()
+        }
+        self._w.poses = {
+            k: (float(p[0]), float(p[1]), float(p[2])) for k, p in self.store.cell_poses().items()
         }
         if graph is not None:
             for pc in graph.place_cells:
@@ -1128,11 +1240,23 @@ class MapWriter:
                 upd.append(cid)
         add_e: list[tuple[int, int, float, float]] = []
         del_e: list[tuple[int, int]] = []
+        add_f: list[tuple[int, int, int, float, bytes | None, int]] = []
+        del_f: list[tuple[int, int]] = []
+        add_p: list[tuple[int, float, float, float]] = []
+        del_p: list[tuple[int]] = []
         if graph_changed:
             now_edges = {(a, b): (float(o[0]), float(o[1])) for a, b, o in graph.edges()}
             add_e = [(a, b, *o) for (a, b), o in now_edges.items() if w.edges.get((a, b)) != o]
             del_e = [k for k in w.edges if k not in now_edges]
-        if not (new or upd or add_e or del_e):
+            now_frames = _frames(graph)
+            add_f = [(*k, *f) for k, f in now_frames.items() if w.frames.get(k) != f]
+            del_f = [k for k in w.frames if k not in now_frames]
+            now_poses = {
+                k: (float(p[0]), float(p[1]), float(p[2])) for k, p in graph.poses().items()
+            }
+            add_p = [(k, *p) for k, p in now_poses.items() if w.poses.get(k) != p]
+            del_p = [(k,) for k in w.poses if k not in now_poses]
+        if not (new or upd or add_e or del_e or add_f or del_f or add_p or del_p):
             w.graph_version = graph.version
             return SyncStats()
         now = _now()
@@ -1161,6 +1285,22 @@ class MapWriter:
             con.executemany(
                 "INSERT OR REPLACE INTO edges (a, b, dx, dy) VALUES (?, ?, ?, ?)", add_e
             )
+            if add_f or del_f or add_p or del_p:
+                for stmt in FRAMES_SQL.split(";"):
+                    if stmt.strip():
+                        con.execute(stmt)
+                con.executemany("DELETE FROM edge_frames WHERE a = ? AND b = ?", del_f)
+                con.executemany(
+                    "INSERT OR REPLACE INTO edge_frames (a, b, forward, rotation, information, "
+                    "closure) VALUES (?, ?, ?, ?, ?, ?)",
+                    add_f,
+                )
+                con.executemany("DELETE FROM cell_poses WHERE place_cell = ?", del_p)
+                con.executemany(
+                    "INSERT OR REPLACE INTO cell_poses (place_cell, x, y, heading) "
+                    "VALUES (?, ?, ?, ?)",
+                    add_p,
+                )
             meta = {"updated": now, "written_with": _version()}
             if state is not None:
                 meta["state"] = json.dumps(state, allow_nan=False)
@@ -1179,6 +1319,14 @@ class MapWriter:
             w.edges[(a, b)] = (dx, dy)
         for k in del_e:
             w.edges.pop(k, None)
+        for a, b, *f in add_f:
+            w.frames[(a, b)] = tuple(f)  # type: ignore[assignment]
+        for k in del_f:
+            w.frames.pop(k, None)
+        for c, *p in add_p:
+            w.poses[c] = tuple(p)  # type: ignore[assignment]
+        for (c,) in del_p:
+            w.poses.pop(c, None)
         w.graph_version = graph.version
         self.commits += 1
         return SyncStats(tuple(new), tuple(upd), len(add_e), len(del_e), True)
@@ -1198,6 +1346,24 @@ class MapWriter:
             "SELECT types, xy, counts FROM place_cells WHERE id = ?", (pc.id,)
         ).fetchone()
         return row is not None and (*_blobs(pc.types, pc.xy), _counts_blob(pc)) == tuple(row)
+
+
+def _info_blob(info: np.ndarray) -> bytes:
+    return np.ascontiguousarray(info, dtype="<f8").reshape(9).tobytes()
+
+
+def _frames(graph: NavigationGraph) -> dict[tuple[int, int], tuple[int, float, bytes | None, int]]:
+    """Per edge (a < b) what the ``edges`` table does not hold: (linked from a to b, rotation,
+    information blob, closure); the edges of the paper's aligned frames (rotation 0, not
+    measured, not a closure, linked a to b) need no row."""
+    out = {}
+    for a, b, link in graph.links():
+        if link.rotation == 0.0 and link.information is None and not link.closure and a < b:
+            continue
+        info = None if link.information is None else _info_blob(link.information)
+        key = (a, b) if a < b else (b, a)
+        out[key] = (int(a < b), float(link.rotation), info, int(link.closure))
+    return out
 
 
 def _counts_blob(pc: Any) -> bytes:
