@@ -5,9 +5,10 @@ those contexts (no odometry, no poses). For evaluation only, the model's local e
 the active place cell's frame) are placed in the world through the final navigation graph: each
 place cell where its edges (loop closures included) agree best, by linear least squares
 (:func:`predinav.evaluation.global_estimate.relaxed_cell_positions`), anchored at the reference
-pose of the first scan. The "online" trajectory chains, instead, each place cell to the one it
-was created from, at creation: what the model's own dead reckoning said at the time (loop
-closures make it jump back).
+pose of the first scan; when the map corrects itself (``MapRelaxationParams``), the model's own
+relaxed poses of the place cells (x, y, heading) are used instead. The "online" trajectory
+chains, instead, each place cell to the one it was created from, at creation: what the model's
+own dead reckoning said at the time (loop closures make it jump back).
 
 Loop closures: a RECOGNISED event at scan k, linking place cell c, claims that the agent is at
 the recognised position in c's frame; the scan j < k localised in c whose estimated position is
@@ -356,12 +357,23 @@ def track_scans(
             progress(k + 1, total)
     local_a = np.array(local, dtype=np.float64).reshape(-1, 3)
     cell_a = np.array(cells, dtype=np.int64)
-    positions = relaxed_cell_positions(nav.graph, 0) if len(nav.graph) else {}
     final = np.full_like(local_a, np.nan)
-    for k in range(cell_a.shape[0]):
-        if cell_a[k] >= 0 and int(cell_a[k]) in positions:
-            final[k, :2] = positions[int(cell_a[k])] + local_a[k, :2]
-            final[k, 2] = local_a[k, 2]
+    if nav.graph.has_poses:
+        # the model's own relaxed poses (MapRelaxationParams): each scan's local pose composed
+        # with its place cell's pose
+        from predinav.model.posegraph import se2_compose
+
+        poses = nav.graph.poses()
+        positions = {c: p[:2].copy() for c, p in poses.items()}
+        for k in range(cell_a.shape[0]):
+            if cell_a[k] >= 0 and int(cell_a[k]) in poses:
+                final[k] = se2_compose(poses[int(cell_a[k])], local_a[k])
+    else:
+        positions = relaxed_cell_positions(nav.graph, 0) if len(nav.graph) else {}
+        for k in range(cell_a.shape[0]):
+            if cell_a[k] >= 0 and int(cell_a[k]) in positions:
+                final[k, :2] = positions[int(cell_a[k])] + local_a[k, :2]
+                final[k, 2] = local_a[k, 2]
     edges = [(a, b) for a, b, _ in nav.graph.edges()]
     return Tracking(
         local_a,

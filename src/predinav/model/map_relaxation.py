@@ -45,7 +45,7 @@ class MapRelaxation:
     ``add_created(parent, child)`` after a creation link, ``close_loop(a, b)`` after a
     recognition's link (relaxes and gates; returns whether the closure stays), ``remove_link``
     after an unlink made elsewhere. Place cells made without a link (the first one, a lost
-    fragment's) are picked up on the next call.
+    fragment's) enter with their first link.
     """
 
     def __init__(self, graph: NavigationGraph, params: MapRelaxationParams | None = None) -> None:
@@ -143,7 +143,7 @@ class MapRelaxation:
     # change ----------------------------------------------------------------------------------
     def add_created(self, parent: int, child: int) -> None:
         """A new place cell ``child`` linked from ``parent`` at its creation."""
-        self._pick_up(exclude=child)
+        self._pick_up(parent)
         link = self.graph.edge(parent, child)
         z = link.pose
         pose = se2_compose(self._pg.pose(parent), z)
@@ -158,7 +158,7 @@ class MapRelaxation:
     def close_loop(self, a: int, b: int) -> bool:
         """The recognition's link between a and b: relax, gate; True if the closure stays (a
         rejected one, and any older one the gate removes now, are unlinked)."""
-        self._pick_up()
+        self._pick_up(a, b)
         key = _key(a, b)
         old = self._edge_of.pop(key, None)
         if old is not None:
@@ -201,10 +201,15 @@ class MapRelaxation:
             self._root = key
             self._in_map.add(key)
 
-    def _pick_up(self, exclude: int | None = None) -> None:
-        """Nodes for place cells made without a link since the last call (ids are 0..N-1)."""
-        for k in range(len(self._pg), len(self.graph)):
-            if k != exclude and k not in self._pg:
+    def _pick_up(self, *cells: int) -> None:
+        """Nodes for place cells that enter the pose graph by this link without having been
+        created from a linked one (the first place cell, a lost fragment's first), at the origin
+        of a frame of their own; the graph's first place cell always comes first (the map
+        frame)."""
+        if self._root is None and len(self.graph):
+            self._add_node(self.graph.ids[0], np.zeros(3))
+        for k in cells:
+            if k not in self._pg:
                 self._add_node(k, np.zeros(3))
 
     def _relax(self) -> set[int]:

@@ -735,10 +735,10 @@ class Navigator:
         centre = self.primary.cells_to_offsets(cell[None])[0]
         residual = self._pos - centre
         grid_cells = tuple(m.cell_of(centre) for m in self.modules)
+        mp = self.map_relaxation  # made (from the graph as it is) before the graph changes
         pc = self._create(ctx, self._heading, residual, grid_cells)
         quality = 1.0 if self._match is None else self._match.quality
         self.graph.link(self._active, pc.id, centre, information=self._link_information(quality))
-        mp = self.map_relaxation
         if mp is not None:
             mp.add_created(self._active, pc.id)
         self._pos = residual
