@@ -532,7 +532,10 @@ class MapRelaxationParams:
     but the pose the agent reached there was tracked through the place cell, so the same rule
     weighs it by the match at creation. Only the ratios matter for where the poses relax to;
     the absolute values set how far a closure may disagree with the map before the gate (whose
-    probability is ``relax.gate_probability``) rejects it.
+    probability is ``relax.gate_probability``) rejects it. The defaults follow the creation
+    links' errors measured against the simulator's truth on ``loop`` (0.02-0.05 BU per link at
+    qualities around 0.6, seeds 0-2) and the rotations recognitions measured there (0.6-4 degrees
+    after 54 links).
     """
 
     enabled: bool = False
@@ -540,9 +543,9 @@ class MapRelaxationParams:
     relaxed poses for the global estimate, Eq. 3 and the recognition gate."""
     relax: RelaxParams = field(default_factory=RelaxParams)
     """Back end (SciPy or GTSAM), iterations and the gate."""
-    sigma_xy: float = 0.5
+    sigma_xy: float = 0.1
     """Standard deviation of a link's x and y at match quality 1, in grid spacings."""
-    sigma_heading_cells: float = 1.0
+    sigma_heading_cells: float = 0.5
     """Standard deviation of a link's rotation at match quality 1, in head direction cells."""
     min_quality: float = 0.1
     """Match qualities below this count as this (a link is never weightless)."""
