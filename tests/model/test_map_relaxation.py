@@ -279,3 +279,13 @@ def test_eq3_from_the_relaxed_poses_points_nearer_the_true_place_cells(run_on, r
     on, nav_on = run_on
     off, nav_off = run_off
     assert eq3_error(on, nav_on) < 0.75 * eq3_error(off, nav_off)
+
+
+def test_the_tasks_eq3_for_every_place_cell_agrees_with_the_navigator(run_on) -> None:
+    from predinav.tasks import egocentric_positions
+
+    _, nav = run_on
+    ego = egocentric_positions(nav)
+    assert set(ego) == set(nav.graph.poses())
+    for cid in list(ego)[::5]:
+        np.testing.assert_allclose(ego[cid], nav.egocentric_position(cid), atol=1e-12)

@@ -180,12 +180,22 @@ class Controller:
 # the model's state, read through its public API ---------------------------------------------------
 def egocentric_positions(nav: Navigator) -> dict[int, np.ndarray]:
     """Eq. 3 for every place cell connected to the active one: its position in the agent's
-    egocentric frame (x forward, y left), through the graph's shortest sequences (Sec. 4.10)."""
+    egocentric frame (x forward, y left), through the graph's shortest sequences (Sec. 4.10), or
+    from the relaxed poses when the map corrects itself."""
     if nav.active_id is None:
         return {}
-    reach = nav.graph.reach_from(nav.active_id)
-    ids = list(reach)
-    rel = np.array([reach[i].position for i in ids]) - nav.position  # (K, 2) allocentric
+    mp = nav.map_relaxation
+    if mp is not None and mp.in_map(nav.active_id):
+        # the relaxed poses, seen from the active place cell's frame (Navigator's Eq. 3)
+        from predinav.model.posegraph import se2_relative
+
+        keys, poses = mp.map_arrays()
+        ids = keys.tolist()
+        rel = se2_relative(mp.pose(nav.active_id)[None], poses)[:, :2] - nav.position
+    else:
+        reach = nav.graph.reach_from(nav.active_id)
+        ids = list(reach)
+        rel = np.array([reach[i].position for i in ids]) - nav.position  # (K, 2) allocentric
     c, s = math.cos(-nav.heading), math.sin(-nav.heading)
     ego = np.stack([c * rel[:, 0] - s * rel[:, 1], s * rel[:, 0] + c * rel[:, 1]], axis=1)
     return dict(zip(ids, ego, strict=True))
