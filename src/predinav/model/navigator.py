@@ -13,7 +13,9 @@ A step reads as four stages, each a method of its own:
 3. ``_filter``: an alpha-beta filter of the measured pose around the prediction, and the movement
    the next prediction repeats;
 4. ``_upkeep``: newly seen cues join the active place cell's context (Sec. 4.4; the runtime switch
-   ``context_update``, off in Sec. 5.5); a closer neighbour becomes active, or is disconnected if
+   ``context_update``, off in Sec. 5.5), and with ``all_round`` those of the place cells around
+   the agent that localise the view where their links put it (``PlaceCellParams.all_round``);
+   a closer neighbour becomes active, or is disconnected if
    its activity is negative (Sec. 4.7; ``inhibit_switching`` restricts which); at a border cell
    (Sec. 4.5) a known place cell is recognised (Sec. 4.6: gated by the estimated position,
    confirmed by the grid match; the runtime switch ``recognition``) or a new one is created,
@@ -119,6 +121,10 @@ class Navigator:
         self.module_matches: tuple[ModuleMatch | None, ...] = tuple(None for _ in self.modules)
         """Each module's latest match (the primary one drives the estimate)."""
         self._context_update = bool(self.params.place_cell.context_update)
+        self._all_round = bool(self.params.place_cell.all_round)
+        self._around: tuple[tuple[int, int | None], np.ndarray, np.ndarray] | None = None
+        """(graph version, active id), the ids and the positions (relative to the active place
+        cell) of the place cells the graph connects to it: the all-round update's candidates."""
         self._recognition = bool(self.params.graph.recognition)
         self._switch_filter: SwitchFilter | None = None
         self._hd_activity: tuple[int, np.ndarray] | None = None
@@ -276,6 +282,17 @@ class Navigator:
     @context_update.setter
     def context_update(self, enabled: bool) -> None:
         self._context_update = _as_switch("context_update", enabled)
+
+    @property
+    def all_round(self) -> bool:
+        """Whether the context update also grows the contexts of the place cells around the
+        agent (``PlaceCellParams.all_round``; only while ``context_update`` is on). Starts as
+        ``params.place_cell.all_round``."""
+        return self._all_round
+
+    @all_round.setter
+    def all_round(self, enabled: bool) -> None:
+        self._all_round = _as_switch("all_round", enabled)
 
     @property
     def recognition(self) -> bool:
@@ -730,6 +747,66 @@ class Navigator:
             return
         moved = _transformed_xy(near.xy, self._heading, self._pos)
         self.active_place_cell.add_cues(near.types, moved)
+        if self._all_round and not self._lost:
+            self._update_around(ctx, near)
+
+    def _update_around(self, ctx: Context, near: Context) -> None:
+        """All-round contexts (``PlaceCellParams.all_round``): the place cells near the agent
+        learn the cues new to them, moved into their frames with the view's own localisation in
+        each, when it agrees with the pose their links predict and the view overlaps them."""
+        pcp = self.params.place_cell
+        module = self.primary
+        overlap_r2 = self.params.graph.overlap_radius**2
+        max_turn = np.deg2rad(pcp.all_round_heading_deg)
+        idx, hs = self.head_direction.window(
+            self._heading, self.params.head_direction.tracking_window_deg
+        )
+        tried = 0
+        for cid, expected in self._cells_around(pcp.all_round_radius):
+            pc = self.graph[cid]
+            if not len(pc):
+                continue
+            # cheap first: at the predicted pose, would the view add to the context and does it
+            # overlap it (most steps pass a place cell facing the way it was recorded)
+            seen = _transformed_xy(near.xy, self._heading, expected)
+            if not np.any(pc.new_cues(near.types, seen)):
+                continue
+            if _overlap(_transformed_xy(ctx.xy, self._heading, expected), pc.xy, overlap_r2) < (
+                pcp.all_round_min_overlap
+            ):
+                continue
+            tried += 1
+            m = module.localise(
+                ctx.types, ctx.xy, hs, idx, expected, module.params.tracking_radius, place_cell=pc
+            )
+            if (
+                m is not None
+                and float(np.hypot(*(m.position - expected))) <= pcp.all_round_tolerance
+                and abs(float(wrap_angle(m.heading - self._heading))) <= max_turn
+            ):
+                overlap, quality = self._overlap_quality(ctx, pc, m)
+                if overlap >= pcp.all_round_min_overlap and quality >= pcp.update_min_quality:
+                    pc.add_cues(near.types, _transformed_xy(near.xy, m.heading, m.position))
+            if tried >= pcp.all_round_cells:
+                break
+
+    def _cells_around(self, radius: float) -> list[tuple[int, np.ndarray]]:
+        """The place cells (but the active one) whose centre the graph puts within ``radius`` of
+        the agent, nearest first, each with the agent's position in its frame."""
+        key = (self.graph.version, self._active)
+        if self._around is None or self._around[0] != key:
+            reach = self.graph.reach_from(self._active)
+            ids = [c for c in reach if c != self._active and c not in self._abandoned]
+            positions = np.array([reach[c].position for c in ids], float).reshape(-1, 2)
+            self._around = (key, np.array(ids, int), positions)
+        _, ids, positions = self._around
+        if not ids.size:
+            return []
+        agent = positions - self._pos[None, :]  # (K, 2) the centres relative to the agent
+        dist = np.hypot(agent[:, 0], agent[:, 1])
+        near = np.flatnonzero(dist <= radius)
+        near = near[np.argsort(dist[near], kind="stable")]
+        return [(int(ids[k]), self._pos - positions[k]) for k in near]
 
     def _track_neighbours(self, ctx: Context, current_quality: float) -> list[Event]:
         """Sec. 4.7: the nearest neighbour nearer than the active place cell becomes active, if
@@ -752,8 +829,9 @@ class Navigator:
             match = self._match_in(nb, ctx, self._pos - neighbours[nb])
             if match is None:
                 # the neighbour never saw this view (coming back the other way with a 180 degree
-                # field of view): no evidence for or against it. Keep the active place cell; a
-                # new sequence grows from it (Sec. 5.3: "moving back the reverse way")
+                # field of view, before the all-round update taught it this side): no evidence
+                # for or against it. Keep the active place cell; a new sequence grows from it
+                # (Sec. 5.3: "moving back the reverse way")
                 continue
             if gp.disconnect_negative:
                 act, _ = self.graph[nb].activity(ctx, self._activity_angles())
@@ -942,6 +1020,15 @@ def _distinct(
     probes = m.position + (d[:, None, None] * _EIGHT_DIRECTIONS[None]).reshape(-1, 2)
     around = module.score(ctx.types, ctx.xy, np.array([m.heading]), probes, place_cell)[0]
     return bool(np.max(around) < ratio * m.score)
+
+
+def _overlap(seen: np.ndarray, stored: np.ndarray, radius2: float) -> float:
+    """The fraction of cues ``seen`` (N, 2) with a cue of ``stored`` (M, 2) within the squared
+    distance ``radius2`` (0 when either is empty)."""
+    if seen.shape[0] == 0 or stored.shape[0] == 0:
+        return 0.0
+    d2 = np.sum((seen[:, None, :] - stored[None, :, :]) ** 2, axis=-1)  # (N, M)
+    return int(np.count_nonzero(d2.min(axis=1) <= radius2)) / seen.shape[0]
 
 
 def _within(ctx: Context, limit: float | None) -> Context:

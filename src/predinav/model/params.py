@@ -161,7 +161,34 @@ class PlaceCellParams:
     """Observations a stored cue's running mean gives weight to (later ones weigh 1/cap)."""
     max_cues: int = 400
     """Size cap of a stored context: the context update adds cues at every step, and the cost of
-    Eq. 4 and 5 grows with them (the paper sets no cap)."""
+    Eq. 4 and 5 grows with them (the paper sets no cap). It bounds all-round contexts too."""
+    all_round: bool = False
+    """All-round contexts: the context update also grows the contexts of the place cells the
+    graph puts near the agent, not only the active one's, so that a place cell recorded facing
+    one way (180 degree field of view) learns the other sides as the agent passes it facing
+    other ways, and can then track and be recognised from them. Each such place cell first
+    localises the view itself (Eq. 2 in the tracking windows around the pose its link predicts);
+    only a pose that agrees with the prediction (``all_round_tolerance``,
+    ``all_round_heading_deg``) on a view that overlaps its context (``all_round_min_overlap``,
+    with a quality of at least ``update_min_quality`` on the overlapping cues) writes the cues
+    new to it, moved into its frame with that pose. Off: the paper's model (Sec. 4.4: only the
+    active place cell learns)."""
+    all_round_radius: float = 3.0
+    """BU: place cells whose centre the graph puts this near the agent are updated (about two
+    place cells either way at the default spacing). Facing away from where a place cell was
+    recorded, the view overlaps its context only from a block or two away."""
+    all_round_cells: int = 2
+    """At most this many place cells besides the active one are localised per step (the nearest
+    first, among those whose context the view would extend): the cost of a step stays bounded."""
+    all_round_tolerance: float = 0.15
+    """BU: the view's localisation in the place cell must lie this near the pose its link
+    predicts (half a grid spacing; an alias of the 1 BU block walls lies far outside)."""
+    all_round_heading_deg: float = 3.0
+    """And its heading this near the active place cell's estimate (the frames share the head
+    direction cells' orientation, up to the heading drift between them)."""
+    all_round_min_overlap: float = 0.2
+    """The fraction of observed cues that must overlap the place cell's context at the predicted
+    and at the localised pose (a stored cue within ``GraphParams.overlap_radius``)."""
 
     def __post_init__(self) -> None:
         _positive("PlaceCellParams", "alpha", self.alpha)
@@ -181,8 +208,22 @@ class PlaceCellParams:
             raise ParameterError(
                 f"PlaceCellParams.max_cues must be an int >= 1, got {self.max_cues!r}"
             )
-        if not isinstance(self.context_update, bool):
-            raise ParameterError("PlaceCellParams.context_update must be a bool")
+        for name in ("context_update", "all_round"):
+            if not isinstance(getattr(self, name), bool):
+                raise ParameterError(f"PlaceCellParams.{name} must be a bool")
+        _positive("PlaceCellParams", "all_round_radius", self.all_round_radius)
+        _positive("PlaceCellParams", "all_round_tolerance", self.all_round_tolerance)
+        _non_negative("PlaceCellParams", "all_round_heading_deg", self.all_round_heading_deg)
+        cells = self.all_round_cells
+        if isinstance(cells, bool) or not isinstance(cells, int) or cells < 1:
+            raise ParameterError(
+                f"PlaceCellParams.all_round_cells must be an int >= 1, got {self.all_round_cells!r}"
+            )
+        if not 0.0 <= self.all_round_min_overlap <= 1.0:
+            raise ParameterError(
+                "PlaceCellParams.all_round_min_overlap must be in [0, 1], "
+                f"got {self.all_round_min_overlap!r}"
+            )
 
 
 @dataclass(frozen=True)

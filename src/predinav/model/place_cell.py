@@ -181,8 +181,7 @@ class PlaceCell:
         keep = np.ones(types.shape[0], bool)
         changed = False
         if len(self):
-            d2 = np.sum((xy[:, None, :] - self._xy[None, :, :]) ** 2, axis=-1)  # (n, M)
-            d2 = np.where(types[:, None] == self._types[None, :], d2, np.inf)
+            d2 = self._same_type_d2(types, xy)  # (n, M)
             seen_again = np.min(d2, axis=1) < r2
             keep &= ~seen_again
             if self.params.average_cues and np.any(seen_again):
@@ -218,6 +217,21 @@ class PlaceCell:
             self._self_sim = None
             self.version += 1
         return len(chosen)
+
+    def new_cues(self, types: np.ndarray, xy: np.ndarray) -> np.ndarray:
+        """Which cues (already in this place cell's frame) ``add_cues`` would take for new ones:
+        no stored cue of the same type within the merge radius (n,) bool."""
+        types = np.asarray(types, np.int8).reshape(-1)
+        xy = np.asarray(xy, float).reshape(-1, 2)
+        if not len(self) or types.size == 0:
+            return np.ones(types.shape[0], bool)
+        return np.min(self._same_type_d2(types, xy), axis=1) >= self.params.merge_radius**2
+
+    def _same_type_d2(self, types: np.ndarray, xy: np.ndarray) -> np.ndarray:
+        """Squared distances (n, M) from each cue to each stored cue of its type (inf across
+        types)."""
+        d2 = np.sum((xy[:, None, :] - self._xy[None, :, :]) ** 2, axis=-1)  # (n, M)
+        return np.where(types[:, None] == self._types[None, :], d2, np.inf)
 
     def __repr__(self) -> str:
         return f"PlaceCell(id={self.id}, cues={len(self)})"
