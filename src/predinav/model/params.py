@@ -171,8 +171,13 @@ class PlaceCellParams:
     only a pose that agrees with the prediction (``all_round_tolerance``,
     ``all_round_heading_deg``) on a view that overlaps its context (``all_round_min_overlap``,
     with a quality of at least ``update_min_quality`` on the overlapping cues) writes the cues
-    new to it, moved into its frame with that pose. Off: the paper's model (Sec. 4.4: only the
-    active place cell learns)."""
+    new to it, moved into its frame with that pose. Off (the default for now): the paper's model
+    (Sec. 4.4: only the active place cell learns). Measured with the default noise, seeds 0-2:
+    driving ``loop`` backwards after exploring it lays 16-18 new place cells instead of 53 (of
+    54), with 9-11 recognitions, all right, instead of 1-5; the drift experiment's figures are
+    unchanged. In generated office floors (``generate:rooms:3``), whose rooms repeat, it doubles
+    the wrong recognitions: an all-round context overlaps a view from any side, so recognition
+    is left with the grid match alone to reject an alias. A step costs about 20 % more."""
     all_round_radius: float = 3.0
     """BU: place cells whose centre the graph puts this near the agent are updated (about two
     place cells either way at the default spacing). Facing away from where a place cell was
