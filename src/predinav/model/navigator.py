@@ -29,7 +29,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from enum import StrEnum
 
 import numpy as np
@@ -129,7 +129,8 @@ class Navigator:
         self._fragment: set[int] = set()
         self._abandoned: set[int] = set()
         """Place cells of lost fragments already left: their frames are not the map's."""
-        self._hypothesis: _Hypothesis | None = None
+        self._hypotheses: list[_Hypothesis] = []
+        """While lost: the places of the map the view may be in, followed as the agent moves."""
         self._recognizer: PlaceRecognizer | None = None
         self._indexed: dict[int, int] = {}
 
@@ -257,7 +258,7 @@ class Navigator:
         self._activate(place_cell)
         self._lost = False  # placed by whoever knows where the agent is
         self._fragment.clear()
-        self._hypothesis = None
+        self._hypotheses = []
         self._surprises = 0
         self._pos = pos.copy()
         self._heading = float(wrap_angle(heading))
@@ -395,7 +396,7 @@ class Navigator:
                 self._lost = False
                 self._abandoned |= self._fragment
                 self._fragment = set()
-                self._hypothesis = None
+                self._hypotheses = []
                 self._activate(cid)
                 self._pos = m.position.copy()
                 self._heading = float(wrap_angle(m.heading))
@@ -407,13 +408,16 @@ class Navigator:
         if not surprising:
             return None
         self._surprises += 1
-        if self._surprises < rp.lost_steps or self._lost:
+        if self._surprises < rp.lost_steps:
             # doubt: hold the upkeep, so that a view that does not fit writes nothing
             return self._estimate((), quality, None, previous)
-        # lost: a place cell of its own carries the tracking while the map is searched
+        # lost (or, lost already, the fragment's own tracking has failed): a place cell of its
+        # own carries the tracking while the map is searched
+        events = (Event.CREATED,) if self._lost else (Event.LOST, Event.CREATED)
         self._lost = True
         self._surprises = 0
-        self._hypothesis = None
+        self._hypotheses = []
+        self._abandoned |= self._fragment
         cell = self._create(
             self._stored(stored_ctx), self._heading, np.zeros(2), ((0, 0),) * len(self.modules)
         )
@@ -424,38 +428,72 @@ class Navigator:
         self._omega = 0.0
         self._match = None
         self._recent_quality = None
-        return self._estimate((Event.LOST, Event.CREATED), quality, cell.id, previous)
+        return self._estimate(events, quality, cell.id, previous)
 
     def _search_map(self, ctx: Context) -> tuple[int, ModuleMatch] | None:
-        """While lost: a place outside the lost fragment that the view matches, followed as the
-        agent moves; returned once it has held for ``confirm_steps`` steps (None until then).
+        """While lost: the places outside the lost fragment that the view matches, each followed
+        as the agent moves; the one place returned once it has held over enough travel and no
+        other place still fits (None until then).
 
         A candidate from the recognition cascade is a hypothesis: the pose the match gives in
         that place cell, and the rotation between the fragment's frame and the map's. At each
         later step the fragment's own tracking says how the agent moved; the hypothesis
-        predicts where that puts it in the candidate place cell, and the grid match there must
-        confirm it (quality ``confirm_quality``, within ``confirm_radius``). An alias that looks
-        like the place from one spot drifts off it as the agent moves, and is dropped."""
+        predicts where that puts it in the map, and the grid match there must confirm it
+        (quality ``confirm_quality``, within ``confirm_radius``). An alias that looks like the
+        place from one spot drifts off it as the agent moves, and is dropped; an alias that
+        keeps fitting (a symmetric world) keeps the model lost, since no place is then
+        distinct from every other live hypothesis."""
         rp = self.params.relocalisation
         if ctx.is_empty:
-            self._hypothesis = None
+            self._hypotheses = []
             return None
-        hyp = self._hypothesis
-        if hyp is not None:
-            hyp = self._follow_hypothesis(ctx, hyp)
-        if hyp is None:
-            hyp = self._new_hypothesis(ctx)
-        self._hypothesis = hyp
-        if hyp is None or hyp.count < rp.confirm_steps:
+        live: list[_Hypothesis] = []
+        for hyp in self._hypotheses:
+            followed = self._follow_hypothesis(ctx, hyp)
+            if followed is not None and not any(self._same_place(followed, h) for h in live):
+                live.append(followed)
+        for hyp in self._new_hypotheses(ctx):
+            if not any(self._same_place(hyp, h) for h in live):
+                live.append(hyp)
+        live.sort(key=lambda h: (-h.travel, -h.match.quality, h.cell))
+        live = live[: rp.max_hypotheses]
+        self._hypotheses = live
+        if not live:
             return None
-        return hyp.cell, hyp.match
+        best = live[0]
+        if best.count < rp.confirm_steps or best.travel < rp.confirm_travel:
+            return None
+        # the ambiguity test: every other live hypothesis that still fits nearly as well must
+        # be the same place seen through another place cell
+        for other in live[1:]:
+            if other.match.quality >= rp.ambiguity_ratio * best.match.quality:
+                return None
+        return best.cell, best.match
 
-    def _new_hypothesis(self, ctx: Context) -> _Hypothesis | None:
-        """The best candidate of the recognition cascade confirmed by the grid match, or None."""
+    def _same_place(self, a: _Hypothesis, b: _Hypothesis) -> bool:
+        """Whether two hypotheses put the agent at the same place of the map: b's pose, taken
+        through the graph into a's place cell, lies within ``same_place_radius`` of a's."""
+        rp = self.params.relocalisation
+        if abs(float(wrap_angle(a.match.heading - b.match.heading))) > math.radians(
+            rp.confirm_heading_deg
+        ):
+            return False
+        if a.cell == b.cell:
+            offset = np.zeros(2)
+        else:
+            rel = self.graph.relative_position(a.cell, b.cell)
+            if rel is None:
+                return False
+            offset = rel
+        d = (b.match.position + offset) - a.match.position
+        return float(np.hypot(*d)) <= rp.same_place_radius
+
+    def _new_hypotheses(self, ctx: Context) -> list[_Hypothesis]:
+        """The candidates of the recognition cascade confirmed by the grid match."""
         rp = self.params.relocalisation
         hdp = self.params.head_direction
-        best: ModuleMatch | None = None
         excluded = self._fragment | self._abandoned
+        out: list[_Hypothesis] = []
         for cid, _score, heading in self._place_index().query(
             ctx, k=rp.candidates + len(excluded)
         ):
@@ -473,29 +511,39 @@ class Navigator:
                 continue
             if not _distinct(self.primary, ctx, m, pc, rp.distinct_shifts, rp.distinct_ratio):
                 continue
-            if best is None or m.quality > best.quality:
-                best = m
-        if best is None:
-            return None
-        return _Hypothesis(best.place_cell, best, self._active, self._pos.copy(), self._heading, 1)
+            out.append(_Hypothesis(cid, m, self._active, self._pos.copy(), self._heading, 1))
+        return out
 
     def _follow_hypothesis(self, ctx: Context, hyp: _Hypothesis) -> _Hypothesis | None:
         """The hypothesis one step on: the fragment's movement, turned into the candidate's
-        frame, predicts the pose there; the grid match must find it (None: dropped)."""
+        frame, predicts the pose there; the grid match must find it (None: dropped). Near a
+        neighbour of its place cell, the hypothesis moves to that neighbour, as tracking does
+        (Sec. 4.7), so that it can be followed farther than one place cell's context reaches."""
         rp = self.params.relocalisation
         hdp = self.params.head_direction
         m0 = hyp.match
         if hyp.fragment_cell != self._active:
             # the fragment's tracking moved to another of its place cells: follow from here
-            return _Hypothesis(hyp.cell, m0, self._active, self._pos.copy(), self._heading,
-                               hyp.count)  # fmt: skip
+            return replace(hyp, fragment_cell=self._active, fragment_position=self._pos.copy(),
+                           fragment_heading=self._heading)  # fmt: skip
         rot = m0.heading - hyp.fragment_heading  # the fragment's frame to the candidate's
         c, s = math.cos(rot), math.sin(rot)
         d = self._pos - hyp.fragment_position
         predicted = m0.position + np.array([c * d[0] - s * d[1], s * d[0] + c * d[1]])
         heading = m0.heading + float(wrap_angle(self._heading - hyp.fragment_heading))
+        cell = hyp.cell
+        # the neighbour nearest the predicted position, if nearer than the place cell itself
+        nearest = float(np.hypot(*predicted))
+        for nb, offset in sorted(self.graph.neighbours(cell).items()):
+            if nb in self._abandoned or nb in self._fragment:
+                continue
+            dist = float(np.hypot(*(predicted - offset)))
+            if dist < nearest - self.params.graph.switch_hysteresis:
+                nearest, cell, shift = dist, nb, offset
+        if cell != hyp.cell:
+            predicted = predicted - shift
         idx, hs = self.head_direction.window(heading, hdp.tracking_window_deg)
-        pc = self.graph[hyp.cell]
+        pc = self.graph[cell]
         m = self.primary.localise(
             ctx.types, ctx.xy, hs, idx, predicted, self.primary.params.tracking_radius,
             place_cell=pc,
@@ -507,8 +555,11 @@ class Navigator:
             or abs(float(wrap_angle(m.heading - heading))) > np.deg2rad(rp.confirm_heading_deg)
         ):
             return None
-        return _Hypothesis(hyp.cell, m, self._active, self._pos.copy(), self._heading,
-                           hyp.count + 1)  # fmt: skip
+        moved = float(np.hypot(*d)) + rp.turn_distance * abs(
+            float(wrap_angle(self._heading - hyp.fragment_heading))
+        )
+        return _Hypothesis(cell, m, self._active, self._pos.copy(), self._heading,
+                           hyp.count + 1, hyp.travel + moved)  # fmt: skip
 
     def _place_index(self) -> PlaceRecognizer:
         """The recognition cascade over every place cell's current context (kept in step with
@@ -907,6 +958,9 @@ class _Hypothesis:
     fragment_position: np.ndarray
     fragment_heading: float
     count: int
+    travel: float = 0.0
+    """BU the hypothesis has held over: the distance moved, and turns at
+    ``RelocalisationParams.turn_distance`` BU per radian."""
 
 
 _EIGHT_DIRECTIONS = np.array(

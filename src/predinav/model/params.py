@@ -437,17 +437,39 @@ class RelocalisationParams:
     confirm_heading_deg: float = 3.0
     distinct_shifts: tuple[float, ...] = (1.0, 2.0)
     distinct_ratio: float = 0.9
+    confirm_travel: float = 2.0
+    """BU a hypothesis must hold over before it is taken: the distance the fragment's own
+    tracking says the agent moved, with turns counted at ``turn_distance``. Travel, not steps:
+    a standing agent gathers no evidence, and an alias one block off survives a block of
+    travel along a straight wall."""
+    turn_distance: float = 0.5
+    """BU of travel a radian of turning counts for (a turn shows another part of the view)."""
+    max_hypotheses: int = 8
+    """Places followed at once while lost (those held over the most travel are kept)."""
+    ambiguity_ratio: float = 0.8
+    """The ambiguity test: the best hypothesis is taken only when every other live one, at
+    another place of the map, matches below this fraction of its quality."""
+    same_place_radius: float = 0.5
+    """BU: two hypotheses in different place cells are the same place when the graph's offset
+    between the cells brings their poses this close (and their headings within
+    ``confirm_heading_deg``)."""
 
     def __post_init__(self) -> None:
-        for name in ("surprise_ratio", "surprise_quality", "confirm_quality", "distinct_ratio"):
+        for name in (
+            "surprise_ratio", "surprise_quality", "confirm_quality", "distinct_ratio",
+            "ambiguity_ratio",
+        ):  # fmt: skip
             v = getattr(self, name)
             if not (isinstance(v, int | float) and 0.0 <= v <= 1.0):
                 raise ParameterError(f"RelocalisationParams.{name} must be in [0, 1], got {v!r}")
-        for name in ("memory_steps", "lost_steps", "candidates", "confirm_steps"):
+        for name in ("memory_steps", "lost_steps", "candidates", "confirm_steps", "max_hypotheses"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ParameterError(f"RelocalisationParams.{name} must be an int >= 1, got {v!r}")
         _positive("RelocalisationParams", "confirm_radius", self.confirm_radius)
+        _positive("RelocalisationParams", "same_place_radius", self.same_place_radius)
+        _non_negative("RelocalisationParams", "confirm_travel", self.confirm_travel)
+        _non_negative("RelocalisationParams", "turn_distance", self.turn_distance)
         _non_negative("RelocalisationParams", "confirm_heading_deg", self.confirm_heading_deg)
         for v in self.distinct_shifts:
             _positive("RelocalisationParams", "distinct_shifts", v)
