@@ -125,6 +125,7 @@ class Navigator:
         self._relocalise = bool(self.params.relocalisation.enabled)
         self._recent_quality: float | None = None
         self._surprises = 0
+        self._doubts = 0
         self._lost = False
         self._fragment: set[int] = set()
         self._abandoned: set[int] = set()
@@ -260,6 +261,7 @@ class Navigator:
         self._fragment.clear()
         self._hypotheses = []
         self._surprises = 0
+        self._doubts = 0
         self._pos = pos.copy()
         self._heading = float(wrap_angle(heading))
         self._vel = vel.copy()
@@ -384,6 +386,16 @@ class Navigator:
             and quality < rp.surprise_quality
             and quality < rp.surprise_ratio * recent
         )
+        # a milder drop held for longer: a kidnap to a view that half fits the belief
+        doubtful = (
+            recent is not None
+            and quality < rp.surprise_quality
+            and quality < rp.doubt_ratio * recent
+        )
+        self._doubts = self._doubts + 1 if doubtful else 0
+        if self._doubts >= rp.doubt_steps and not self._lost:
+            surprising = True
+            self._surprises = max(self._surprises, rp.lost_steps - 1)
         if not surprising:
             self._surprises = 0
             self._recent_quality = (
@@ -416,6 +428,7 @@ class Navigator:
         events = (Event.CREATED,) if self._lost else (Event.LOST, Event.CREATED)
         self._lost = True
         self._surprises = 0
+        self._doubts = 0
         self._hypotheses = []
         self._abandoned |= self._fragment
         cell = self._create(
@@ -468,6 +481,13 @@ class Navigator:
         for other in live[1:]:
             if other.match.quality >= rp.ambiguity_ratio * best.match.quality:
                 return None
+        # and, once, a wider look for a twin the per-step candidates did not reach
+        for twin in self._new_hypotheses(ctx, rp.candidates * rp.twin_factor):
+            if self._same_place(best, twin):
+                continue
+            if twin.match.quality >= rp.ambiguity_ratio * best.match.quality:
+                self._hypotheses.append(twin)
+                return None
         return best.cell, best.match
 
     def _same_place(self, a: _Hypothesis, b: _Hypothesis) -> bool:
@@ -488,14 +508,15 @@ class Navigator:
         d = (b.match.position + offset) - a.match.position
         return float(np.hypot(*d)) <= rp.same_place_radius
 
-    def _new_hypotheses(self, ctx: Context) -> list[_Hypothesis]:
-        """The candidates of the recognition cascade confirmed by the grid match."""
+    def _new_hypotheses(self, ctx: Context, k: int | None = None) -> list[_Hypothesis]:
+        """The candidates of the recognition cascade (its ``k`` best, default ``candidates``)
+        confirmed by the grid match."""
         rp = self.params.relocalisation
         hdp = self.params.head_direction
         excluded = self._fragment | self._abandoned
         out: list[_Hypothesis] = []
         for cid, _score, heading in self._place_index().query(
-            ctx, k=rp.candidates + len(excluded)
+            ctx, k=(rp.candidates if k is None else k) + len(excluded)
         ):
             if cid in excluded:
                 continue

@@ -423,6 +423,12 @@ class RelocalisationParams:
     memory_steps: int = 20
     """Time constant (steps) of the recent mean quality (an exponential mean)."""
     lost_steps: int = 2
+    doubt_ratio: float = 0.4
+    doubt_steps: int = 3
+    """A milder drop held for longer also makes the model lost: ``doubt_steps`` steps in a row
+    below ``surprise_quality`` and below ``doubt_ratio`` times the recent mean (a kidnap to a
+    view that half fits the belief). On the bundled scenarios' routes (default noise, and 1
+    degree, 2 % noise on ``loop``) such drops lasted 2 steps at most."""
     candidates: int = 4
     """Places the recognition cascade proposes per step while lost."""
     confirm_quality: float = 0.5
@@ -449,6 +455,9 @@ class RelocalisationParams:
     ambiguity_ratio: float = 0.8
     """The ambiguity test: the best hypothesis is taken only when every other live one, at
     another place of the map, matches below this fraction of its quality."""
+    twin_factor: int = 8
+    """Before a place is taken, the cascade's ``twin_factor * candidates`` best places are
+    checked once for another that fits as well (a twin ranked below the per-step candidates)."""
     same_place_radius: float = 0.5
     """BU: two hypotheses in different place cells are the same place when the graph's offset
     between the cells brings their poses this close (and their headings within
@@ -457,12 +466,13 @@ class RelocalisationParams:
     def __post_init__(self) -> None:
         for name in (
             "surprise_ratio", "surprise_quality", "confirm_quality", "distinct_ratio",
-            "ambiguity_ratio",
+            "ambiguity_ratio", "doubt_ratio",
         ):  # fmt: skip
             v = getattr(self, name)
             if not (isinstance(v, int | float) and 0.0 <= v <= 1.0):
                 raise ParameterError(f"RelocalisationParams.{name} must be in [0, 1], got {v!r}")
-        for name in ("memory_steps", "lost_steps", "candidates", "confirm_steps", "max_hypotheses"):
+        for name in ("memory_steps", "lost_steps", "candidates", "confirm_steps", "max_hypotheses",
+                     "doubt_steps", "twin_factor"):  # fmt: skip
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ParameterError(f"RelocalisationParams.{name} must be an int >= 1, got {v!r}")
