@@ -396,16 +396,24 @@ class RelocalisationParams:
     quality falls below ``surprise_ratio`` times the recent mean quality and below
     ``surprise_quality``: the view no longer fits where the model thinks it is. The map's upkeep
     (context update, switching, recognition, new place cells) is held during a surprising step;
-    ``lost_steps`` surprising steps in a row make the model lost (``Event.LOST``). It then starts
-    a new place cell from the view, linked to nothing, and goes on tracking from it, while every
-    step searches the rest of the map: candidates from the place recognition cascade
-    (``PlaceRecognizer``, every head direction), each confirmed by the grid match (Eq. 2) at
-    ``confirm_quality`` or better and by distinctness (the match must beat itself shifted by
-    ``distinct_shifts``). The best is then followed: each step, the movement the fragment's own
-    tracking measured, turned into the candidate's frame, predicts the pose there, and the grid
-    match must find it; a place that holds for ``confirm_steps`` steps becomes the active place
-    cell (``Event.RELOCALISED``). A wrong relocalisation is worse than staying lost: an alias
-    that looks like the place from one spot drifts off it as the agent moves.
+    ``lost_steps`` surprising steps in a row (or ``doubt_steps`` steps of a milder drop) make
+    the model lost (``Event.LOST``). It then starts a new place cell from the view, linked to
+    nothing, and goes on tracking from it (a fragment of its own, restarted when its own
+    tracking fails), while every step searches the rest of the map. Candidates come from the
+    place recognition cascade (``PlaceRecognizer``, every head direction), each confirmed by
+    the grid match (Eq. 2) at ``confirm_quality`` or better and by distinctness (the match
+    must beat itself shifted by ``distinct_shifts``). Each becomes a hypothesis, and up to
+    ``max_hypotheses`` are followed at once: each step, the movement the fragment's own
+    tracking measured, turned into the hypothesis' frame, predicts the pose there, and the
+    grid match must find it (near a neighbouring place cell, the hypothesis moves to it).
+    The hypothesis that has held over the most travel becomes the active place cell
+    (``Event.RELOCALISED``) once it has held for ``confirm_steps`` steps and ``confirm_travel``
+    BU (distance, and turns at ``turn_distance`` BU per radian) and passes the ambiguity test:
+    every other live hypothesis at another place (``same_place_radius``, through the graph)
+    matches below ``ambiguity_ratio`` of its quality, and so does every place of a wider look
+    at the cascade (``twin_factor``). A wrong relocalisation is worse than staying lost: an
+    alias that looks like the place from one spot drifts off it as the agent moves, and a
+    true twin (a symmetric world) keeps the model lost.
 
     Measured with the default noise on the bundled scenarios' routes (3 seeds each): the lowest
     ratio of a step's quality to the recent mean was 0.39 (0.13 once, in ``redundant``); the
@@ -413,11 +421,14 @@ class RelocalisationParams:
     """
 
     enabled: bool = False
-    """Off (the default for now): the paper's model, never lost, never relocalised. On the
-    bundled ``loop`` (``predinav experiment kidnap --runs 5 --kidnaps 10``: 50 kidnaps to free
-    poses within 1 BU of the route), 37 were noticed and 37 relocalised, 31 at the right place
-    and 6 at a wrong one: ``loop`` is almost symmetric, and aliases that hold over a block of
-    travel remain. Kidnaps that land where a view fits the model's belief go unnoticed."""
+    """Off (the default): the paper's model, never lost, never relocalised. On the bundled
+    ``loop`` (``predinav experiment kidnap --runs 5 --kidnaps 10``: 50 kidnaps to free poses
+    within 1 BU of the route), 44 were noticed and 44 relocalised, all at the right place, 34
+    within 200 steps (median 134): a kidnapped agent driving where the route never looked
+    finds no stored view until it reaches one. Six kidnaps that land where a view fits the
+    model's belief go unnoticed. Off by default: in a generated world (``generate:rooms:0``,
+    the route of ``predinav experiment generalise``) the model, lost after its tracking failed,
+    relocalised three times, each more than 12 BU from the truth."""
     surprise_ratio: float = 0.25
     surprise_quality: float = 0.25
     memory_steps: int = 20
