@@ -128,6 +128,22 @@ def test_new_parameters_are_checked():
         {"confirm_travel": -1.0},
         {"turn_distance": float("nan")},
         {"same_place_radius": 0.0},
+        {"max_lost_travel": 0.0},
+        {"twin_factor": 0},
     ):
         with pytest.raises(ParameterError, match=next(iter(bad))):
             RelocalisationParams(**bad)
+
+
+def test_the_map_is_not_searched_beyond_max_lost_travel():
+    # the kidnap of the first test relocalises; with the search limited to the first 0.5 BU of
+    # being lost (less than a place needs to be taken) it never does, and the model stays lost
+    rng = np.random.default_rng(11)
+    types, xy = scattered_cues(np.random.default_rng(5), n=500, size=14.0, n_types=3)
+    short = replace(ON, relocalisation=replace(ON.relocalisation, max_lost_travel=0.5))
+    nav = Navigator(short)
+    _walk(nav, types, xy, np.arange(-6.0, 6.0, 0.05), 0.0, rng, {})
+    after = _walk(nav, types, xy, np.arange(-3.0, 1.0, 0.05), 0.0, rng, {})
+    assert any(Event.LOST in est.events for _, est in after)
+    assert not any(Event.RELOCALISED in est.events for _, est in after)
+    assert nav.lost

@@ -127,6 +127,8 @@ class Navigator:
         self._surprises = 0
         self._doubts = 0
         self._lost = False
+        self._lost_travel = 0.0
+        """BU the lost fragment has travelled (its own estimate) since it was started."""
         self._fragment: set[int] = set()
         self._abandoned: set[int] = set()
         """Place cells of lost fragments already left: their frames are not the map's."""
@@ -402,6 +404,8 @@ class Navigator:
                 quality if recent is None else recent + (quality - recent) / rp.memory_steps
             )
         if self._lost:
+            self._lost_travel += float(np.hypot(*self._vel))
+        if self._lost and (rp.max_lost_travel is None or self._lost_travel <= rp.max_lost_travel):
             found = self._search_map(ctx)
             if found is not None:
                 cid, m = found
@@ -426,6 +430,7 @@ class Navigator:
         # lost (or, lost already, the fragment's own tracking has failed): a place cell of its
         # own carries the tracking while the map is searched
         events = (Event.CREATED,) if self._lost else (Event.LOST, Event.CREATED)
+        self._lost_travel = 0.0
         self._lost = True
         self._surprises = 0
         self._doubts = 0

@@ -466,6 +466,14 @@ class RelocalisationParams:
     ambiguity_ratio: float = 0.8
     """The ambiguity test: the best hypothesis is taken only when every other live one, at
     another place of the map, matches below this fraction of its quality."""
+    max_lost_travel: float | None = 20.0
+    """BU of travel of the lost fragment (since it was started: at ``Event.LOST``, or when its
+    own tracking failed) beyond which the map is no longer searched (None: always): the
+    farther the fragment has gone, the more of what it sees the map has never seen, and a
+    place that fits is then more likely a twin than the place itself. In generated ``rooms``
+    worlds, every relocalisation found after 450-1400 steps of being lost (23-70 BU) was
+    13-28 BU from the truth; after kidnaps in ``loop`` every one came within 300 steps
+    (15 BU) and was right."""
     twin_factor: int = 8
     """Before a place is taken, the cascade's ``twin_factor * candidates`` best places are
     checked once for another that fits as well (a twin ranked below the per-step candidates)."""
@@ -490,6 +498,8 @@ class RelocalisationParams:
         _positive("RelocalisationParams", "confirm_radius", self.confirm_radius)
         _positive("RelocalisationParams", "same_place_radius", self.same_place_radius)
         _non_negative("RelocalisationParams", "confirm_travel", self.confirm_travel)
+        if self.max_lost_travel is not None:
+            _positive("RelocalisationParams", "max_lost_travel", self.max_lost_travel)
         _non_negative("RelocalisationParams", "turn_distance", self.turn_distance)
         _non_negative("RelocalisationParams", "confirm_heading_deg", self.confirm_heading_deg)
         for v in self.distinct_shifts:
