@@ -486,6 +486,8 @@ class Navigator:
         for other in live[1:]:
             if other.match.quality >= rp.ambiguity_ratio * best.match.quality:
                 return None
+        if not self._fragment_fits(best):
+            return None
         # and, once, a wider look for a twin the per-step candidates did not reach
         for twin in self._new_hypotheses(ctx, rp.candidates * rp.twin_factor):
             if self._same_place(best, twin):
@@ -494,6 +496,43 @@ class Navigator:
                 self._hypotheses.append(twin)
                 return None
         return best.cell, best.match
+
+    def _fragment_fits(self, best: _Hypothesis) -> bool:
+        """Whether the lost fragment's past agrees with the place found: each of its other place
+        cells, taken into the map by the hypothesis, must match the map's place cell there
+        wherever their contexts overlap. A twin shows the same view, not the same way to it."""
+        rp = self.params.relocalisation
+        module = self.primary
+        rot = best.match.heading - self._heading  # the fragment's frame to the map's
+        rotation = np.array([[math.cos(rot), -math.sin(rot)], [math.sin(rot), math.cos(rot)]])
+        reach = self.graph.reach_from(best.cell)
+        ids = [i for i in reach if i not in self._fragment and i not in self._abandoned]
+        origins = np.array([reach[i].position for i in ids]).reshape(-1, 2)  # (M, 2)
+        idx, hs = self.head_direction.window(rot, self.params.head_direction.tracking_window_deg)
+        for f, r in self.graph.reach_from(self._active).items():
+            if f == self._active or f not in self._fragment or not origins.size:
+                continue
+            at = best.match.position + rotation @ (r.position - self._pos)  # in best.cell's frame
+            k = int(np.argmin(np.hypot(*(origins - at).T)))
+            expected = at - origins[k]
+            if float(np.max(np.abs(expected))) > module.params.extent:
+                continue  # the map has no place there: no evidence either way
+            seen, there = self.graph[f], self.graph[ids[k]]
+            if not len(seen):
+                continue
+            m = module.localise(seen.types, seen.xy, hs, idx, expected,
+                                module.params.tracking_radius, place_cell=there)  # fmt: skip
+            if m is None:
+                continue
+            overlap, quality = self._overlap_quality(Context(seen.types, seen.xy), there, m)
+            if overlap < self.params.graph.min_overlap:
+                continue
+            if (
+                quality < rp.confirm_quality
+                or float(np.hypot(*(m.position - expected))) > rp.same_place_radius
+            ):
+                return False
+        return True
 
     def _same_place(self, a: _Hypothesis, b: _Hypothesis) -> bool:
         """Whether two hypotheses put the agent at the same place of the map: b's pose, taken
