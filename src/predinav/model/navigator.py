@@ -127,6 +127,8 @@ class Navigator:
         self._surprises = 0
         self._doubts = 0
         self._lost = False
+        self._twin_look = -(10**9)
+        """The step of the last wider look for a twin while lost."""
         self._lost_travel = 0.0
         """BU the lost fragment has travelled (its own estimate) since it was started."""
         self._fragment: set[int] = set()
@@ -487,8 +489,13 @@ class Navigator:
             if other.match.quality >= rp.ambiguity_ratio * best.match.quality:
                 return None
         if not self._fragment_fits(best):
+            self._hypotheses.remove(best)  # contradicted by the way here: an alias
             return None
-        # and, once, a wider look for a twin the per-step candidates did not reach
+        # and a wider look for a twin the per-step candidates did not reach (at most once per
+        # confirm_steps steps: a twin it finds is followed as a rival from then on)
+        if self._t - self._twin_look < rp.confirm_steps:
+            return None
+        self._twin_look = self._t
         for twin in self._new_hypotheses(ctx, rp.candidates * rp.twin_factor):
             if self._same_place(best, twin):
                 continue
