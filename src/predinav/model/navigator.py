@@ -130,7 +130,7 @@ class Navigator:
         self._twin_look = -(10**9)
         """The step of the last wider look for a twin while lost."""
         self._lost_travel = 0.0
-        """BU the lost fragment has travelled (its own estimate) since it was started."""
+        """BU travelled while lost (the fragments' own estimates) since ``Event.LOST``."""
         self._fragment: set[int] = set()
         self._abandoned: set[int] = set()
         """Place cells of lost fragments already left: their frames are not the map's."""
@@ -432,7 +432,8 @@ class Navigator:
         # lost (or, lost already, the fragment's own tracking has failed): a place cell of its
         # own carries the tracking while the map is searched
         events = (Event.CREATED,) if self._lost else (Event.LOST, Event.CREATED)
-        self._lost_travel = 0.0
+        if not self._lost:
+            self._lost_travel = 0.0
         self._lost = True
         self._surprises = 0
         self._doubts = 0

@@ -467,8 +467,8 @@ class RelocalisationParams:
     """The ambiguity test: the best hypothesis is taken only when every other live one, at
     another place of the map, matches below this fraction of its quality."""
     max_lost_travel: float | None = 20.0
-    """BU of travel of the lost fragment (since it was started: at ``Event.LOST``, or when its
-    own tracking failed) beyond which the map is no longer searched (None: always): the
+    """BU of travel since ``Event.LOST`` (the lost fragments' own estimates, across restarts
+    of the fragment) beyond which the map is no longer searched (None: always): the
     farther the fragment has gone, the more of what it sees the map has never seen, and a
     place that fits is then more likely a twin than the place itself. In generated ``rooms``
     worlds, every relocalisation found after 450-1400 steps of being lost (23-70 BU) was
