@@ -423,12 +423,13 @@ class RelocalisationParams:
     enabled: bool = False
     """Off (the default): the paper's model, never lost, never relocalised. On the bundled
     ``loop`` (``predinav experiment kidnap --runs 5 --kidnaps 10``: 50 kidnaps to free poses
-    within 1 BU of the route), 44 were noticed and 44 relocalised, all at the right place, 34
-    within 200 steps (median 134): a kidnapped agent driving where the route never looked
-    finds no stored view until it reaches one. Six kidnaps that land where a view fits the
-    model's belief go unnoticed. Off by default: in a generated world (``generate:rooms:0``,
-    the route of ``predinav experiment generalise``) the model, lost after its tracking failed,
-    relocalised three times, each more than 12 BU from the truth."""
+    within 1 BU of the route, one after another), 33 were noticed and 30 relocalised, all at
+    the right place, 22 within 200 steps (median 132): a kidnapped agent driving where the
+    route never looked finds no stored view until it reaches one, and a model still lost from
+    an earlier kidnap beyond ``max_lost_travel`` no longer searches. Off by default: in
+    generated worlds (``generate:rooms:0``, ``generate:maze:0``, ``generate:arena:0``, the
+    routes of ``predinav experiment generalise``) the model, once its tracking failed, got lost
+    and never relocalised."""
     surprise_ratio: float = 0.25
     surprise_quality: float = 0.25
     memory_steps: int = 20
