@@ -442,16 +442,24 @@ class RelocalisationParams:
     quality falls below ``surprise_ratio`` times the recent mean quality and below
     ``surprise_quality``: the view no longer fits where the model thinks it is. The map's upkeep
     (context update, switching, recognition, new place cells) is held during a surprising step;
-    ``lost_steps`` surprising steps in a row make the model lost (``Event.LOST``). It then starts
-    a new place cell from the view, linked to nothing, and goes on tracking from it, while every
-    step searches the rest of the map: candidates from the place recognition cascade
-    (``PlaceRecognizer``, every head direction), each confirmed by the grid match (Eq. 2) at
-    ``confirm_quality`` or better and by distinctness (the match must beat itself shifted by
-    ``distinct_shifts``). The best is then followed: each step, the movement the fragment's own
-    tracking measured, turned into the candidate's frame, predicts the pose there, and the grid
-    match must find it; a place that holds for ``confirm_steps`` steps becomes the active place
-    cell (``Event.RELOCALISED``). A wrong relocalisation is worse than staying lost: an alias
-    that looks like the place from one spot drifts off it as the agent moves.
+    ``lost_steps`` surprising steps in a row (or ``doubt_steps`` steps of a milder drop) make
+    the model lost (``Event.LOST``). It then starts a new place cell from the view, linked to
+    nothing, and goes on tracking from it (a fragment of its own, restarted when its own
+    tracking fails), while every step searches the rest of the map. Candidates come from the
+    place recognition cascade (``PlaceRecognizer``, every head direction), each confirmed by
+    the grid match (Eq. 2) at ``confirm_quality`` or better and by distinctness (the match
+    must beat itself shifted by ``distinct_shifts``). Each becomes a hypothesis, and up to
+    ``max_hypotheses`` are followed at once: each step, the movement the fragment's own
+    tracking measured, turned into the hypothesis' frame, predicts the pose there, and the
+    grid match must find it (near a neighbouring place cell, the hypothesis moves to it).
+    The hypothesis that has held over the most travel becomes the active place cell
+    (``Event.RELOCALISED``) once it has held for ``confirm_steps`` steps and ``confirm_travel``
+    BU (distance, and turns at ``turn_distance`` BU per radian) and passes the ambiguity test:
+    every other live hypothesis at another place (``same_place_radius``, through the graph)
+    matches below ``ambiguity_ratio`` of its quality, and so does every place of a wider look
+    at the cascade (``twin_factor``). A wrong relocalisation is worse than staying lost: an
+    alias that looks like the place from one spot drifts off it as the agent moves, and a
+    true twin (a symmetric world) keeps the model lost.
 
     Measured with the default noise on the bundled scenarios' routes (3 seeds each): the lowest
     ratio of a step's quality to the recent mean was 0.39 (0.13 once, in ``redundant``); the
@@ -459,16 +467,26 @@ class RelocalisationParams:
     """
 
     enabled: bool = False
-    """Off (the default for now): the paper's model, never lost, never relocalised. On the
-    bundled ``loop`` (``predinav experiment kidnap --runs 5 --kidnaps 10``: 50 kidnaps to free
-    poses within 1 BU of the route), 37 were noticed and 37 relocalised, 31 at the right place
-    and 6 at a wrong one: ``loop`` is almost symmetric, and aliases that hold over a block of
-    travel remain. Kidnaps that land where a view fits the model's belief go unnoticed."""
+    """Off (the default): the paper's model, never lost, never relocalised. On the bundled
+    ``loop`` (``predinav experiment kidnap --runs 5 --kidnaps 10``: 50 kidnaps to free poses
+    within 1 BU of the route, one after another), 33 were noticed and 30 relocalised, all at
+    the right place, 22 within 200 steps (median 132): a kidnapped agent driving where the
+    route never looked finds no stored view until it reaches one, and a model still lost from
+    an earlier kidnap beyond ``max_lost_travel`` no longer searches. Off by default: in
+    generated worlds (``generate:rooms:0``, ``generate:maze:0``, ``generate:arena:0``, the
+    routes of ``predinav experiment generalise``) the model, once its tracking failed, got lost
+    and never relocalised."""
     surprise_ratio: float = 0.25
     surprise_quality: float = 0.25
     memory_steps: int = 20
     """Time constant (steps) of the recent mean quality (an exponential mean)."""
     lost_steps: int = 2
+    doubt_ratio: float = 0.4
+    doubt_steps: int = 3
+    """A milder drop held for longer also makes the model lost: ``doubt_steps`` steps in a row
+    below ``surprise_quality`` and below ``doubt_ratio`` times the recent mean (a kidnap to a
+    view that half fits the belief). On the bundled scenarios' routes (default noise, and 1
+    degree, 2 % noise on ``loop``) such drops lasted 2 steps at most."""
     candidates: int = 4
     """Places the recognition cascade proposes per step while lost."""
     confirm_quality: float = 0.5
@@ -483,17 +501,53 @@ class RelocalisationParams:
     confirm_heading_deg: float = 3.0
     distinct_shifts: tuple[float, ...] = (1.0, 2.0)
     distinct_ratio: float = 0.9
+    confirm_travel: float = 2.0
+    """BU a hypothesis must hold over before it is taken: the distance the fragment's own
+    tracking says the agent moved, with turns counted at ``turn_distance``. Travel, not steps:
+    a standing agent gathers no evidence, and an alias one block off survives a block of
+    travel along a straight wall."""
+    turn_distance: float = 0.5
+    """BU of travel a radian of turning counts for (a turn shows another part of the view)."""
+    max_hypotheses: int = 8
+    """Places followed at once while lost (those held over the most travel are kept)."""
+    ambiguity_ratio: float = 0.8
+    """The ambiguity test: the best hypothesis is taken only when every other live one, at
+    another place of the map, matches below this fraction of its quality."""
+    max_lost_travel: float | None = 20.0
+    """BU of travel since ``Event.LOST`` (the lost fragments' own estimates, across restarts
+    of the fragment) beyond which the map is no longer searched (None: always): the
+    farther the fragment has gone, the more of what it sees the map has never seen, and a
+    place that fits is then more likely a twin than the place itself. In generated ``rooms``
+    worlds, every relocalisation found after 450-1400 steps of being lost (23-70 BU) was
+    13-28 BU from the truth; after kidnaps in ``loop`` every one came within 300 steps
+    (15 BU) and was right."""
+    twin_factor: int = 8
+    """Before a place is taken, the cascade's ``twin_factor * candidates`` best places are
+    checked once for another that fits as well (a twin ranked below the per-step candidates)."""
+    same_place_radius: float = 0.5
+    """BU: two hypotheses in different place cells are the same place when the graph's offset
+    between the cells brings their poses this close (and their headings within
+    ``confirm_heading_deg``)."""
 
     def __post_init__(self) -> None:
-        for name in ("surprise_ratio", "surprise_quality", "confirm_quality", "distinct_ratio"):
+        for name in (
+            "surprise_ratio", "surprise_quality", "confirm_quality", "distinct_ratio",
+            "ambiguity_ratio", "doubt_ratio",
+        ):  # fmt: skip
             v = getattr(self, name)
             if not (isinstance(v, int | float) and 0.0 <= v <= 1.0):
                 raise ParameterError(f"RelocalisationParams.{name} must be in [0, 1], got {v!r}")
-        for name in ("memory_steps", "lost_steps", "candidates", "confirm_steps"):
+        for name in ("memory_steps", "lost_steps", "candidates", "confirm_steps", "max_hypotheses",
+                     "doubt_steps", "twin_factor"):  # fmt: skip
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ParameterError(f"RelocalisationParams.{name} must be an int >= 1, got {v!r}")
         _positive("RelocalisationParams", "confirm_radius", self.confirm_radius)
+        _positive("RelocalisationParams", "same_place_radius", self.same_place_radius)
+        _non_negative("RelocalisationParams", "confirm_travel", self.confirm_travel)
+        if self.max_lost_travel is not None:
+            _positive("RelocalisationParams", "max_lost_travel", self.max_lost_travel)
+        _non_negative("RelocalisationParams", "turn_distance", self.turn_distance)
         _non_negative("RelocalisationParams", "confirm_heading_deg", self.confirm_heading_deg)
         for v in self.distinct_shifts:
             _positive("RelocalisationParams", "distinct_shifts", v)
