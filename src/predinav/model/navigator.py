@@ -140,6 +140,8 @@ class Navigator:
         self._abandoned: set[int] = set()
         """Place cells of lost fragments already left: their frames are not the map's."""
         self._hypothesis: _Hypothesis | None = None
+        self._pending: _PendingClosure | None = None
+        """A recognised place cell waiting for ``GraphParams.closure_steps`` confirmations."""
         self._recognizer: PlaceRecognizer | None = None
         self._indexed: dict[int, int] = {}
 
@@ -275,6 +277,7 @@ class Navigator:
         self._lost = False  # placed by whoever knows where the agent is
         self._fragment.clear()
         self._hypothesis = None
+        self._pending = None
         self._surprises = 0
         self._pos = pos.copy()
         self._heading = float(wrap_angle(heading))
@@ -672,6 +675,11 @@ class Navigator:
         """Upkeep of the map: the context update (Sec. 4.4), a switch to a closer neighbour
         (Sec. 4.7), and at a border cell a recognition or a new place cell (Sec. 4.5-4.6)."""
         self._update_context(ctx, quality)
+        if self._pending is not None:
+            closed = self._follow_closure(ctx, quality)
+            if closed is not None:
+                self._anchor_pending()
+                return [Event.RECOGNISED], closed
         events = self._track_neighbours(ctx, quality)
         linked: int | None = None
         renew = (
@@ -691,6 +699,7 @@ class Navigator:
             # the view has left the active place cell's context: a new one where the agent is
             linked = self._create_at_border(self._stored(stored_ctx))
             events.append(Event.CREATED)
+        self._anchor_pending()
         return events, linked
 
     # parts of the stages -------------------------------------------------------------------------
@@ -985,6 +994,18 @@ class Navigator:
         if best is None:
             return None
         _, cid, m = best
+        if gp.closure_steps > 0:
+            # not yet: the candidate must go on matching as the agent moves (_follow_closure)
+            if self._pending is None:
+                self._pending = _PendingClosure(
+                    cid, m, self._active, self._pos.copy(), self._heading, 0
+                )
+            return None
+        return self._close_loop(cid, m)
+
+    def _close_loop(self, cid: int, m: ModuleMatch) -> int | None:
+        """Link the active place cell to ``cid``, where the match ``m`` in it puts the agent, and
+        make ``cid`` active; None when the relaxed map's gate rejects the closure."""
         info = self._link_information(m.quality)
         mp = self.map_relaxation
         if mp is None:
@@ -1004,6 +1025,66 @@ class Navigator:
         self._heading = float(wrap_angle(m.heading))
         self._activate(cid)
         return cid
+
+    def _anchor_pending(self) -> None:
+        """After the map's upkeep (a switch or a new place cell changes the frame, not the
+        pose): the pose the pending closure's next prediction starts from."""
+        p = self._pending
+        if p is not None:
+            self._pending = _PendingClosure(
+                p.cell, p.match, self._active, self._pos.copy(), self._heading, p.count
+            )
+
+    def _follow_closure(self, ctx: Context, current_quality: float) -> int | None:
+        """One confirmation of the pending closure (``GraphParams.closure_steps``): the movement
+        since the last one, turned into the candidate's frame, predicts the pose there, and the
+        grid match must find it. The linked id once it has held long enough, else None (and the
+        closure is dropped when the match fails)."""
+        gp = self.params.graph
+        p = self._pending
+        self._pending = None
+        if p is None or self._lost or p.active != self._active or p.cell == self._active:
+            return None
+        if p.cell in self._within_hops(self._active, gp.min_hops - 1):
+            return None  # already joined by the graph: tracking follows it
+        # the candidate's frame relative to the active one's
+        rot = float(wrap_angle(p.match.heading - p.heading))
+        c, s = math.cos(rot), math.sin(rot)
+        d = self._pos - p.position
+        expected = p.match.position + np.array([c * d[0] - s * d[1], s * d[0] + c * d[1]])
+        heading = self._heading + rot
+        module = self.primary
+        candidate = self.graph[p.cell]
+        idx, hs = self.head_direction.window(
+            heading, self.params.head_direction.tracking_window_deg
+        )
+        m = module.localise(
+            ctx.types,
+            ctx.xy,
+            hs,
+            idx,
+            expected,
+            module.params.tracking_radius,
+            place_cell=candidate,
+        )
+        if m is None:
+            return None
+        overlap, quality = self._overlap_quality(ctx, candidate, m)
+        held = (
+            float(np.hypot(*(m.position - expected))) <= gp.closure_radius
+            and abs(float(wrap_angle(m.heading - heading))) <= math.radians(gp.closure_heading_deg)
+            and overlap >= gp.min_overlap
+            and quality >= max(gp.confirm_min_quality, gp.confirm_ratio * current_quality)
+            and not module.is_border(m.position)
+        )
+        if not held:
+            return None
+        if p.count + 1 < gp.closure_steps:
+            self._pending = _PendingClosure(
+                p.cell, m, self._active, self._pos.copy(), self._heading, p.count + 1
+            )
+            return None
+        return self._close_loop(p.cell, m)
 
     def _recognition_gate(self):
         """Where each candidate place cell expects the agent: (ids, expected positions (K, 2),
@@ -1104,6 +1185,19 @@ class _Hypothesis:
     fragment_cell: int | None
     fragment_position: np.ndarray
     fragment_heading: float
+    count: int
+
+
+@dataclass(frozen=True)
+class _PendingClosure:
+    """A recognised place cell not linked yet: the latest match in it, the active place cell
+    and the agent's pose there when it was made, and ``count`` confirmations so far."""
+
+    cell: int
+    match: ModuleMatch
+    active: int | None
+    position: np.ndarray
+    heading: float
     count: int
 
 

@@ -370,6 +370,20 @@ class GraphParams:
     Along a corridor every place looks alike, and an alias a door or two away matches as well
     as the truth."""
     distinct_ratio: float = 0.9
+    closure_steps: int = 0
+    """A recognised place cell is linked only once the view has gone on matching it for this
+    many steps while the agent moves on: each step, the movement the agent's own tracking
+    measured, turned into the candidate's frame, predicts the pose there, and the grid match in
+    the candidate must find it (``closure_radius``, ``closure_heading_deg``, and the overlap and
+    quality a recognition needs). Meanwhile the border event creates a new place cell as if
+    nothing had been recognised, and the closure links the place cell active when it holds. An
+    alias that fits the view from one spot drifts off it as the agent moves; the place itself
+    does not. 0: link at the border event (Sec. 4.6 as printed)."""
+    closure_radius: float = 0.15
+    """BU: each step's match in the candidate must lie this near the predicted position (half a
+    grid spacing)."""
+    closure_heading_deg: float = 3.0
+    """And its heading this near the predicted heading."""
     recognition_radius: float | None = None
     """A candidate is linked only if the match puts the agent within this distance (BU) of the
     candidate's centre (None: anywhere inside its module, not at a border cell). A place is
@@ -429,6 +443,13 @@ class GraphParams:
             raise ParameterError(
                 f"GraphParams.min_support must be an int >= 0, got {self.min_support!r}"
             )
+        steps = self.closure_steps
+        if isinstance(steps, bool) or not isinstance(steps, int) or steps < 0:
+            raise ParameterError(
+                f"GraphParams.closure_steps must be an int >= 0, got {self.closure_steps!r}"
+            )
+        _positive("GraphParams", "closure_radius", self.closure_radius)
+        _non_negative("GraphParams", "closure_heading_deg", self.closure_heading_deg)
         if not isinstance(self.min_hops, int) or self.min_hops < 1:
             raise ParameterError(f"GraphParams.min_hops must be an int >= 1, got {self.min_hops!r}")
 
