@@ -379,11 +379,13 @@ class GraphParams:
     nothing had been recognised, and the closure links the place cell active when it holds. An
     alias that fits the view from one spot drifts off it as the agent moves; the place itself
     does not. 0: link at the border event (Sec. 4.6 as printed)."""
-    closure_radius: float = 0.15
-    """BU: each step's match in the candidate must lie this near the predicted position (half a
-    grid spacing)."""
-    closure_heading_deg: float = 3.0
-    """And its heading this near the predicted heading."""
+    closure_radius: float = 0.3
+    """BU: each step's match in the candidate must lie this near the predicted position (one
+    grid spacing: two matches of the same place differ by up to about half of it, measured on
+    the synthetic ring of the tests; an alias of the 1 BU block walls lies farther)."""
+    closure_heading_deg: float = 6.0
+    """And its heading this near the predicted heading (the recognition's own heading window,
+    ``HeadDirectionParams.recognition_window_deg``)."""
     recognition_radius: float | None = None
     """A candidate is linked only if the match puts the agent within this distance (BU) of the
     candidate's centre (None: anywhere inside its module, not at a border cell). A place is
@@ -705,6 +707,18 @@ class NavigatorParams:
         for name, cls in checks:
             if not isinstance(getattr(self, name), cls):
                 raise ParameterError(f"NavigatorParams.{name} must be a {cls.__name__}")
+
+    @classmethod
+    def paper(cls) -> NavigatorParams:
+        """The model as published (Gay et al. 2021): no relaxed map, no all-round contexts, no
+        relocalisation, and recognition confirmed at the border event by the grid match alone
+        (no distinctness test, no waiting closure), whatever the defaults are."""
+        return cls(
+            place_cell=PlaceCellParams(all_round=False),
+            graph=GraphParams(distinct_shifts=(), closure_steps=0, min_support=0),
+            relocalisation=RelocalisationParams(enabled=False),
+            relaxation=MapRelaxationParams(enabled=False),
+        )
 
     @property
     def primary_module(self) -> int:
