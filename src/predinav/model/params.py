@@ -378,7 +378,14 @@ class GraphParams:
     quality a recognition needs). Meanwhile the border event creates a new place cell as if
     nothing had been recognised, and the closure links the place cell active when it holds. An
     alias that fits the view from one spot drifts off it as the agent moves; the place itself
-    does not. 0: link at the border event (Sec. 4.6 as printed)."""
+    does not. 0 (the default): link at the border event (Sec. 4.6 as printed). Measured with
+    10 steps, ``distinct_shifts = (1.0, 2.0)``, relaxation and all-round contexts on, in
+    generated worlds (rooms, maze and arena, seeds 100-104): 33 closures, 5 wrong, instead of
+    57, 16 wrong; on ``loop`` (drift experiment, 5 runs) the same 5 right closures and a mean
+    error of 0.218 BU instead of 0.215 (the closure comes half a block later); with the
+    ``arena``'s Sargolini path, 22 closures, 8 wrong, and a mean error of 13.9 BU instead of
+    24, 11 wrong and 9.1 BU. Wrong closures remain, and the drift experiment's mean error does
+    not improve, so it stays off."""
     closure_radius: float = 0.3
     """BU: each step's match in the candidate must lie this near the predicted position (one
     grid spacing: two matches of the same place differ by up to about half of it, measured on
