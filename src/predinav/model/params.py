@@ -380,7 +380,8 @@ class GraphParams:
     alias that fits the view from one spot drifts off it as the agent moves; the place itself
     does not. 0 (the default): link at the border event (Sec. 4.6 as printed). Measured with
     10 steps, ``distinct_shifts = (1.0, 2.0)``, relaxation and all-round contexts on, in
-    generated worlds (rooms, maze and arena, seeds 100-104): 33 closures, 5 wrong, instead of
+    generated worlds (rooms, maze and arena, seeds 100-104; there with a radius of 0.15 BU and
+    3 degrees): 33 closures, 5 wrong, instead of
     57, 16 wrong; on ``loop`` (drift experiment, 5 runs) the same 5 right closures and a mean
     error of 0.218 BU instead of 0.215 (the closure comes half a block later); with the
     ``arena``'s Sargolini path, 22 closures, 8 wrong, and a mean error of 13.9 BU instead of
