@@ -370,6 +370,30 @@ class GraphParams:
     Along a corridor every place looks alike, and an alias a door or two away matches as well
     as the truth."""
     distinct_ratio: float = 0.9
+    closure_steps: int = 0
+    """A recognised place cell is linked only once the view has gone on matching it for this
+    many steps while the agent moves on: each step, the movement the agent's own tracking
+    measured, turned into the candidate's frame, predicts the pose there, and the grid match in
+    the candidate must find it (``closure_radius``, ``closure_heading_deg``, and the overlap and
+    quality a recognition needs). Meanwhile the border event creates a new place cell as if
+    nothing had been recognised, and the closure links the place cell active when it holds. An
+    alias that fits the view from one spot drifts off it as the agent moves; the place itself
+    does not. 0 (the default): link at the border event (Sec. 4.6 as printed). Measured with
+    10 steps, ``distinct_shifts = (1.0, 2.0)``, relaxation and all-round contexts on, in
+    generated worlds (rooms, maze and arena, seeds 100-104; there with a radius of 0.15 BU and
+    3 degrees): 33 closures, 5 wrong, instead of
+    57, 16 wrong; on ``loop`` (drift experiment, 5 runs) the same 5 right closures and a mean
+    error of 0.218 BU instead of 0.215 (the closure comes half a block later); with the
+    ``arena``'s Sargolini path, 22 closures, 8 wrong, and a mean error of 13.9 BU instead of
+    24, 11 wrong and 9.1 BU. Wrong closures remain, and the drift experiment's mean error does
+    not improve, so it stays off."""
+    closure_radius: float = 0.3
+    """BU: each step's match in the candidate must lie this near the predicted position (one
+    grid spacing: two matches of the same place differ by up to about half of it, measured on
+    the synthetic ring of the tests; an alias of the 1 BU block walls lies farther)."""
+    closure_heading_deg: float = 6.0
+    """And its heading this near the predicted heading (the recognition's own heading window,
+    ``HeadDirectionParams.recognition_window_deg``)."""
     recognition_radius: float | None = None
     """A candidate is linked only if the match puts the agent within this distance (BU) of the
     candidate's centre (None: anywhere inside its module, not at a border cell). A place is
@@ -429,6 +453,13 @@ class GraphParams:
             raise ParameterError(
                 f"GraphParams.min_support must be an int >= 0, got {self.min_support!r}"
             )
+        steps = self.closure_steps
+        if isinstance(steps, bool) or not isinstance(steps, int) or steps < 0:
+            raise ParameterError(
+                f"GraphParams.closure_steps must be an int >= 0, got {self.closure_steps!r}"
+            )
+        _positive("GraphParams", "closure_radius", self.closure_radius)
+        _non_negative("GraphParams", "closure_heading_deg", self.closure_heading_deg)
         if not isinstance(self.min_hops, int) or self.min_hops < 1:
             raise ParameterError(f"GraphParams.min_hops must be an int >= 1, got {self.min_hops!r}")
 
@@ -738,6 +769,18 @@ class NavigatorParams:
         for name, cls in checks:
             if not isinstance(getattr(self, name), cls):
                 raise ParameterError(f"NavigatorParams.{name} must be a {cls.__name__}")
+
+    @classmethod
+    def paper(cls) -> NavigatorParams:
+        """The model as published (Gay et al. 2021): no relaxed map, no all-round contexts, no
+        relocalisation, and recognition confirmed at the border event by the grid match alone
+        (no distinctness test, no waiting closure), whatever the defaults are."""
+        return cls(
+            place_cell=PlaceCellParams(all_round=False),
+            graph=GraphParams(distinct_shifts=(), closure_steps=0, min_support=0),
+            relocalisation=RelocalisationParams(enabled=False),
+            relaxation=MapRelaxationParams(enabled=False),
+        )
 
     @property
     def primary_module(self) -> int:
