@@ -170,21 +170,75 @@ def add_seed_arg(p: argparse.ArgumentParser, help: str = "seed of the perception
     p.add_argument("--seed", type=seed, default=0, metavar="N", help=f"{help} (default 0)")
 
 
-def add_relaxation_arg(p: argparse.ArgumentParser) -> None:
-    """``--relaxation on|off``: whether the map corrects itself (``MapRelaxationParams``)."""
-    p.add_argument(
-        "--relaxation",
-        choices=("on", "off"),
-        default=None,
-        help="pose-graph relaxation of the map at each loop closure, with the chi-square gate "
-        "(default: the model's default, MapRelaxationParams.enabled)",
+MODEL_FEATURES: dict[str, str] = {
+    "relaxation": "pose-graph relaxation of the map at each loop closure, with the chi-square "
+    "gate (MapRelaxationParams)",
+    "relocalisation": "deciding when lost and searching the map to relock (RelocalisationParams)",
+    "all_round": "the context update teaching the place cells around the agent the sides they "
+    "never saw (PlaceCellParams.all_round)",
+}
+"""The model's capabilities beyond the paper, each with a ``--NAME on|off`` flag."""
+
+
+def add_model_args(p: argparse.ArgumentParser) -> None:
+    """``--model default|paper`` and ``--relaxation/--relocalisation/--all-round on|off``."""
+    g = p.add_argument_group(
+        "model", "which model runs: this release's defaults or the paper's, and each capability"
     )
+    g.add_argument(
+        "--model",
+        choices=("default", "paper"),
+        default="default",
+        help="default: one set of defaults for every world (NavigatorParams()); paper: the model "
+        "as published, Gay et al. 2021 (NavigatorParams.paper(): no relaxation, no "
+        "relocalisation, one-sided contexts, recognition at the border event); the flags below "
+        "then switch single capabilities (default: default)",
+    )
+    for name, text in MODEL_FEATURES.items():
+        g.add_argument(
+            "--" + name.replace("_", "-"),
+            choices=("on", "off"),
+            default=None,
+            help=f"{text} (default: as --model says)",
+        )
 
 
-def with_relaxation(params: Any, choice: str | None) -> Any:
-    """``params`` (NavigatorParams) with ``--relaxation`` applied (None: unchanged)."""
-    if choice is None:
-        return params
+def model_params(args: argparse.Namespace, base: Any = None) -> Any:
+    """The NavigatorParams the flags of :func:`add_model_args` ask for. ``base``: the defaults of
+    a command with its own (a laser's), for which ``--model paper`` switches the capabilities
+    off and keeps the rest."""
+    from predinav.model.params import NavigatorParams
+
+    paper = getattr(args, "model", "default") == "paper"
+    if base is None:
+        params = NavigatorParams.paper() if paper else NavigatorParams()
+    else:
+        params = base
+        for name in MODEL_FEATURES if paper else ():
+            params = _with_feature(params, name, False)
+    for name in MODEL_FEATURES:
+        choice = getattr(args, name, None)
+        if choice is not None:
+            params = _with_feature(params, name, choice == "on")
+    return params
+
+
+def switch_model(navigator: Any, args: argparse.Namespace) -> None:
+    """The flags of :func:`add_model_args` applied to a navigator made elsewhere (a saved map
+    keeps its parameters): ``--model paper`` switches its capabilities off, each flag sets one."""
+    paper = getattr(args, "model", "default") == "paper"
+    for name in MODEL_FEATURES:
+        choice = getattr(args, name, None)
+        if choice is not None:
+            setattr(navigator, name, choice == "on")
+        elif paper:
+            setattr(navigator, name, False)
+
+
+def _with_feature(params: Any, name: str, on: bool) -> Any:
+    """``params`` with one capability of :data:`MODEL_FEATURES` switched."""
     from dataclasses import replace
 
-    return replace(params, relaxation=replace(params.relaxation, enabled=choice == "on"))
+    if name == "all_round":
+        return replace(params, place_cell=replace(params.place_cell, all_round=on))
+    return replace(params, **{name: replace(getattr(params, name), enabled=on)})

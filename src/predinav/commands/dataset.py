@@ -40,7 +40,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--cache-dir", metavar="DIR", default=None,
                    help="where the reference trajectory is cached (default: the user cache)")
     p.add_argument("--quiet", action="store_true", help="no progress line")
-    _args.add_relaxation_arg(p)
+    _args.add_model_args(p)
     p.set_defaults(func=run)
 
 
@@ -56,8 +56,7 @@ def run(args: argparse.Namespace) -> int:
     config = KillianConfig(scans=args.scans, cache_dir=args.cache_dir)
     if args.spacing is not None:
         config = replace(config, params=building_params(args.spacing))
-    if args.relaxation is not None:
-        config = replace(config, params=_args.with_relaxation(config.params, args.relaxation))
+    config = replace(config, params=_args.model_params(args, config.params))
     if args.detector is not None:
         store = None if config.store is None else replace(config.store, detector=args.detector)
         config = replace(config, scan=replace(config.scan, detector=args.detector), store=store)

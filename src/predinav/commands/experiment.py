@@ -26,7 +26,7 @@ def _common(p: argparse.ArgumentParser, runs: int) -> None:
         "--seed", type=_args.seed, default=0, help="first seed; run k uses seed + k (default 0)"
     )
     add_noise_args(p)
-    _args.add_relaxation_arg(p)
+    _args.add_model_args(p)
     p.add_argument(
         "--out",
         default="predinav-out",
@@ -107,13 +107,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def _params(args: argparse.Namespace):
     from dataclasses import replace
 
-    from predinav.model.params import NavigatorParams
-
-    params = NavigatorParams()
+    params = _args.model_params(args)
     if args.kernel is not None:
         modules = tuple(replace(m, kernel=args.kernel) for m in params.grid_modules)
         params = replace(params, grid_modules=modules)
-    return _args.with_relaxation(params, getattr(args, "relaxation", None))
+    return params
 
 
 def _check(args: argparse.Namespace) -> None:

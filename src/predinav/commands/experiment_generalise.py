@@ -45,6 +45,7 @@ def add_generalise_experiment(sub: argparse._SubParsersAction) -> None:
         help="world size in BU (default: each kind's default)",
     )
     add_noise_args(p)
+    _args.add_model_args(p)
     p.add_argument(
         "--out",
         default="predinav-out",
@@ -86,6 +87,7 @@ def run_generalise_command(args: argparse.Namespace) -> int:
         angle_noise_deg=args.angle_noise,
         depth_noise=args.depth_noise,
         max_steps=args.max_steps,
+        params=_args.model_params(args),
     )
     total = len(config.worlds_to_run())
     count = [0]

@@ -36,6 +36,7 @@ def _arguments(p: argparse.ArgumentParser, default_scenario: str) -> None:
     p.add_argument("--runs", type=_args.count, default=5, help="runs, one per seed (default 5)")
     p.add_argument("--seed", type=_args.seed, default=0, help="first seed; run k uses seed + k")
     add_noise_args(p)
+    _args.add_model_args(p)
     p.add_argument(
         "--out",
         default="predinav-out",
@@ -101,6 +102,7 @@ def config_from_args(args: argparse.Namespace):
     kw = {
         "scenario": args.scenario, "runs": args.runs, "seed": args.seed,
         "angle_noise_deg": args.angle_noise, "depth_noise": args.depth_noise, "task": task,
+        "params": _args.model_params(args),
     }  # fmt: skip
     name = args.experiment_name
     if name == "robustness":

@@ -59,14 +59,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--map", metavar="FILE", help="load this map and keep adding to it (or create it)"
     )
     p.add_argument("--out", metavar="DIR", help="write track.json, TUM files and track.png here")
-    _args.add_relaxation_arg(p)
+    _args.add_model_args(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
-    from predinav.model.params import NavigatorParams
     from predinav.motion import FollowerParams, TrackConfig, track_motion
 
     follower = FollowerParams()
@@ -90,6 +89,7 @@ def run(args: argparse.Namespace) -> int:
         # the run must start where the map was begun (same --motion and --start, and for
         # ratinabox the same --seed): the navigator resumes at the first place cell
         navigator, writer = open_or_create_map(args.map, resume="origin")
+        _args.switch_model(navigator, args)
     progress = _progress(args.steps)
 
     def on_step(nav, est):
@@ -106,9 +106,7 @@ def run(args: argparse.Namespace) -> int:
             config=config,
             navigator=navigator,
             on_step=on_step,
-            params=None
-            if args.relaxation is None or navigator is not None
-            else _args.with_relaxation(NavigatorParams(), args.relaxation),
+            params=None if navigator is not None else _args.model_params(args),
         )
     finally:
         if writer is not None:
