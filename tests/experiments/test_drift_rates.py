@@ -3,6 +3,7 @@
 import dataclasses
 
 import numpy as np
+import pytest
 
 from predinav.experiments.common import explore
 from predinav.experiments.drift import summarise_run
@@ -22,3 +23,16 @@ def test_rates_by_tenth_from_known_step_times_and_context_bytes():
     cues = sum(len(rec.graph[c]) for c in rec.graph.ids)
     assert run.context_bytes_per_place_cell == round(cues * (1 + 16 + 8) / len(rec.graph), 1)
     assert set(run.to_json()) >= {"steps_per_s_by_tenth", "context_bytes_per_place_cell"}
+
+
+def test_errors_are_over_the_steps_with_a_global_estimate_and_the_share_is_reported():
+    rec = explore("corridor", seed=0, max_steps=200)
+    run = summarise_run(rec)
+    assert run.global_estimate_pct == 100.0
+    est = rec.global_estimate.copy()
+    est[50:200] = np.nan  # the last 150 of 200 steps in a fragment the map frame cannot place
+    lost = summarise_run(dataclasses.replace(rec, global_estimate=est))
+    assert lost.global_estimate_pct == 25.0
+    err = np.hypot(*(rec.global_estimate[:50, :2] - rec.ground_truth[:50, :2]).T)
+    assert lost.mean_error_bu == pytest.approx(float(np.mean(err)), rel=1e-12)
+    assert lost.to_json()["global_estimate_pct"] == 25.0

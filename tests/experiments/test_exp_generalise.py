@@ -14,7 +14,7 @@ from predinav.experiments.generalise import WRONG_CLOSURE_BU, GeneraliseConfig
 RUN_KEYS = {
     "world_seed", "kind", "size", "route_length_bu", "mean_error_bu", "max_error_bu",
     "mean_heading_error_deg", "place_cells", "loop_closures", "wrong_closures", "lost",
-    "steps", "seconds",
+    "global_estimate_pct", "steps", "seconds",
 }  # fmt: skip
 
 
@@ -41,7 +41,10 @@ def test_generalise_on_two_tiny_worlds(tmp_path, capsys):
         assert r["mean_error_bu"] <= r["max_error_bu"] and r["steps"] > 100
         assert r["route_length_bu"] > 20 and r["place_cells"] >= 1
     s = data["summary"]
-    assert set(s) == {"mean_error_bu", "max_error_bu", "wrong_closures", "lost"}
+    assert set(s) == {
+        "mean_error_bu", "max_error_bu", "wrong_closures", "lost", "global_estimate_pct_min"
+    }
+    assert s["global_estimate_pct_min"] == min(r["global_estimate_pct"] for r in runs)
     for key in ("mean_error_bu", "max_error_bu"):
         want = spread([r[key] for r in runs])
         assert s[key] == pytest.approx(want, rel=1e-12)

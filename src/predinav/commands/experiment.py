@@ -219,6 +219,14 @@ def print_drift_table(result, file=None) -> None:
         f"(paper, Sec. 5.3: mean 0.63, max 1.90, closure 0.69)",
         file=file,
     )
+    partial = [r for r in result.runs if r.global_estimate_pct < 100.0]
+    if partial:
+        seeds = ", ".join(f"{r.seed} ({r.global_estimate_pct:.1f} %)" for r in partial)
+        print(
+            f"global estimate on part of the steps only, seeds {seeds}: the errors are over "
+            "those; the rest was tracked in place cells not connected to the first one (lost)",
+            file=file,
+        )
 
 
 def run_drift_command(args: argparse.Namespace) -> int:

@@ -97,7 +97,12 @@ def run_generalise_command(args: argparse.Namespace) -> int:
         print(
             f"generalise: {count[0]}/{total} {run.kind} {run.world_seed}: mean "
             f"{run.mean_error_bu:.3f} BU, max {run.max_error_bu:.3f} BU, {run.steps} steps, "
-            f"{run.seconds:.0f} s",
+            f"{run.seconds:.0f} s"
+            + (
+                f" (global estimate on {run.global_estimate_pct:.1f} % of the steps only)"
+                if run.global_estimate_pct < 100.0
+                else ""
+            ),
             file=sys.stderr,
             flush=True,
         )

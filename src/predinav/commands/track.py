@@ -129,6 +129,12 @@ def run(args: argparse.Namespace) -> int:
         f"max {summary['max_error_bu']} BU, final {summary['final_error_bu']} BU, "
         f"heading {summary['mean_heading_error_deg']} deg mean"
     )
+    if summary["global_estimate_pct"] < 100.0:
+        print(
+            f"global estimate on {summary['global_estimate_steps']} of {summary['steps']} steps "
+            f"({summary['global_estimate_pct']} %) only: the errors are over those; the model "
+            "tracked the rest in place cells not connected to the first one (lost)"
+        )
     if args.out:
         from predinav.commands._output import write_or_keep
 

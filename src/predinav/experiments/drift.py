@@ -70,6 +70,10 @@ class DriftRun:
     """Steps per second in each tenth of the run (flat: a step's cost does not grow)."""
     context_bytes_per_place_cell: float | None = None
     """Array memory of the stored contexts per place cell at the end (``PlaceCell.nbytes``)."""
+    global_estimate_pct: float = 100.0
+    """Share of the steps with a global estimate (%): the errors are over these steps only. A
+    lost model tracks in a fragment not connected to the first place cell, which the map frame
+    cannot place."""
 
     def to_json(self) -> dict:
         return {
@@ -87,6 +91,7 @@ class DriftRun:
             "elapsed_s": round(self.elapsed_s, 3),
             "steps_per_s_by_tenth": self.steps_per_s_by_tenth,
             "context_bytes_per_place_cell": self.context_bytes_per_place_cell,
+            "global_estimate_pct": self.global_estimate_pct,
         }
 
 
@@ -108,6 +113,7 @@ class DriftResult:
             "loop_closure_rate": float(np.mean([r.loop_closed for r in self.runs])),
             "mean_heading_error_deg": float(np.mean([r.mean_heading_error_deg for r in self.runs])),
             "recognition_precision": (n_rec - n_wrong) / n_rec if n_rec else None,
+            "global_estimate_pct": float(np.mean([r.global_estimate_pct for r in self.runs])),
         }
 
     def to_json(self) -> dict:
@@ -147,6 +153,11 @@ def summarise_run(record: ExplorationRecord, closure_radius: float = 3.0) -> Dri
             round(sum(record.graph[c].nbytes for c in record.graph.ids) / len(record.graph), 1)
             if len(record.graph)
             else None
+        ),
+        global_estimate_pct=(
+            round(100.0 * float(np.mean(np.isfinite(errors.position_bu))), 2)
+            if errors.position_bu.size
+            else 0.0
         ),
     )
 

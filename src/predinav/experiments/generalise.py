@@ -121,6 +121,8 @@ class GeneraliseRun:
     steps: int
     seconds: float
     """Wall time of the exploration (s)."""
+    global_estimate_pct: float
+    """Share of the steps with a global estimate (%; the errors are over these only)."""
     record: ExplorationRecord
     world: object
     """The sim World the run explored."""
@@ -138,6 +140,7 @@ class GeneraliseRun:
             "loop_closures": self.loop_closures,
             "wrong_closures": self.wrong_closures,
             "lost": self.lost,
+            "global_estimate_pct": self.global_estimate_pct,
             "steps": self.steps,
             "seconds": round(self.seconds, 3),
         }
@@ -154,12 +157,14 @@ def _spread(values: list[float]) -> dict:
 
 def summarise(runs: list[GeneraliseRun]) -> dict:
     """Median, 90th percentile (linear interpolation) and maximum of the runs' mean and max
-    errors; the total of wrong closures; how many runs were lost."""
+    errors; the total of wrong closures; how many runs were lost; the least share of steps with
+    a global estimate (a run lost in a fragment of its own has none)."""
     return {
         "mean_error_bu": _spread([r.mean_error_bu for r in runs]),
         "max_error_bu": _spread([r.max_error_bu for r in runs]),
         "wrong_closures": int(sum(r.wrong_closures for r in runs)),
         "lost": int(sum(r.lost for r in runs)),
+        "global_estimate_pct_min": float(min(r.global_estimate_pct for r in runs)),
     }
 
 
@@ -210,6 +215,7 @@ def run_world(config: GeneraliseConfig, kind: str, seed: int) -> GeneraliseRun:
         final_error_bu=final,
         steps=drift.steps,
         seconds=drift.elapsed_s,
+        global_estimate_pct=drift.global_estimate_pct,
         record=drift.record,
         world=scenario.world,
     )
