@@ -506,7 +506,9 @@ class RelocalisationParams:
     an earlier kidnap beyond ``max_lost_travel`` no longer searches. Off by default: in
     generated worlds (``generate:rooms:0``, ``generate:maze:0``, ``generate:arena:0``, the
     routes of ``predinav experiment generalise``) the model, once its tracking failed, got lost
-    and never relocalised."""
+    and never relocalised; under a real rat's path (``predinav track arena --motion sargolini``)
+    and RatInABox's foraging it declared itself lost within the first 250 steps, while its
+    tracking was still right, and never came back."""
     surprise_ratio: float = 0.25
     surprise_quality: float = 0.25
     memory_steps: int = 20
