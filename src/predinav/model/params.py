@@ -507,8 +507,9 @@ class RelocalisationParams:
     generated worlds (``generate:rooms:0``, ``generate:maze:0``, ``generate:arena:0``, the
     routes of ``predinav experiment generalise``) the model, once its tracking failed, got lost
     and never relocalised; under a real rat's path (``predinav track arena --motion sargolini``)
-    and RatInABox's foraging it declared itself lost within the first 250 steps, while its
-    tracking was still right, and never came back."""
+    and RatInABox's foraging (seeds 0-3) it declared itself lost within the first 250 steps in
+    three of five runs and by step 1,650 in the others, mostly while its local tracking was
+    still right, and did not come back."""
     surprise_ratio: float = 0.25
     surprise_quality: float = 0.25
     memory_steps: int = 20
