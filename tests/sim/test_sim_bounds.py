@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from predinav.errors import ScenarioError, StepCapError
@@ -207,6 +207,10 @@ def _worlds_and_legs(draw):
 
 @settings(max_examples=300, deadline=None)
 @given(_worlds_and_legs())
+@example(  # a leg whose step is subnormal: its slab parameter overflows to infinity
+    (World(np.array([[0, 0, 0], [0, 0, 0], [0, 0, 1]], dtype=np.int8)), (0.0, 0.0),
+     (0.0, 1.5e-323), 0.0)
+)
 def test_exact_leg_check_agrees_with_dense_sampling(case):
     world, a, b, radius = case
     if not np.any(world.grid):

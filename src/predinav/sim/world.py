@@ -280,7 +280,8 @@ def _segment_box_distance(
     for axis, low in ((0, c0), (1, r0)):
         da, pa = d[:, axis], a[:, axis]
         flat = da == 0.0
-        with np.errstate(divide="ignore", invalid="ignore"):
+        # a subnormal step overflows to an infinite t: the slab bound it stands for
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             t1 = np.where(flat, -np.inf, (low - pa) / da)
             t2 = np.where(flat, np.inf, (low + 1.0 - pa) / da)
         crosses &= ~flat | ((pa >= low) & (pa <= low + 1.0))
