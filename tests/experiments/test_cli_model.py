@@ -77,3 +77,13 @@ def test_switches_on_a_navigator_made_elsewhere():
 def test_a_wrong_choice_is_refused_naming_the_flag():
     with pytest.raises(UsageError, match="--model: invalid choice: 'published'"):
         build_parser().parse_args(["experiment", "drift", "--model", "published"])
+
+
+def test_kidnap_refuses_relocalisation_off_before_any_work(tmp_path, capsys):
+    from predinav.cli import main
+
+    out = tmp_path / "k"
+    argv = ["experiment", "kidnap", "--relocalisation", "off", "--out", str(out)]
+    assert main(argv) == 1
+    assert "--relocalisation off" in capsys.readouterr().err
+    assert not out.exists()

@@ -289,3 +289,39 @@ def test_the_tasks_eq3_for_every_place_cell_agrees_with_the_navigator(run_on) ->
     assert set(ego) == set(nav.graph.poses())
     for cid in list(ego)[::5]:
         np.testing.assert_allclose(ego[cid], nav.egocentric_position(cid), atol=1e-12)
+
+
+def test_a_link_without_information_counts_as_a_perfect_match_of_the_module():
+    """A map saved before links carried information: its links weigh what a quality-1 grid
+    match of the same module would (sigma_xy grid spacings, sigma_heading_cells cells)."""
+    g = NavigationGraph()
+    for _ in range(3):
+        g.add_place_cell(np.zeros(1, np.int8), np.zeros((1, 2)))
+    g.link(0, 1, (1.0, 0.0))
+    g.link(1, 2, (0.0, 1.0))
+    p = MapRelaxationParams(enabled=True)
+    rel = MapRelaxation.from_graph(g, p, spacing=0.5, n_hd_cells=180)
+    sigma_xy, sigma_h = p.sigma_xy * 0.5, math.radians(p.sigma_heading_cells * 2.0)
+    expected = np.diag([sigma_xy**-2, sigma_xy**-2, sigma_h**-2])
+    for e in range(rel.pose_graph.n_edges):
+        np.testing.assert_allclose(rel.pose_graph.edge(e)[3], expected, rtol=1e-12)
+
+
+def test_a_link_removed_from_the_map_leaves_the_pose_graph_too() -> None:
+    """Sec. 5.6 disconnects the loop closure: the relaxed poses must not follow it either."""
+    from predinav.experiments.shortcut import disconnect_ends
+
+    _, nav = _run(_params(True), seed=1)
+    g, rel = nav.graph, nav.map_relaxation
+    closures = {(min(a, b), max(a, b)) for a, b, link in g.links() if link.closure}
+    assert closures
+    sequence = sorted(g.ids)  # place cells in the order they were laid along the route
+    removed = disconnect_ends(g, sequence, nav.unlink)
+    assert {(min(a, b), max(a, b)) for a, b in removed} >= closures
+    pg = rel.pose_graph
+    kept = set()
+    for e in range(pg.n_edges):
+        if pg.active[e]:
+            a, b = pg.edge(e)[:2]
+            kept.add((min(a, b), max(a, b)))
+    assert kept == {(a, b) for a, b, _ in g.edges()}

@@ -191,8 +191,9 @@ def add_model_args(p: argparse.ArgumentParser) -> None:
         default="default",
         help="default: one set of defaults for every world (NavigatorParams()); paper: the model "
         "as published, Gay et al. 2021 (NavigatorParams.paper(): no relaxation, no "
-        "relocalisation, one-sided contexts, recognition at the border event); the flags below "
-        "then switch single capabilities (default: default)",
+        "relocalisation, one-sided contexts, recognition at the border event; in this release "
+        "the two are the same); the flags below then switch single capabilities; on a map "
+        "loaded with --map, paper switches its three capabilities off (default: default)",
     )
     for name, text in MODEL_FEATURES.items():
         g.add_argument(

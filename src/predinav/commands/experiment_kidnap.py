@@ -42,9 +42,15 @@ def add_kidnap_experiment(sub: argparse._SubParsersAction, common, params) -> No
 
 
 def run_kidnap_command(args: argparse.Namespace, params) -> int:
+    from predinav.errors import PredinavError
     from predinav.experiments.common import resolve_scenario
     from predinav.experiments.kidnap import KidnapConfig, run_kidnap
 
+    if getattr(args, "relocalisation", None) == "off":
+        raise PredinavError(
+            "--relocalisation off: the kidnap experiment measures relocalisation and always "
+            "switches it on (--model paper keeps the rest of the paper's model)"
+        )
     config = KidnapConfig(
         scenario=args.scenario,
         runs=args.runs,

@@ -28,15 +28,18 @@ def shortcut_config(**kw) -> TaskConfig:
     return TaskConfig(**kw)
 
 
-def disconnect_ends(graph, sequence: list[int]) -> list[tuple[int, int]]:
+def disconnect_ends(graph, sequence: list[int], unlink=None) -> list[tuple[int, int]]:
     """Remove every edge between the first and the last place cells of the route (the loop
     closure, Sec. 5.6: "first and last place cell of the main loop were disconnected"): edges
-    joining cells whose indices along the sequence differ by more than one. Returns them."""
+    joining cells whose indices along the sequence differ by more than one. Returns them.
+    ``unlink(a, b)`` removes one (default ``graph.unlink``; ``Navigator.unlink`` also takes it
+    out of the relaxed map)."""
     index = {c: i for i, c in enumerate(sequence)}
+    remove = graph.unlink if unlink is None else unlink
     removed = []
     for a, b, _ in graph.edges():
         if a in index and b in index and abs(index[a] - index[b]) > 1:
-            graph.unlink(a, b)
+            remove(a, b)
             removed.append((a, b))
     return removed
 
@@ -45,7 +48,7 @@ def shortcut_run(config: TaskConfig, seed: int, built: Built | None = None) -> T
     built = build_graph(config, seed) if built is None else built.copy()
     nav = built.nav
     seq = homing_sequence(built.sequence)
-    removed = disconnect_ends(nav.graph, seq)
+    removed = disconnect_ends(nav.graph, seq, nav.unlink)
     start, goal = sequence_cell(seq, config.start_cell), seq[-1]
     graph_route = nav.graph.reach_from(start).get(goal)
     sim = task_simulation(config, built, seed, start)

@@ -48,9 +48,18 @@ class MapRelaxation:
     fragment's) enter with their first link.
     """
 
-    def __init__(self, graph: NavigationGraph, params: MapRelaxationParams | None = None) -> None:
+    def __init__(
+        self,
+        graph: NavigationGraph,
+        params: MapRelaxationParams | None = None,
+        spacing: float = 0.3,
+        n_hd_cells: int = 360,
+    ) -> None:
         self.params = params or MapRelaxationParams()
         self.graph = graph
+        self._default_information = link_information(self.params, spacing, n_hd_cells, 1.0)
+        """A link that carries no information of its own (a map saved before links had one)
+        counts as made by a perfect match of the module (``spacing`` BU, ``n_hd_cells``)."""
         self._pg = PoseGraph(self.params.relax)
         self._edge_of: dict[tuple[int, int], int] = {}
         """Pose-graph edge id per navigation-graph edge, keyed (min id, max id)."""
@@ -66,13 +75,16 @@ class MapRelaxation:
 
     @classmethod
     def from_graph(
-        cls, graph: NavigationGraph, params: MapRelaxationParams | None = None
+        cls,
+        graph: NavigationGraph,
+        params: MapRelaxationParams | None = None,
+        spacing: float = 0.3,
+        n_hd_cells: int = 360,
     ) -> MapRelaxation:
         """A relaxation of an existing graph (a loaded map, or a switch turned on mid-run): the
         graph's own poses where it has them, else the links chained from each part's first
         place cell; relaxed once if it has loop closures (the gate may unlink some)."""
-        self = cls(graph, params)
-        default = self.params
+        self = cls(graph, params, spacing, n_hd_cells)
         chained: dict[int, np.ndarray] = {}
         for start in graph.ids:
             if start in chained:
@@ -92,11 +104,7 @@ class MapRelaxation:
             self._add_node(k, chained[k])
         closures = False
         for a, b, link in graph.links():
-            info = link.information
-            if info is None:
-                info = np.diag(
-                    [default.sigma_xy**-2.0, default.sigma_xy**-2.0, math.radians(1.0) ** -2.0]
-                )
+            info = self._info(link.information)
             e = self._pg.add_edge(
                 a, b, link.pose, information=info, kind="loop" if link.closure else "link"
             )
@@ -190,10 +198,7 @@ class MapRelaxation:
 
     # internals -------------------------------------------------------------------------------
     def _info(self, info: np.ndarray | None) -> np.ndarray:
-        if info is not None:
-            return info
-        p = self.params
-        return np.diag([p.sigma_xy**-2.0, p.sigma_xy**-2.0, math.radians(1.0) ** -2.0])
+        return self._default_information if info is None else info
 
     def _add_node(self, key: int, pose: np.ndarray) -> None:
         self._pg.add_node(key, pose)

@@ -324,6 +324,8 @@ class Navigator:
     @recognition.setter
     def recognition(self, enabled: bool) -> None:
         self._recognition = _as_switch("recognition", enabled)
+        if not self._recognition:
+            self._pending = None  # a waiting closure is a recognition too
 
     @property
     def relocalisation(self) -> bool:
@@ -357,8 +359,20 @@ class Navigator:
         if not self._relax:
             return None
         if self._map is None or self._map.graph is not self.graph:
-            self._map = MapRelaxation.from_graph(self.graph, self.params.relaxation)
+            self._map = MapRelaxation.from_graph(
+                self.graph,
+                self.params.relaxation,
+                self.primary.params.spacing,
+                self.head_direction.params.n_cells,
+            )
         return self._map
+
+    def unlink(self, a: int, b: int) -> None:
+        """Remove the link a-b from the map: the navigation graph's edge and the pose graph's,
+        so that neither Eq. 3 nor the relaxed poses follow it any more."""
+        self.graph.unlink(a, b)
+        if self._map is not None:
+            self._map.remove_link(a, b)
 
     @property
     def lost(self) -> bool:
@@ -471,6 +485,9 @@ class Navigator:
                 self._abandoned |= self._fragment
                 self._fragment = set()
                 self._hypotheses = []
+                # a fresh start: the fragment's doubts and surprises were about its own frame
+                self._surprises = self._doubts = 0
+                self._pending = None
                 self._activate(cid)
                 self._pos = m.position.copy()
                 self._heading = float(wrap_angle(m.heading))
@@ -491,6 +508,7 @@ class Navigator:
         if not self._lost:
             self._lost_travel = 0.0
         self._lost = True
+        self._pending = None  # a closure waiting from where the model was is no longer followed
         self._surprises = 0
         self._doubts = 0
         self._hypotheses = []
@@ -1009,9 +1027,7 @@ class Navigator:
             if gp.disconnect_negative:
                 act, _ = self.graph[nb].activity(ctx, self._activity_angles())
                 if act < 0.0:
-                    self.graph.unlink(self._active, nb)
-                    if self._map is not None:
-                        self._map.remove_link(self._active, nb)
+                    self.unlink(self._active, nb)
                     events.append(Event.LINK_REMOVED)
                     continue
             if match[1] < gp.switch_quality_ratio * current_quality:

@@ -516,6 +516,7 @@ class RelocalisationParams:
     """Time constant (steps) of the recent mean quality (an exponential mean)."""
     lost_steps: int = 2
     doubt_ratio: float = 0.4
+    """The milder drop of ``doubt_steps``: below this fraction of the recent mean quality."""
     doubt_steps: int = 3
     """A milder drop held for longer also makes the model lost: ``doubt_steps`` steps in a row
     below ``surprise_quality`` and below ``doubt_ratio`` times the recent mean (a kidnap to a
@@ -557,7 +558,8 @@ class RelocalisationParams:
     (15 BU) and was right."""
     twin_factor: int = 8
     """Before a place is taken, the cascade's ``twin_factor * candidates`` best places are
-    checked once for another that fits as well (a twin ranked below the per-step candidates)."""
+    checked for another that fits as well (a twin ranked below the per-step candidates), at
+    most once every ``confirm_steps`` steps."""
     same_place_radius: float = 0.5
     """BU: two hypotheses in different place cells are the same place when the graph's offset
     between the cells brings their poses this close (and their headings within
