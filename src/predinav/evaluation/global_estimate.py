@@ -187,6 +187,12 @@ class PoseErrors:
     def mean_heading(self) -> float:
         return float(np.nanmean(self.heading_deg)) if self.heading_deg.size else float("nan")
 
+    @property
+    def estimated_pct(self) -> float:
+        """Share of the steps with an estimate (%): the means and maxima are over these only."""
+        pos = self.position_bu
+        return 100.0 * float(np.mean(np.isfinite(pos))) if pos.size else float("nan")
+
 
 def pose_errors(ground_truth: np.ndarray, estimate: np.ndarray) -> PoseErrors:
     """Position (BU) and heading (deg) errors of estimates (T, 3) against ground truth (T, 3)."""

@@ -154,11 +154,7 @@ def summarise_run(record: ExplorationRecord, closure_radius: float = 3.0) -> Dri
             if len(record.graph)
             else None
         ),
-        global_estimate_pct=(
-            round(100.0 * float(np.mean(np.isfinite(errors.position_bu))), 2)
-            if errors.position_bu.size
-            else 0.0
-        ),
+        global_estimate_pct=round(errors.estimated_pct, 2) if errors.position_bu.size else 0.0,
     )
 
 

@@ -279,17 +279,8 @@ class Navigator:
                 f"set_pose needs a finite pose, got {pos.tolist()}, {heading!r}, "
                 f"velocity {vel.tolist()}, omega {omega!r}"
             )
-        self._activate(place_cell)
-        self._lost = False  # placed by whoever knows where the agent is
-        self._fragment.clear()
-        self._hypotheses = []
-        self._pending = None
-        self._surprises = 0
-        self._doubts = 0
-        self._pos = pos.copy()
-        self._heading = float(wrap_angle(heading))
-        self._vel = vel.copy()
-        self._omega = float(omega)
+        # placed by whoever knows where the agent is
+        self._take_place(place_cell, pos, heading, vel, omega)
         if step is not None:
             self._t = int(step)
 
@@ -481,18 +472,8 @@ class Navigator:
             found = self._search_map(ctx)
             if found is not None:
                 cid, m = found
-                self._lost = False
                 self._abandoned |= self._fragment
-                self._fragment = set()
-                self._hypotheses = []
-                # a fresh start: the fragment's doubts and surprises were about its own frame
-                self._surprises = self._doubts = 0
-                self._pending = None
-                self._activate(cid)
-                self._pos = m.position.copy()
-                self._heading = float(wrap_angle(m.heading))
-                self._vel = np.zeros(2)
-                self._omega = 0.0
+                self._take_place(cid, m.position, m.heading, np.zeros(2), 0.0)
                 self._match = m
                 self._recent_quality = m.quality
                 return self._estimate((Event.RELOCALISED,), m.quality, cid, previous)
@@ -524,6 +505,24 @@ class Navigator:
         self._match = None
         self._recent_quality = None
         return self._estimate(events, quality, cell.id, previous)
+
+    def _take_place(
+        self, cell_id: int, position: np.ndarray, heading: float, velocity: np.ndarray,
+        omega: float,
+    ) -> None:  # fmt: skip
+        """Make ``cell_id`` active with the agent at this pose, out of any lost state: the
+        search, the waiting closure and the surprise counters (about the frame left) start
+        afresh."""
+        self._activate(cell_id)
+        self._lost = False
+        self._fragment = set()
+        self._hypotheses = []
+        self._pending = None
+        self._surprises = self._doubts = 0
+        self._pos = np.array(position, dtype=float)
+        self._heading = float(wrap_angle(heading))
+        self._vel = np.array(velocity, dtype=float)
+        self._omega = float(omega)
 
     def _search_map(self, ctx: Context) -> tuple[int, ModuleMatch] | None:
         """While lost: the places outside the lost fragment that the view matches, each followed

@@ -131,7 +131,7 @@ class TrackResult:
             "first_step_over_1bu": _first_over(pos, 1.0),
             "local_first_step_over_1bu": _first_over(local, 1.0),
             "global_estimate_steps": int(np.count_nonzero(covered)),
-            "global_estimate_pct": _r(100.0 * float(np.mean(covered)) if pos.size else math.nan),
+            "global_estimate_pct": _r(err.estimated_pct),
             "local_mean_error_bu": _r(
                 float(np.nanmean(local)) if np.any(np.isfinite(local)) else math.nan
             ),
