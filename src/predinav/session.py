@@ -7,7 +7,8 @@ until the driver has finished or a step limit is reached. Exploration along a sc
 the navigation tasks (Sec. 4.8-4.10), animal-motion tracking, the viewer and the Gymnasium
 environment all drive the model through it, so the per-step bookkeeping is written once:
 
-- the true pose and the model's local estimate of every step;
+- the true pose and the model's local estimate of every step (with a self-motion sensor in the
+  simulation, its measurement is given to the model with the view);
 - the global estimate: the local estimate chained through the graph from the first place cell
   and anchored at the true start (``evaluation.global_estimate``);
 - the true origin of every place cell the run creates (from the true pose at its creation), and
@@ -310,7 +311,10 @@ class Session:
         """Observe, step the model, record the truth beside the estimate, call the hooks."""
         t0 = time.perf_counter()
         obs = self.sim.observe()
-        est = self.navigator.step(obs.context)
+        if obs.motion is None:
+            est = self.navigator.step(obs.context)
+        else:  # self-motion from odometry or a gyro: the model's prediction, corrected by sight
+            est = self.navigator.step(obs.context, motion=obs.motion)
         self.observation, self.estimate = obs, est
         self.global_pose = self.global_estimator(
             self.navigator.graph, est.place_cell, est.position, est.heading

@@ -17,6 +17,7 @@ from predinav.context import Context
 from predinav.errors import PredinavError
 from predinav.perception.cues import CueParams, _face_cues_unchecked
 from predinav.perception.depth import encode_depth, perceive
+from predinav.self_motion import SelfMotion
 from predinav.sim.agent import Pose
 from predinav.sim.raycast import RayScan, cast_rays
 from predinav.sim.world import World
@@ -104,12 +105,15 @@ class Observation:
       input.
     - ``exact_context``: the same cues without noise or quantisation, for tests and evaluation
       only (it is ground truth).
+    - ``motion``: what the self-motion sensor measured since the previous view (None: no
+      sensor, or the first view); ``Simulation.observe`` fills it in.
     """
 
     scan: RayScan
     polar_depth: np.ndarray
     context: Context
     exact_context: Context
+    motion: SelfMotion | None = None
 
 
 class Eye:
