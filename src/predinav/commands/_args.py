@@ -243,3 +243,138 @@ def _with_feature(params: Any, name: str, on: bool) -> Any:
     if name == "all_round":
         return replace(params, place_cell=replace(params.place_cell, all_round=on))
     return replace(params, **{name: replace(getattr(params, name), enabled=on)})
+
+
+ODOMETRY_NOISE_KEYS: dict[str, str] = {
+    "scale": "scale_error",
+    "forward": "forward_noise",
+    "forward-floor": "forward_floor",
+    "turn": "turn_noise",
+    "turn-floor": "turn_floor_deg",
+    "bias": "bias_initial_deg",
+    "bias-walk": "bias_walk_deg",
+}
+"""``--odometry-noise`` keys and the ``OdometryParams`` field each sets."""
+
+TRANSLATION_KEYS = ("scale", "forward", "forward-floor")
+"""The keys a gyro alone (``--odometry imu``) has no use for."""
+
+
+def odometry_noise(text: str) -> dict[str, float]:
+    """``--odometry-noise``: comma-separated KEY=VALUE pairs (keys of ``ODOMETRY_NOISE_KEYS``),
+    each value checked by ``OdometryParams``; returns {field: value}."""
+    from predinav.errors import PredinavError
+    from predinav.sim.odometry import OdometryParams
+
+    values: dict[str, float] = {}
+    known = ", ".join(ODOMETRY_NOISE_KEYS)
+    for item in (v.strip() for v in text.split(",")):
+        key, eq, raw = item.partition("=")
+        key = key.strip().replace("_", "-")
+        if not eq or key not in ODOMETRY_NOISE_KEYS:
+            raise _fail(f"must be KEY=VALUE pairs with keys {known}, got {_short(item or text)}")
+        if ODOMETRY_NOISE_KEYS[key] in values:
+            raise _fail(f"gives {key} twice")
+        try:
+            value = float(raw)
+        except ValueError:
+            raise _fail(f"{key} must be a number, got {_short(raw)}") from None
+        values[ODOMETRY_NOISE_KEYS[key]] = value
+    try:
+        OdometryParams(**values)
+    except PredinavError as exc:
+        raise _fail(str(exc)) from None
+    return values
+
+
+odometry_noise.__name__ = "noise"
+
+
+def add_odometry_args(p: argparse.ArgumentParser, default: str = "none") -> None:
+    """``--odometry none|wheel|imu``, ``--odometry-noise KEY=VALUE,...`` and
+    ``--blind-from STEP --blind-steps N``: self-motion fused with vision, and a stretch without
+    sight."""
+    g = p.add_argument_group(
+        "self-motion", "simulated odometry given to the model with each view, and a dark stretch"
+    )
+    g.add_argument(
+        "--odometry",
+        choices=("none", "wheel", "imu") if default == "none" else ("wheel", "imu"),
+        default=default,
+        help="none: vision alone (the paper's model); wheel: wheel encoders and the robot's gyro "
+        "(distance and turn); imu: a phone's gyro (the turn only) (default: " + default + ")",
+    )
+    g.add_argument(
+        "--odometry-noise",
+        type=odometry_noise,
+        default=None,
+        metavar="KEY=VALUE,...",
+        help="override the odometry's defaults: scale (the translation's scale error, 0.02 for "
+        "wheels), forward and forward-floor (per-step deviation of the translation: a fraction "
+        "of the step plus BU), turn and turn-floor (the same for the turn: a fraction plus "
+        "degrees), bias (the gyro's bias at the start, deg per step) and bias-walk (its random "
+        "walk, deg per step per sqrt(step)); e.g. scale=0.05,bias-walk=1e-4",
+    )
+    g.add_argument(
+        "--blind-from",
+        type=int_range(1, MAX_STEPS, "a step index"),
+        default=None,
+        metavar="STEP",
+        help="the first view (0 is the start) that reaches the model empty (with --blind-steps)",
+    )
+    g.add_argument(
+        "--blind-steps",
+        type=count,
+        default=None,
+        metavar="N",
+        help="how many views from --blind-from reach the model empty",
+    )
+
+
+def odometry_config(args: argparse.Namespace) -> tuple[Any, Any]:
+    """The ``OdometryParams`` (or None) and ``BlindSpan`` (or None) that the flags of
+    :func:`add_odometry_args` ask for; a flag that makes no sense with another is refused."""
+    from predinav.errors import PredinavError
+    from predinav.sim.odometry import OdometryParams
+    from predinav.sim.simulation import BlindSpan
+
+    kind = getattr(args, "odometry", "none")
+    noise = getattr(args, "odometry_noise", None)
+    odometry = None
+    if kind == "none":
+        if noise is not None:
+            raise PredinavError("--odometry-noise needs --odometry wheel or imu")
+    else:
+        noise = noise or {}
+        if kind == "imu":
+            unused = [k for k in TRANSLATION_KEYS if ODOMETRY_NOISE_KEYS[k] in noise]
+            if unused:
+                raise PredinavError(
+                    f"--odometry-noise {', '.join(unused)}: --odometry imu measures no translation"
+                )
+        odometry = OdometryParams(kind=kind, **noise)
+    start, steps = getattr(args, "blind_from", None), getattr(args, "blind_steps", None)
+    if (start is None) != (steps is None):
+        given, missing = ("--blind-from", "--blind-steps")[:: 1 if steps is None else -1]
+        raise PredinavError(f"{given} needs {missing}")
+    blind = None if start is None else BlindSpan(start, steps)
+    return odometry, blind
+
+
+def check_blind_within_route(blind: Any, scenario: Any, max_steps: int | None = None) -> None:
+    """Refuse a ``--blind-from`` at or beyond the last view of a run along the scenario's route
+    (or of ``max_steps`` views), before any work."""
+    from predinav.errors import PredinavError
+    from predinav.sim import route_steps
+
+    if blind is None:
+        return
+    views = int(route_steps(scenario.start, scenario.waypoints, scenario.speed,
+                            scenario.turn_rate)) + 1  # fmt: skip
+    if max_steps is not None:
+        views = min(views, max_steps)
+    if blind.start >= views:
+        raise PredinavError(
+            f"--blind-from {blind.start}: a run on {scenario.label} has about {views} views "
+            f"(0 .. {views - 1})"
+        )

@@ -79,6 +79,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "at the map's first place cell, so use it with the scenario that built the map "
         "(needs --runs 1)",
     )
+    _args.add_odometry_args(d)
     d.set_defaults(func=run_drift_command)
     s = sub.add_parser(
         "spacing",
@@ -234,7 +235,9 @@ def run_drift_command(args: argparse.Namespace) -> int:
     from predinav.experiments.drift import DriftConfig, run_drift
 
     _check(args)
+    odometry, blind = _args.odometry_config(args)
     scenario = resolve_scenario(args.scenario)
+    _args.check_blind_within_route(blind, scenario, args.max_steps)
     config = DriftConfig(
         scenario=args.scenario,
         runs=args.runs,
@@ -243,6 +246,8 @@ def run_drift_command(args: argparse.Namespace) -> int:
         depth_noise=args.depth_noise,
         params=_params(args),
         max_steps=args.max_steps,
+        odometry=odometry,
+        blind=blind,
     )
 
     def progress(seed: int, step: int) -> None:

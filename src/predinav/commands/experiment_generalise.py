@@ -60,6 +60,7 @@ def add_generalise_experiment(sub: argparse._SubParsersAction) -> None:
         metavar="N",
         help="stop each run after N steps (default: the whole route)",
     )
+    _args.add_odometry_args(p)
     p.set_defaults(func=run_generalise_command)
 
 
@@ -79,6 +80,7 @@ def run_generalise_command(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         raise PredinavError(f"--out {out}: is a file, not a folder")
     kinds = ALL_KINDS if args.kind == "all" else (args.kind,)
+    odometry, blind = _args.odometry_config(args)
     config = GeneraliseConfig(
         kinds=kinds,
         worlds=args.worlds,
@@ -88,6 +90,8 @@ def run_generalise_command(args: argparse.Namespace) -> int:
         depth_noise=args.depth_noise,
         max_steps=args.max_steps,
         params=_args.model_params(args),
+        odometry=odometry,
+        blind=blind,
     )
     total = len(config.worlds_to_run())
     count = [0]

@@ -23,6 +23,7 @@ from predinav.model.params import NavigatorParams, ParameterError
 from predinav.session import Recognition, true_origin
 
 __all__ = [
+    "DeadReckoning",
     "ExperimentConfig",
     "ExplorationRecord",
     "Recognition",
@@ -108,6 +109,9 @@ class ExplorationRecord:
     elapsed_s: float = 0.0
     step_times: np.ndarray | None = None
     """When each step ended (T,), seconds of ``time.perf_counter`` (rates over the run)."""
+    dead_reckoning: np.ndarray | None = None
+    """World poses (T, 3) of the odometry alone: its measurements chained from the true start
+    (None: the run had no odometry)."""
 
     @property
     def steps(self) -> int:
@@ -145,6 +149,29 @@ class ExplorationRecord:
         return None
 
 
+class DeadReckoning:
+    """A session hook chaining the odometry's measurements from the true start pose: where the
+    odometry alone, without vision, puts the agent (``poses``, (T, 3), world frame)."""
+
+    def __init__(self, start_pose: np.ndarray, capacity: int = 1024) -> None:
+        self._poses = np.full((max(int(capacity), 1), 3), np.nan)
+        self._pose = tuple(float(v) for v in np.asarray(start_pose, float).reshape(3))
+        self.n = 0
+
+    def __call__(self, session, estimate: Estimate) -> None:
+        motion = session.observation.motion
+        if motion is not None:
+            self._pose = motion.apply(self._pose)
+        if self.n == self._poses.shape[0]:
+            self._poses = np.concatenate([self._poses, np.full_like(self._poses, np.nan)])
+        self._poses[self.n] = self._pose
+        self.n += 1
+
+    @property
+    def poses(self) -> np.ndarray:
+        return self._poses[: self.n].copy()
+
+
 def explore(
     scenario,
     *,
@@ -155,30 +182,48 @@ def explore(
     progress: ProgressFn | None = None,
     navigator: Navigator | None = None,
     on_step: Callable[[Navigator, Estimate], None] | None = None,
+    odometry=None,
+    blind=None,
 ) -> ExplorationRecord:
     """Follow the scenario's route once, recording truth and estimates.
 
-    ``scenario`` is a Scenario or a spec string; ``seed`` seeds the perception noise. The
-    Navigator is a fresh one of ``params`` unless ``navigator`` is given (e.g. one loaded from a
-    saved map, placed at the route's start); ``on_step(navigator, estimate)`` is called after
-    every step (e.g. a map writer's ``after_step``).
+    ``scenario`` is a Scenario or a spec string; ``seed`` seeds the perception noise (and the
+    odometry's own stream). The Navigator is a fresh one of ``params`` unless ``navigator`` is
+    given (e.g. one loaded from a saved map, placed at the route's start); ``on_step(navigator,
+    estimate)`` is called after every step (e.g. a map writer's ``after_step``). ``odometry``
+    (``predinav.sim.OdometryParams``): a self-motion sensor whose measurements the model gets
+    with the views, and whose dead reckoning the record keeps; ``blind``
+    (``predinav.sim.BlindSpan``): the views the model gets empty.
     """
     from predinav.session import RouteDriver, Session
     from predinav.sim import Simulation
 
     if isinstance(scenario, str | Path):
         scenario = resolve_scenario(str(scenario))
-    sim = Simulation(scenario, vision if vision is not None else vision_params(), seed)
+    sim = Simulation(
+        scenario,
+        vision if vision is not None else vision_params(),
+        seed,
+        odometry=odometry,
+        blind=blind,
+    )
     if navigator is not None and params is not None:
         raise ValueError("explore takes params or a navigator, not both")
     session = Session(sim, navigator, params=params)
+    dead_reckoning = None
+    if odometry is not None:
+        dead_reckoning = DeadReckoning(session.start_pose)
+        session.add_hook(dead_reckoning)
     if on_step is not None:
         session.add_hook(lambda s, est: on_step(s.navigator, est))
     if progress is not None:
         session.add_hook(lambda s, est: progress(s.steps))
     t0 = time.perf_counter()
     session.run(RouteDriver(sim), max_steps=max_steps)
-    return exploration_record(session, scenario.label, seed, time.perf_counter() - t0)
+    record = exploration_record(session, scenario.label, seed, time.perf_counter() - t0)
+    if dead_reckoning is not None:
+        record.dead_reckoning = dead_reckoning.poses
+    return record
 
 
 def exploration_record(session, label: str, seed: int, elapsed_s: float) -> ExplorationRecord:

@@ -20,7 +20,10 @@ from predinav.experiments.common import (
     vision_params,
 )
 from predinav.model.navigator import Estimate, Navigator
+from predinav.model.params import ParameterError
 from predinav.parallel import ProcessExecutor
+from predinav.sim.odometry import OdometryParams
+from predinav.sim.simulation import BlindSpan
 
 
 @dataclass(frozen=True)
@@ -31,8 +34,31 @@ class DriftConfig(ExperimentConfig):
     closure_radius: float = 3.0
     """A recognition closes the loop when the recognised place cell was created within this
     distance (BU) of the start (the route comes back to it)."""
+    odometry: OdometryParams | None = None
+    """A simulated self-motion sensor whose measurements the model fuses with vision (None:
+    vision alone, the paper's model)."""
+    blind: BlindSpan | None = None
+    """A stretch of the route whose views reach the model empty (None: sight all along)."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.odometry is not None and not isinstance(self.odometry, OdometryParams):
+            raise ParameterError(f"DriftConfig.odometry must be OdometryParams or None, got "
+                                 f"{self.odometry!r}")  # fmt: skip
+        if self.blind is not None and not isinstance(self.blind, BlindSpan):
+            raise ParameterError(f"DriftConfig.blind must be a BlindSpan or None, got "
+                                 f"{self.blind!r}")  # fmt: skip
 
     def to_dict(self) -> dict:
+        out = self._to_dict()
+        # only when used, so that a run without them writes what it always wrote
+        if self.odometry is not None:
+            out["odometry"] = self.odometry.to_dict()
+        if self.blind is not None:
+            out["blind"] = self.blind.to_dict()
+        return out
+
+    def _to_dict(self) -> dict:
         return {
             "scenario": self.scenario,
             "runs": self.runs,
@@ -176,6 +202,8 @@ def run_one(
         progress=progress,
         navigator=navigator,
         on_step=on_step,
+        odometry=config.odometry,
+        blind=config.blind,
     )
     return summarise_run(record, config.closure_radius)
 

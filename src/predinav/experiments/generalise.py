@@ -22,6 +22,8 @@ import numpy as np
 from predinav.experiments.common import ExplorationRecord
 from predinav.experiments.drift import DriftConfig, run_one
 from predinav.model.params import NavigatorParams, ParameterError
+from predinav.sim.odometry import OdometryParams
+from predinav.sim.simulation import BlindSpan
 
 ALL_KINDS: tuple[str, ...] = ("rooms", "maze", "arena")
 """What ``--kind all`` runs: every kind but ``campus`` (a campus run takes an hour or more)."""
@@ -48,6 +50,10 @@ class GeneraliseConfig:
     max_steps: int | None = None
     lost_bu: float = 3.0
     """A run is lost when its last estimate is more than this far (BU) from the truth."""
+    odometry: OdometryParams | None = None
+    """A simulated self-motion sensor fused with vision (``DriftConfig.odometry``)."""
+    blind: BlindSpan | None = None
+    """Views that reach the model empty (``DriftConfig.blind``)."""
 
     def __post_init__(self) -> None:
         from predinav.sim.generate import check_request
@@ -85,9 +91,19 @@ class GeneraliseConfig:
             depth_noise=self.depth_noise,
             params=self.params,
             max_steps=self.max_steps,
+            odometry=self.odometry,
+            blind=self.blind,
         )
 
     def to_dict(self) -> dict:
+        out = self._to_dict()
+        if self.odometry is not None:  # only when used: a run without writes what it always did
+            out["odometry"] = self.odometry.to_dict()
+        if self.blind is not None:
+            out["blind"] = self.blind.to_dict()
+        return out
+
+    def _to_dict(self) -> dict:
         return {
             "kinds": list(self.kinds),
             "worlds": self.worlds,
