@@ -301,8 +301,9 @@ def add_odometry_args(p: argparse.ArgumentParser, default: str = "none") -> None
         "--odometry",
         choices=("none", "wheel", "imu") if default == "none" else ("wheel", "imu"),
         default=default,
-        help="none: vision alone (the paper's model); wheel: wheel encoders and the robot's gyro "
-        "(distance and turn); imu: a phone's gyro (the turn only) (default: " + default + ")",
+        help=("none: vision alone (the paper's model); " if default == "none" else "")
+        + "wheel: wheel encoders and the robot's gyro (distance and turn); imu: a phone's gyro "
+        "(the turn only) (default: " + default + ")",
     )
     g.add_argument(
         "--odometry-noise",

@@ -60,7 +60,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "experiment",
         help="run an experiment of the paper (Sec. 5.2-5.6: drift, spacing, repeat, homing, "
-        "robustness, shortcut)",
+        "robustness, shortcut) or beyond it (kidnap, generalise, fusion)",
         description="Run one of the paper's experiments and write its JSON and figures.",
     )
     sub = p.add_subparsers(dest="experiment", metavar="EXPERIMENT", required=True)
@@ -103,6 +103,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     add_kidnap_experiment(sub, _common, _params)
     add_generalise_experiment(sub)
+    from predinav.commands.experiment_fusion import add_fusion_experiment
+
+    add_fusion_experiment(sub)
 
 
 def _params(args: argparse.Namespace):

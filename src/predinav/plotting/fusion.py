@@ -1,0 +1,74 @@
+"""The fusion experiment's figure: vision alone, odometry alone and both, over the map and over
+time, with the blind span shaded. Takes the experiment's run; returns ``(fig, (ax_map, ax_err))``.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from predinav.plotting.drift import GROUND_TRUTH_COLOUR
+from predinav.plotting.scene import plot_world
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from predinav.experiments.fusion import FusionRun
+    from predinav.sim.world import World
+
+MODE_COLOURS: dict[str, str] = {"vision": "#00b8d9", "odometry": "#d62728", "fused": "#1a9e1a"}
+MODE_LABELS: dict[str, str] = {
+    "vision": "vision only",
+    "odometry": "odometry only (dead reckoning)",
+    "fused": "fused",
+}
+BLIND_COLOUR = "#888888"
+
+
+def plot_fusion(
+    run: FusionRun, world: World | None = None, fig: Figure | None = None
+) -> tuple[Figure, tuple]:
+    """The three paths and the ground truth over the map (above), the position error of each
+    over the views (below; the blind span shaded, the unblinded vision run dotted)."""
+    import matplotlib.pyplot as plt
+
+    fig = fig or plt.figure(figsize=(9, 9))
+    grid = fig.add_gridspec(2, 1, height_ratios=[3, 1.3])
+    ax_map = fig.add_subplot(grid[0])
+    ax_err = fig.add_subplot(grid[1])
+    if world is not None:
+        plot_world(world, ax=ax_map)
+    gt = run.modes["fused"].record.ground_truth
+    ax_map.plot(gt[:, 0], gt[:, 1], color=GROUND_TRUTH_COLOUR, lw=2.5, label="ground truth")
+    blind = run.blind
+    for mode, drift in run.modes.items():
+        est = drift.record.global_estimate
+        ax_map.plot(est[:, 0], est[:, 1], color=MODE_COLOURS[mode], lw=1.1, label=MODE_LABELS[mode])
+    if blind is not None:
+        a, b = blind["start"], min(blind["start"] + blind["steps"], gt.shape[0])
+        ax_map.plot(gt[a:b, 0], gt[a:b, 1], color=BLIND_COLOUR, lw=5, alpha=0.4, zorder=1,
+                    label="blind stretch")  # fmt: skip
+    ax_map.legend(loc="upper right", fontsize=8, framealpha=0.85)
+    ax_map.set_title(f"{run.scenario}, seed {run.seed}: vision, odometry and both")
+    steps = np.arange(gt.shape[0])
+    top = 0.1
+    for mode, err in run.errors.items():
+        ax_err.plot(steps[: err.size], err, color=MODE_COLOURS[mode], lw=1.2,
+                    label=MODE_LABELS[mode])  # fmt: skip
+        if np.any(np.isfinite(err)):
+            top = max(top, float(np.nanmax(err)))
+    if run.reference_error_bu is not None:
+        ref = run.reference_error_bu
+        ax_err.plot(np.arange(ref.size), ref, color=MODE_COLOURS["vision"], lw=0.9, ls=":",
+                    label="vision only, no blind stretch")  # fmt: skip
+    if blind is not None:
+        ax_err.axvspan(blind["start"] - 0.5, blind["start"] + blind["steps"] - 0.5,
+                       color=BLIND_COLOUR, alpha=0.25, lw=0, label="blind")  # fmt: skip
+    ax_err.set_xlim(0, max(1, steps[-1] if steps.size else 1))
+    ax_err.set_ylim(0, top * 1.1)
+    ax_err.set_xlabel("step")
+    ax_err.set_ylabel("position error (BU)")
+    ax_err.legend(loc="upper left", fontsize=7, framealpha=0.85, ncol=2)
+    fig.tight_layout()
+    return fig, (ax_map, ax_err)
