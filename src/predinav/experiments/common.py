@@ -12,7 +12,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
@@ -21,6 +21,9 @@ from predinav.model.graph import NavigationGraph
 from predinav.model.navigator import Estimate, Navigator
 from predinav.model.params import NavigatorParams, ParameterError
 from predinav.session import Recognition, true_origin
+
+if TYPE_CHECKING:
+    from predinav.session import Session
 
 __all__ = [
     "DeadReckoning",
@@ -158,7 +161,7 @@ class DeadReckoning:
         self._pose = tuple(float(v) for v in np.asarray(start_pose, float).reshape(3))
         self.n = 0
 
-    def __call__(self, session, estimate: Estimate) -> None:
+    def __call__(self, session: Session, estimate: Estimate | None) -> None:
         motion = session.observation.motion
         if motion is not None:
             self._pose = motion.apply(self._pose)

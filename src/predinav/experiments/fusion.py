@@ -79,7 +79,7 @@ class FusionConfig(ExperimentConfig):
                 f"FusionConfig.recovery_hold must be an int >= 1, got {self.recovery_hold!r}"
             )
         if self.kinds:
-            self.generated  # noqa: B018  (checks the kinds, the worlds and the size)
+            self.generated.worlds_to_run()  # GeneraliseConfig checks the kinds and the size
 
     @property
     def generated(self) -> GeneraliseConfig | None:
@@ -244,7 +244,7 @@ def odometry_record(record: ExplorationRecord) -> ExplorationRecord:
     """The dead reckoning of a run's odometry as a record of its own: the odometry's poses in
     place of the global estimate, no place cells, no recognitions."""
     if record.dead_reckoning is None:
-        raise ParameterError("odometry_record needs a run with odometry")
+        raise ValueError("odometry_record needs a run with odometry (dead_reckoning is None)")
     n = record.steps
     return replace(
         record,
