@@ -14,7 +14,7 @@ span (its measurements over the span chained from the true pose just before it);
 to recover after sight returns, measured against a third run, vision alone without the span: the
 first view from which the error stays within ``recovery_ratio`` times that run's error, or within
 ``recovery_margin_bu`` of it, whichever is looser, for ``recovery_hold`` views in a row (or to
-the end of the run).
+the end of the run). The odometry mode never sees, so it has nothing to recover (None).
 """
 
 from __future__ import annotations
@@ -339,7 +339,9 @@ def run_unit(config: FusionConfig, unit: tuple[str, int]) -> FusionRun:
         info[mode] = {
             "error_at_start_bu": _error_at(err, blind.start - 1),
             "error_at_end_bu": _error_at(err, blind.end - 1),
-            "steps_to_recover": steps_to_recover(
+            "steps_to_recover": None
+            if mode == "odometry"  # it never saw: nothing to recover
+            else steps_to_recover(
                 err,
                 ref,
                 blind.end,

@@ -47,7 +47,7 @@ def plot_fusion(
         ax_map.plot(est[:, 0], est[:, 1], color=MODE_COLOURS[mode], lw=1.1, label=MODE_LABELS[mode])
     if blind is not None:
         a, b = blind["start"], min(blind["start"] + blind["steps"], gt.shape[0])
-        ax_map.plot(gt[a:b, 0], gt[a:b, 1], color=BLIND_COLOUR, lw=5, alpha=0.4, zorder=1,
+        ax_map.plot(gt[a:b, 0], gt[a:b, 1], color=BLIND_COLOUR, lw=6, alpha=0.5, zorder=3,
                     label="blind stretch")  # fmt: skip
     ax_map.legend(loc="upper right", fontsize=8, framealpha=0.85)
     ax_map.set_title(f"{run.scenario}, seed {run.seed}: vision, odometry and both")
