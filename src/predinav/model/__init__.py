@@ -8,6 +8,7 @@ from predinav.model.grid_module import GridModule, ModuleMatch
 from predinav.model.head_direction import HeadDirectionCells
 from predinav.model.navigator import Estimate, Event, Navigator
 from predinav.model.params import (
+    FusionParams,
     GraphParams,
     GridModuleParams,
     HeadDirectionParams,
@@ -21,6 +22,7 @@ from predinav.model.place_cell import PlaceCell
 __all__ = [
     "Estimate",
     "Event",
+    "FusionParams",
     "GraphError",
     "GraphParams",
     "RelocalisationParams",

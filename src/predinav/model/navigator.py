@@ -46,6 +46,7 @@ from predinav.model.params import NavigatorParams, ParameterError
 from predinav.model.place_cell import PlaceCell
 from predinav.model.posegraph import se2_compose, se2_relative
 from predinav.model.recognition import PlaceRecognizer, RecognitionParams
+from predinav.self_motion import SelfMotion, SelfMotionError
 
 SwitchFilter = Callable[[int], "set[int] | None"]
 """Given the active place cell, the neighbours tracking may switch to (None: all of them)."""
@@ -69,6 +70,9 @@ class Event(StrEnum):
     place cell, linked to nothing, carries the tracking while the rest of the map is searched."""
     RELOCALISED = "relocalised"
     """While lost, a known place cell was confirmed and became the active one (``linked``)."""
+    DEAD_RECKONED = "dead_reckoned"
+    """No view was fused (none seen, none matched, or the match was refused): the estimate is
+    the self-motion applied to the last one (path integration)."""
 
 
 @dataclass(frozen=True)
@@ -93,9 +97,13 @@ class Estimate:
     """The active place cell before this step."""
     lost: bool = False
     """Whether the model is lost after this step (it has not found its place again yet)."""
+    covariance: np.ndarray | None = None
+    """Covariance (3, 3) of (x, y, heading) in the active place cell's frame, when the step was
+    given a self-motion (None otherwise: the paper's model keeps no uncertainty)."""
 
     @property
     def has_estimate(self) -> bool:
+        """Whether there is an estimate (a match, or dead reckoning on a self-motion)."""
         return Event.NO_ESTIMATE not in self.events
 
 
@@ -150,6 +158,14 @@ class Navigator:
         """A recognised place cell waiting for ``GraphParams.closure_steps`` confirmations."""
         self._recognizer: PlaceRecognizer | None = None
         self._indexed: dict[int, int] = {}
+        self._cov: np.ndarray | None = None
+        """Covariance of the pose while self-motion is fused (None: not kept, or unknown)."""
+        self._fused = False
+        """Whether this step fuses a self-motion (set by ``step``)."""
+        fp = self.params.fusion
+        self._sensor = np.zeros(2)
+        """The self-motion sensor's estimated gyro bias (rad per step) and scale error."""
+        self._sensor_cov = np.diag([math.radians(fp.bias_prior_deg) ** 2, fp.scale_prior**2])
 
     # read-only state --------------------------------------------------------------------------
     @property
@@ -393,6 +409,7 @@ class Navigator:
         self,
         context: Context | tuple[np.ndarray, np.ndarray],
         store: Context | Callable[[], Context] | None = None,
+        motion: SelfMotion | None = None,
     ) -> Estimate:
         """Process one observed context and return the estimate: predict, measure, filter,
         upkeep (see the module docstring).
@@ -401,9 +418,21 @@ class Navigator:
         denser rendering of the same view (a Context, or a function giving one, called only when
         a place cell is created). A range sensor's surfaces are best remembered densely and
         evenly sampled, and matched by their beams.
+
+        ``motion``: what odometry or a gyro measured since the last step. It becomes the
+        prediction (path integration) and the grid match corrects it, each weighted by the
+        other's uncertainty (``FusionParams``); with no view, or none that fits, the model
+        dead-reckons on it (``Event.DEAD_RECKONED``). None: the paper's prediction.
         """
+        if motion is not None and not isinstance(motion, SelfMotion):
+            raise SelfMotionError(
+                f"Navigator.step: motion must be a SelfMotion or None, got {type(motion).__name__}"
+            )
         ctx = self._limited(_as_context(context))
         self._t += 1
+        self._fused = motion is not None
+        if motion is None and self._active is not None:
+            self._cov = None  # the paper's step keeps no uncertainty: unknown from here
         self._context = ctx
         stored_ctx: Context | Callable[[], Context] = (
             ctx if store is None else self._limited(store) if isinstance(store, Context) else store
@@ -412,18 +441,32 @@ class Navigator:
         previous = self._active
         if self._active is None:
             return self._first_place_cell(ctx, stored_ctx)
-        pred_pos, pred_head = self._predict()
+        if motion is None:
+            pred_pos, pred_head = self._predict()
+        else:
+            pred_pos, pred_head = self._predict_motion(motion)
         match = self._measure(ctx, pred_pos, pred_head)
+        if match is not None and motion is not None:
+            view_cov = self._match_covariance(match.quality)
+            if not self._gate(match, pred_pos, pred_head, view_cov):
+                match = None
         if match is None:
             # keep the prediction and say so
-            self._pos, self._heading = pred_pos, float(wrap_angle(pred_head))
+            if motion is not None:
+                self._dead_reckon(pred_pos, pred_head)
+            else:
+                self._pos, self._heading = pred_pos, float(wrap_angle(pred_head))
             self._match = None
             if self._relocalise and not ctx.is_empty:  # cues seen, none fits: a surprise
                 found = self._lost_and_found(ctx, 0.0, stored_ctx, previous)
                 if found is not None and found.events:
                     return found
-            return self._estimate((Event.NO_ESTIMATE,), 0.0, None, previous)
-        self._filter(match, pred_pos, pred_head)
+            event = Event.NO_ESTIMATE if motion is None else Event.DEAD_RECKONED
+            return self._estimate((event,), 0.0, None, previous)
+        if motion is None:
+            self._filter(match, pred_pos, pred_head)
+        else:
+            self._fuse(match, pred_pos, pred_head, view_cov)
         self._secondary_modules(ctx)
         if self._relocalise:
             found = self._lost_and_found(ctx, match.quality, stored_ctx, previous)
@@ -523,6 +566,7 @@ class Navigator:
         self._heading = float(wrap_angle(heading))
         self._vel = np.array(velocity, dtype=float)
         self._omega = float(omega)
+        self._cov = None
 
     def _search_map(self, ctx: Context) -> tuple[int, ModuleMatch] | None:
         """While lost: the places outside the lost fragment that the view matches, each followed
@@ -734,7 +778,114 @@ class Navigator:
             self._stored(stored_ctx), self._heading, np.zeros(2), ((0, 0),) * len(self.modules)
         )
         self._activate(pc.id)
+        self._cov = self._fresh_covariance()
+        self._cov[:3, :3] = 0.0  # the first place cell's frame is defined by this pose
         return self._estimate((Event.CREATED,), 1.0, pc.id, None)
+
+    def _predict_motion(self, motion: SelfMotion) -> tuple[np.ndarray, float]:
+        """Predict from a self-motion (path integration): the measured movement, corrected by
+        the sensor's estimated bias and scale, applied to the last estimate; the covariance
+        propagated through the motion's Jacobians (EKF, ``FusionParams``). A gyro alone measures
+        the turn; the translation is then the model's own prediction (``sigma_velocity``)."""
+        fp = self.params.fusion
+        cov = self._cov if self._cov is not None else self._fresh_covariance()
+        bias, scale = float(self._sensor[0]), float(self._sensor[1])
+        h = self._heading
+        c, s = math.cos(h), math.sin(h)
+        pred_head = h + motion.turn - bias
+        jac = np.eye(5)
+        jac[2, 3] = -1.0
+        noise = np.zeros((5, 5))
+        if motion.translation_measured:
+            f, lat = float(motion.forward), float(motion.lateral)
+            k = 1.0 / (1.0 + scale)
+            fc, lc = f * k, lat * k
+            pred_pos = self._pos + np.array([c * fc - s * lc, s * fc + c * lc])
+            jac[0, 2], jac[1, 2] = -s * fc - c * lc, c * fc - s * lc
+            dk = -k * k  # d(1 / (1 + scale)) / d scale
+            jac[0, 4], jac[1, 4] = dk * (c * f - s * lat), dk * (s * f + c * lat)
+            rot = np.array([[c, -s], [s, c]]) * k
+            measured = np.diag([motion.sigma_forward**2, motion.sigma_lateral**2])
+            noise[:2, :2] = rot @ measured @ rot.T
+        else:
+            pred_pos, _ = self._predict()
+            noise[0, 0] = noise[1, 1] = fp.sigma_velocity**2
+        noise[2, 2] = motion.sigma_turn**2
+        noise[3, 3] = math.radians(fp.bias_walk_deg) ** 2
+        noise[4, 4] = fp.scale_walk**2
+        self._cov = jac @ cov @ jac.T + noise
+        return pred_pos, pred_head
+
+    def _fresh_covariance(self, pose: np.ndarray | float | None = None) -> np.ndarray:
+        """The covariance when the pose has just been set: ``pose`` is its covariance (3, 3), or
+        the quality of the match that set it (None: the last one's); the sensor's part is kept
+        from before."""
+        if pose is None:
+            pose = self._match.quality if self._match is not None else 1.0
+        cov = np.zeros((5, 5))
+        cov[:3, :3] = self._match_covariance(pose) if np.ndim(pose) == 0 else pose
+        cov[3:, 3:] = self._sensor_cov
+        return cov
+
+    def _match_covariance(self, quality: float) -> np.ndarray:
+        """The grid match's covariance (``FusionParams``): sigma / q on each axis."""
+        fp = self.params.fusion
+        q = max(float(quality), fp.min_quality)
+        sxy = fp.sigma_xy * self.primary.params.spacing / q
+        sh = math.radians(fp.sigma_heading_cells * 360.0 / self.head_direction.params.n_cells) / q
+        return np.diag([sxy * sxy, sxy * sxy, sh * sh])
+
+    def _innovation(self, match: ModuleMatch, pred_pos: np.ndarray, pred_head: float) -> np.ndarray:
+        r = match.position - pred_pos
+        return np.array([r[0], r[1], float(wrap_angle(match.heading - pred_head))])
+
+    def _gate(
+        self, match: ModuleMatch, pred_pos: np.ndarray, pred_head: float, view_cov: np.ndarray
+    ) -> bool:
+        """Whether the match may be fused: its innovation's Mahalanobis distance is within the
+        chi-square gate of ``FusionParams.gate_probability``. A refused view leaves the model
+        dead-reckoning, whose uncertainty grows until a view that fits is taken again."""
+        fp = self.params.fusion
+        if fp.gate_probability is None or self._cov is None:
+            return True
+        r = self._innovation(match, pred_pos, pred_head)
+        s = self._cov[:3, :3] + view_cov
+        return float(r @ np.linalg.solve(s, r)) <= _chi2_3(fp.gate_probability)
+
+    def _dead_reckon(self, pred_pos: np.ndarray, pred_head: float) -> None:
+        """No view fused: the pose is the prediction from the self-motion, and the movement the
+        model would repeat is that movement."""
+        self._vel = pred_pos - self._pos
+        self._omega = float(wrap_angle(pred_head - self._heading))
+        self._pos, self._heading = pred_pos, float(wrap_angle(pred_head))
+
+    def _fuse(
+        self, match: ModuleMatch, pred_pos: np.ndarray, pred_head: float, r_cov: np.ndarray
+    ) -> None:
+        """The EKF update: the match corrects the predicted pose, and through their correlations
+        the sensor's bias and scale, by the Kalman gain (Joseph form: the covariance stays
+        symmetric and positive)."""
+        self._match = match
+        self.head_direction.record(match.heading_indices, match.heading_activity)
+        cov = self._cov if self._cov is not None else self._fresh_covariance(r_cov)
+        gain = cov[:, :3] @ np.linalg.inv(cov[:3, :3] + r_cov)  # (5, 3)
+        update = gain @ self._innovation(match, pred_pos, pred_head)
+        new_pos = pred_pos + update[:2]
+        new_head = pred_head + update[2]
+        self._sensor = self._sensor + update[3:]
+        keep = np.eye(5)
+        keep[:, :3] -= gain
+        self._cov = keep @ cov @ keep.T + gain @ r_cov @ gain.T
+        self._sensor_cov = self._cov[3:, 3:].copy()
+        self._vel = new_pos - self._pos
+        self._omega = float(wrap_angle(new_head - self._heading))
+        self._pos = new_pos
+        self._heading = float(wrap_angle(new_head))
+
+    @property
+    def sensor_calibration(self) -> tuple[float, float]:
+        """The fused sensor's estimated gyro bias (rad per step) and odometer scale error."""
+        return float(self._sensor[0]), float(self._sensor[1])
 
     def _predict(self) -> tuple[np.ndarray, float]:
         """Predict: the pose after repeating the last estimated movement (Sec. 3.3), or the last
@@ -760,7 +911,7 @@ class Navigator:
         idx, angles = hd.window(pred_head, hd.params.tracking_window_deg)
         radius = self.primary.params.tracking_radius
         match = self.primary.localise(ctx.types, ctx.xy, angles, idx, pred_pos, radius)
-        ratio = hd.params.wide_search_ratio
+        ratio = 0.0 if self._fused else hd.params.wide_search_ratio  # a gyro knows the turn
         # no match yet (the place cell was just made from the last view) or none last step
         # (lost): compare with a perfect match
         last = self._match.quality if self._match is not None else 1.0
@@ -876,6 +1027,7 @@ class Navigator:
             linked=linked,
             previous_place_cell=previous,
             lost=self._lost,
+            covariance=None if not self._fused or self._cov is None else self._cov[:3, :3].copy(),
         )
 
     def _activate(self, cell_id: int) -> None:
@@ -1033,8 +1185,15 @@ class Navigator:
                 continue
             m = match[0]
             self._activate(nb)
-            self._pos = m.position.copy()
-            self._heading = float(wrap_angle(m.heading))
+            if self._fused and self._cov is not None:
+                # the fused pose moved into the neighbour's frame, corrected by the view there
+                vel, omega = self._vel, self._omega  # a change of frame is not a movement
+                self._pos = self._pos - neighbours[nb]
+                self._fuse(m, self._pos.copy(), self._heading, self._match_covariance(m.quality))
+                self._vel, self._omega = vel, omega
+            else:
+                self._pos = m.position.copy()
+                self._heading = float(wrap_angle(m.heading))
             events.append(Event.SWITCHED)
             break
         return events
@@ -1162,6 +1321,8 @@ class Navigator:
                 return None  # the gate rejected it (and unlinked it): not followed
         self._pos = m.position.copy()
         self._heading = float(wrap_angle(m.heading))
+        if self._fused and self._cov is not None:
+            self._cov = self._fresh_covariance(m.quality)
         self._activate(cid)
         return cid
 
@@ -1347,6 +1508,19 @@ _EIGHT_DIRECTIONS = np.array(
     [[np.cos(a), np.sin(a)] for a in np.arange(8) * (np.pi / 4.0)]
 )
 """Unit vectors every 45 degrees (the distinctness probes of recognition)."""
+
+
+def _chi2_3(probability: float) -> float:
+    """The chi-square quantile with 3 degrees of freedom (cached: one gate per run)."""
+    value = _CHI2_3.get(probability)
+    if value is None:
+        from scipy.stats import chi2
+
+        value = _CHI2_3[probability] = float(chi2.ppf(probability, 3))
+    return value
+
+
+_CHI2_3: dict[float, float] = {}
 
 
 def _transformed_xy(xy: np.ndarray, angle: float, offset: np.ndarray) -> np.ndarray:

@@ -699,6 +699,73 @@ class MapRelaxationParams:
             )
 
 
+@dataclass(frozen=True)
+class FusionParams:
+    """Self-motion fused with vision (``Navigator.step(context, motion=...)``): the movement an
+    odometer or a gyro measured becomes the prediction, and the grid match corrects it.
+
+    The rule is an extended Kalman filter (Thrun, Burgard and Fox, *Probabilistic Robotics*,
+    2005, ch. 3 and 7) on the pose (x, y, heading) in the active place cell's frame and on two
+    states of the sensor: the odometer's scale error (the measured translation is ``1 + scale``
+    times the true one) and, optionally, the gyro's bias (rad per step, subtracted from each
+    measured turn). The prediction carries the motion's covariance, the grid match (Eq. 2,
+    searched around the prediction) is the measurement, and each is weighted by the other's
+    uncertainty; the view also calibrates the odometer, so that in the dark the dead reckoning
+    drifts less than the raw odometry. The match's uncertainty follows the rule of
+    ``MapRelaxationParams``: independent errors of ``sigma_xy * spacing / q`` on x and y and
+    ``sigma_heading_cells * (360 / n_cells) / q`` degrees on the heading, q the match quality
+    floored at ``min_quality``. The defaults are two to three times the step-to-step jitter of
+    the matches measured against the simulator's truth (0.014 BU and 0.23 degrees at q = 0.66
+    on ``loop``, the same in two generated worlds): a place cell's context has errors of its
+    own, shared by every match in it, which the jitter does not show. Without a motion
+    (``motion=None``) none of this is used: the paper's prediction and filter.
+    """
+
+    sigma_xy: float = 0.1
+    """Standard deviation of the match's x and y at quality 1, in grid spacings."""
+    sigma_heading_cells: float = 0.5
+    """Standard deviation of the match's heading at quality 1, in head direction cells."""
+    min_quality: float = 0.1
+    """Match qualities below this count as this."""
+    sigma_velocity: float = 0.02
+    """Standard deviation per step (BU, each axis) of the movement the model repeats when the
+    motion measures the turn only (a gyro): the translation is then the model's own estimate."""
+    bias_prior_deg: float = 0.0
+    """Prior standard deviation of the gyro's bias, degrees per step (0: the bias is not
+    estimated). Off by default: a view's heading errors persist over the steps spent in one
+    place cell, and the filter, which takes them as independent, then reads them as a bias and
+    integrates it. Measured with the simulated wheel odometry on ``loop`` (seeds 0-4) and eight
+    generated worlds: fused beat vision only and dead reckoning on 5 of 13 runs with the bias
+    estimated (0.2 degrees per step, walk 0.002), on 11 of 13 without."""
+    bias_walk_deg: float = 0.0
+    """Standard deviation of the bias's change per step (a random walk), degrees per step."""
+    scale_prior: float = 0.05
+    """Prior standard deviation of the odometer's scale error (0.05: 5 %)."""
+    scale_walk: float = 1e-4
+    """Standard deviation of the scale error's change per step (a random walk)."""
+    gate_probability: float | None = 0.999
+    """A match whose disagreement with the prediction is beyond this quantile of the chi-square
+    distribution (3 degrees of freedom, the innovation's Mahalanobis distance) is not fused:
+    the model dead-reckons on. None: every match is fused."""
+
+    def __post_init__(self) -> None:
+        for name in ("sigma_xy", "sigma_heading_cells", "sigma_velocity"):
+            _positive("FusionParams", name, getattr(self, name))
+        for name in ("bias_prior_deg", "bias_walk_deg", "scale_prior", "scale_walk"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
+                raise ParameterError(f"FusionParams.{name} must be a finite number >= 0, got {v!r}")
+        if not (isinstance(self.min_quality, int | float) and 0.0 < self.min_quality <= 1.0):
+            raise ParameterError(
+                f"FusionParams.min_quality must be in (0, 1], got {self.min_quality!r}"
+            )
+        p = self.gate_probability
+        if p is not None and not (isinstance(p, int | float) and 0.0 < p < 1.0):
+            raise ParameterError(
+                f"FusionParams.gate_probability must be in (0, 1) or None, got {p!r}"
+            )
+
+
 @renamed_fields(match_max_distance="max_match_distance")
 @dataclass(frozen=True)
 class NavigatorParams:
@@ -711,6 +778,8 @@ class NavigatorParams:
     graph: GraphParams = field(default_factory=GraphParams)
     relocalisation: RelocalisationParams = field(default_factory=RelocalisationParams)
     relaxation: MapRelaxationParams = field(default_factory=MapRelaxationParams)
+    fusion: FusionParams = field(default_factory=FusionParams)
+    """How a self-motion measurement, when the step is given one, is fused with the view."""
     extrapolate: bool = True
     """Predict the next pose by repeating the last estimated movement (path integration from the
     model's own estimates; ``docs/interpretation.md``, "Predictive tracking"). Off: predict no
@@ -770,6 +839,7 @@ class NavigatorParams:
             ("graph", GraphParams),
             ("relocalisation", RelocalisationParams),
             ("relaxation", MapRelaxationParams),
+            ("fusion", FusionParams),
         )
         for name, cls in checks:
             if not isinstance(getattr(self, name), cls):

@@ -1,0 +1,217 @@
+"""Self-motion fused with vision: dead reckoning, the Kalman weights, the gate, the sensor's
+calibration, and the paper's model untouched without a motion. On the synthetic world of
+``model_synth``, whose geometry is exact."""
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from model_synth import observe, scattered_cues
+
+from predinav.context import Context
+from predinav.evaluation.global_estimate import GlobalEstimator
+from predinav.model.navigator import Event, Navigator
+from predinav.model.params import FusionParams, NavigatorParams, ParameterError
+from predinav.self_motion import SelfMotion, SelfMotionError
+
+TYPES, XY = scattered_cues(np.random.default_rng(5), n=500, size=14.0, n_types=3)
+
+
+def _arc(n: int) -> np.ndarray:
+    """Poses (n, 3) along a wavy path: forward, turning left and right, some sideways drift."""
+    t = np.arange(n)
+    heading = 0.6 * np.sin(t / 40.0)
+    step = 0.05 + 0.02 * np.cos(t / 17.0)
+    x = np.concatenate([[0.0], np.cumsum(step[:-1] * np.cos(heading[:-1]))])
+    y = np.concatenate([[0.0], np.cumsum(step[:-1] * np.sin(heading[:-1]) + 0.003)])
+    return np.stack([x, y, heading], axis=1)
+
+
+def test_dead_reckoning_on_a_noise_free_motion_reproduces_the_path_exactly():
+    poses = _arc(300)
+    nav = Navigator()
+    nav.step(observe(TYPES, XY, tuple(poses[0])))  # the first place cell, at the start
+    traces = []
+    for k in range(1, len(poses)):
+        est = nav.step(Context.empty(), motion=SelfMotion.between(poses[k - 1], poses[k]))
+        assert est.events == (Event.DEAD_RECKONED,)
+        assert est.has_estimate
+        np.testing.assert_allclose(est.position, poses[k, :2], atol=1e-9)
+        assert math.isclose(est.heading, poses[k, 2], abs_tol=1e-12)
+        traces.append(np.trace(est.covariance))
+    assert np.all(np.diff(traces) >= 0.0), "without a view the uncertainty only grows"
+
+
+def test_a_gyro_alone_turns_the_estimate_and_the_model_repeats_its_own_movement():
+    nav = Navigator()
+    nav.step(observe(TYPES, XY, (0.0, 0.0, 0.0)))
+    for _ in range(100):
+        est = nav.step(Context.empty(), motion=SelfMotion.turn_only(0.01, 1e-4))
+    assert math.isclose(est.heading, 1.0, abs_tol=1e-12)
+    np.testing.assert_array_equal(est.position, [0.0, 0.0])  # it had not moved yet
+
+
+def test_the_fused_pose_is_the_weighted_mean_of_the_prediction_and_the_view():
+    """One step, agent still, the motion claiming 0.1 BU forward with about the uncertainty of
+    the view: the Kalman update of two Gaussians, the prediction's variance being the motion's
+    plus what the odometer's unknown scale adds over 0.1 BU."""
+    fp = FusionParams()
+    nav = Navigator(replace(NavigatorParams(), fusion=fp))
+    view = observe(TYPES, XY, (0.0, 0.0, 0.0))
+    nav.step(view)
+    est = nav.step(view, motion=SelfMotion(0.0, 0.0, 0.0))  # the view's own quality
+    q = est.quality
+    r = fp.sigma_xy * nav.primary.params.spacing / max(q, fp.min_quality)
+    nav = Navigator(replace(NavigatorParams(), fusion=fp))
+    nav.step(view)
+    est = nav.step(view, motion=SelfMotion(0.1, 0.0, 0.0, sigma_forward=r))
+    assert Event.DEAD_RECKONED not in est.events
+    assert est.quality == pytest.approx(q, abs=1e-9)
+    prior = r * r + (0.1 * fp.scale_prior) ** 2
+    assert est.position[0] == pytest.approx(0.1 * r * r / (prior + r * r), abs=1e-3)
+    assert 0.04 < est.position[0] < 0.06  # between the two, not either
+    assert est.covariance[0, 0] == pytest.approx(prior * r * r / (prior + r * r), rel=1e-6)
+
+
+def test_the_gate_refuses_a_view_that_contradicts_a_confident_prediction_until_doubt_grows():
+    nav = Navigator()
+    view = observe(TYPES, XY, (0.0, 0.0, 0.0))
+    nav.step(view)
+    # the motion claims, very sure of itself, 0.5 BU that the agent never moved
+    first = nav.step(view, motion=SelfMotion(0.5, 0.0, 0.0, sigma_forward=1e-4))
+    assert first.events == (Event.DEAD_RECKONED,)
+    assert first.position[0] == pytest.approx(0.5)
+    # then standing still, each step's odometry less sure (0.05 BU): the prediction's
+    # uncertainty grows until the view fits within the gate, and is taken again
+    refused, est = 1, first
+    while Event.DEAD_RECKONED in est.events and refused < 50:
+        est = nav.step(view, motion=SelfMotion(0.0, 0.0, 0.0, 0.05, 0.05, 1e-3))
+        refused += Event.DEAD_RECKONED in est.events
+    # the gate (chi-square, 3 degrees of freedom, 0.999: 16.27) passes 0.5 BU once the variance
+    # exceeds 0.25 / 16.27 = 0.0154: at 0.05^2 a step, and a view's at most 0.06^2, not before
+    # four steps of doubt
+    assert 4 <= refused < 50
+    for _ in range(3):
+        est = nav.step(view, motion=SelfMotion(0.0, 0.0, 0.0, 0.05, 0.05, 1e-3))
+    assert Event.DEAD_RECKONED not in est.events
+    assert float(np.hypot(*est.position)) < 0.02
+
+
+def _walk_east(nav: Navigator, scale: float, steps: int, seed: int = 3):
+    """Walk east along y = 0 with a view each step and an odometer off by ``scale``; returns
+    (fused errors, dead-reckoned errors) against the truth, both in the world frame."""
+    rng = np.random.default_rng(seed)
+    xs = -6.0 + 0.05 * np.arange(steps)
+    ge = GlobalEstimator(np.array([xs[0], 0.0, 0.0]))
+    dead = np.array([xs[0], 0.0, 0.0])
+    fused, reckoned = [], []
+    for k, x in enumerate(xs):
+        view = observe(TYPES, XY, (x, 0.0, 0.0), rng, 0.5, 0.01)
+        motion = None
+        if k:
+            motion = SelfMotion((1.0 + scale) * 0.05, 0.0, 0.0, 5e-4, 5e-4, 1e-4)
+            dead = np.array(motion.apply(tuple(dead)))
+        est = nav.step(view, motion=motion)
+        g = ge(nav.graph, est.place_cell, est.position, est.heading)
+        fused.append(float(np.hypot(g[0] - x, g[1])))
+        reckoned.append(float(np.hypot(dead[0] - x, dead[1])))
+    return np.array(fused), np.array(reckoned)
+
+
+def test_with_a_scale_error_and_a_view_the_estimate_stays_bounded_while_dead_reckoning_drifts():
+    nav = Navigator()
+    fused, reckoned = _walk_east(nav, 0.08, 240)
+    travelled = 0.05 * np.arange(240)
+    np.testing.assert_allclose(reckoned, 0.08 * travelled, atol=1e-9)  # linear, as it must
+    assert reckoned[-1] > 0.9
+    assert fused.max() < 0.15, fused.max()
+    assert fused[-60:].mean() < 0.1 * reckoned[-60:].mean()
+    _, scale = nav.sensor_calibration
+    assert scale == pytest.approx(0.08, abs=0.02)  # the view calibrated the odometer
+
+
+def test_without_a_motion_the_run_is_the_papers_bit_for_bit():
+    """``motion=None`` leaves the paper's prediction and filter: the same estimates as a plain
+    ``step(context)``, whatever the fusion parameters are."""
+    params = replace(NavigatorParams(), fusion=FusionParams(sigma_xy=7.0, gate_probability=None))
+    a, b = Navigator(), Navigator(params)
+    rng_a, rng_b = np.random.default_rng(9), np.random.default_rng(9)
+    for x in np.arange(-6.0, 6.0, 0.05):
+        ea = a.step(observe(TYPES, XY, (x, 0.1 * np.sin(x), 0.0), rng_a, 0.5, 0.01))
+        eb = b.step(observe(TYPES, XY, (x, 0.1 * np.sin(x), 0.0), rng_b, 0.5, 0.01), motion=None)
+        assert ea.events == eb.events and ea.place_cell == eb.place_cell
+        np.testing.assert_array_equal(ea.position, eb.position)
+        assert ea.heading == eb.heading and ea.quality == eb.quality
+        assert ea.covariance is None and eb.covariance is None
+    assert a.graph.ids == b.graph.ids
+
+
+def test_a_fused_run_is_the_same_bit_for_bit():
+    runs = [_walk_east(Navigator(), 0.03, 120, seed=4) for _ in range(2)]
+    np.testing.assert_array_equal(runs[0][0], runs[1][0])
+
+
+@given(
+    st.tuples(*[st.floats(-5, 5)] * 2, st.floats(-4, 4)),
+    st.tuples(*[st.floats(-5, 5)] * 2, st.floats(-4, 4)),
+)
+def test_a_movement_between_two_poses_leads_from_one_to_the_other(before, after):
+    x, y, h = SelfMotion.between(before, after).apply(before)
+    assert x == pytest.approx(after[0], abs=1e-9) and y == pytest.approx(after[1], abs=1e-9)
+    assert math.remainder(h - after[2], 2 * math.pi) == pytest.approx(0.0, abs=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "words"),
+    [
+        (dict(forward=float("nan")), "forward must be finite"),
+        (dict(forward=0.1, turn=float("inf")), "turn must be finite"),
+        (dict(forward=0.1, sigma_turn=-1.0), "sigma_turn must be >= 0"),
+        (dict(forward=None), "measured together"),
+        (dict(forward="fast"), "forward must be a number"),
+    ],
+)
+def test_a_malformed_motion_is_refused_in_one_line(kwargs, words):
+    with pytest.raises(SelfMotionError, match=words) as err:
+        SelfMotion(**kwargs)
+    assert "\n" not in str(err.value)
+
+
+def test_the_step_refuses_a_motion_that_is_not_a_self_motion():
+    nav = Navigator()
+    with pytest.raises(SelfMotionError, match="motion must be a SelfMotion"):
+        nav.step(Context.empty(), motion=(0.1, 0.0, 0.0))
+
+
+def test_fusion_parameters_are_validated():
+    with pytest.raises(ParameterError, match="gate_probability"):
+        FusionParams(gate_probability=1.5)
+    with pytest.raises(ParameterError, match="sigma_xy"):
+        FusionParams(sigma_xy=0.0)
+    with pytest.raises(ParameterError, match="scale_prior"):
+        FusionParams(scale_prior=-0.1)
+
+
+def test_an_estimated_gyro_bias_is_learnt_from_the_view_and_kept_in_the_dark():
+    """With the bias estimated (``bias_prior_deg`` > 0) and a gyro 0.05 degrees per step off,
+    the view calibrates it; then, without a view, the heading drifts far less than the raw gyro
+    would make it."""
+    bias = np.deg2rad(0.05)
+    fp = FusionParams(bias_prior_deg=0.2, bias_walk_deg=1e-4)
+    nav = Navigator(replace(NavigatorParams(), fusion=fp))
+    rng = np.random.default_rng(6)
+    x = -6.0
+    for k in range(200):
+        motion = SelfMotion(0.05, 0.0, bias, 5e-4, 5e-4, 1e-4) if k else None
+        est = nav.step(observe(TYPES, XY, (x, 0.0, 0.0), rng, 0.5, 0.01), motion=motion)
+        x += 0.05
+    learnt, _ = nav.sensor_calibration
+    assert learnt == pytest.approx(bias, rel=0.3)
+    h0 = est.heading
+    for _ in range(100):
+        est = nav.step(Context.empty(), motion=SelfMotion(0.05, 0.0, bias, 5e-4, 5e-4, 1e-4))
+    raw = 100 * bias
+    assert abs(est.heading - h0) < 0.3 * raw
