@@ -124,3 +124,70 @@ def test_bad_files_and_arguments(tmp_path) -> None:
         load_killian(path=empty_zip, cache_dir=False)
     with pytest.raises(DatasetError, match="scans must be between"):
         load_killian(scans=1, cache_dir=False)
+
+
+def test_self_motions_chained_reproduce_the_odometry(log, raw_lines) -> None:
+    motions = log.self_motions
+    assert len(motions) == N and motions[0] is None and log.self_motion(0) is None
+    pose = tuple(log.odometry.poses[0])
+    chained = [pose]
+    for m in motions[1:]:
+        pose = m.apply(pose)
+        chained.append(pose)
+    chained = np.array(chained)
+    odo = log.odometry.poses
+    assert np.abs(chained[:, :2] - odo[:, :2]).max() < 1e-9
+    assert np.abs(wrap_angle(chained[:, 2] - odo[:, 2])).max() < 1e-9
+    # scan k's motion is the file's edge (k-1 -> k), in the frame of k - 1
+    edges = {}
+    for line in raw_lines:
+        t = line.split()
+        if t and t[0] == "EDGE_SE2" and int(t[2]) == int(t[1]) + 1:
+            edges[int(t[2])] = [float(v) for v in t[3:6]]
+    for k in (1, 2, 57, N - 1):
+        m = log.self_motion(k)
+        assert (m.forward, m.lateral, m.turn) == tuple(edges[k])
+    assert log.self_motion(-1) == motions[-1]
+    with pytest.raises(IndexError):
+        log.self_motion(N)
+    # every sequential edge of this log has the information diag(500, 500, 5000)
+    m = motions[1]
+    assert m.sigma_forward == pytest.approx(500**-0.5, rel=1e-12)
+    assert m.sigma_lateral == pytest.approx(500**-0.5, rel=1e-12)
+    assert m.sigma_turn == pytest.approx(5000**-0.5, rel=1e-12)
+
+
+def test_self_motion_deviations_are_the_marginals_of_the_covariance(tmp_path, raw_lines) -> None:
+    # the first three vertices and their scans, with edges of our own: (0 -> 1) one metre
+    # forward then a quarter turn, (1 -> 2) one metre forward, information matrices correlated
+    kept, vertex, x0, y0, h0 = [], -1, 0.0, 0.0, 0.0
+    for line in raw_lines:
+        t = line.split()
+        if t and t[0] == "VERTEX_SE2":
+            vertex = int(t[1])
+            if vertex > 2:
+                break
+            kept.append(line)
+            if vertex == 0:
+                x0, y0, h0 = (float(v) for v in t[2:5])
+        elif t and t[0] == "ROBOTLASER1" and 0 <= vertex <= 2:
+            kept.append(line)
+    kept.append(f"EDGE_SE2 0 1 1 0 {math.pi / 2} 2 1 0 2 0 4")  # I = [[2,1,0],[1,2,0],[0,0,4]]
+    kept.append("EDGE_SE2 1 2 1 0 0 4 0 0 1 0 100")  # I = diag(4, 1, 100)
+    path = tmp_path / "three.g2o"
+    path.write_text("\n".join(kept) + "\n")
+    small = load_killian(path=path, cache_dir=False)
+    a, b = small.self_motion(1), small.self_motion(2)
+    # inverse of [[2, 1], [1, 2]] is [[2, -1], [-1, 2]] / 3: marginal deviations sqrt(2 / 3)
+    assert a.sigma_forward == pytest.approx(math.sqrt(2 / 3), rel=1e-12)
+    assert a.sigma_lateral == pytest.approx(math.sqrt(2 / 3), rel=1e-12)
+    assert a.sigma_turn == pytest.approx(0.5, rel=1e-12)
+    assert (b.sigma_forward, b.sigma_lateral, b.sigma_turn) == pytest.approx((0.5, 1.0, 0.1))
+    # from vertex 0 (x0, y0, h0): one metre along h0, a quarter turn left, one metre along
+    # h0 + 90 deg
+    c, s = math.cos(h0), math.sin(h0)
+    expected = (x0 + c - s, y0 + s + c, h0 + math.pi / 2)
+    pose = b.apply(a.apply((x0, y0, h0)))
+    assert pose == pytest.approx(expected, abs=1e-12)
+    assert np.allclose(small.odometry.poses[2, :2], expected[:2], atol=1e-12)
+    assert wrap_angle(small.odometry.poses[2, 2] - expected[2]) == pytest.approx(0.0, abs=1e-12)

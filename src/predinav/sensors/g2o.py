@@ -61,18 +61,28 @@ class PoseGraph:
         """Mask (M,) of the edges from a vertex to the next one (odometry, in a SLAM log)."""
         return self.edges[:, 1] == self.edges[:, 0] + 1
 
-    def chain(self, start: np.ndarray | None = None) -> np.ndarray:
-        """Poses (N, 3) from composing the sequential edges from vertex 0 (at ``start`` or at its
-        own pose): the odometry of a SLAM log. Every vertex must have its sequential edge."""
+    def sequential_steps(self) -> tuple[np.ndarray, np.ndarray]:
+        """The measurement (N-1, 3) and information matrix (N-1, 3, 3) of the sequential edge
+        from each vertex k to k + 1: the pose of k + 1 in the frame of k (a SLAM log's odometry).
+        Every vertex but the last must have its sequential edge (the last one given counts)."""
         n = self.ids.shape[0]
         seq = np.flatnonzero(self.sequential)
         step = np.full((n - 1, 3), np.nan)
         step[self.edges[seq, 0]] = self.measurements[seq]
+        info = np.full((n - 1, 3, 3), np.nan)
+        info[self.edges[seq, 0]] = self.information[seq]
         if np.isnan(step).any():
             missing = int(np.flatnonzero(np.isnan(step[:, 0]))[0])
             raise DatasetError(
                 f"pose graph: no sequential edge from vertex {int(self.ids[missing])}"
             )
+        return step, info
+
+    def chain(self, start: np.ndarray | None = None) -> np.ndarray:
+        """Poses (N, 3) from composing the sequential edges from vertex 0 (at ``start`` or at its
+        own pose): the odometry of a SLAM log. Every vertex must have its sequential edge."""
+        n = self.ids.shape[0]
+        step, _ = self.sequential_steps()
         out = np.empty((n, 3))
         out[0] = self.poses[0] if start is None else start
         for k in range(n - 1):

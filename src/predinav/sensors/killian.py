@@ -13,6 +13,9 @@ What :func:`load_killian` makes of it (:class:`KillianLog`):
   the vertices as initial guess, vertex 0 fixed; :func:`predinav.sensors.g2o.optimize`), cached
   on disk, keyed by a hash of the file; it stays within 2 cm of the vertices;
 - ``odometry``: the sequential edges chained from vertex 0;
+- ``odometry_steps`` and ``odometry_information``: those edges themselves, and
+  :meth:`KillianLog.self_motion` each as the :class:`~predinav.self_motion.SelfMotion` from the
+  previous scan (the self-motion input of the model);
 - ``loop_edges``: the scan index pairs of the other edges.
 
 With ``scans=N`` only the first N scans are kept (their reference poses are those of the whole
@@ -34,6 +37,7 @@ import numpy as np
 
 from predinav.errors import DatasetError
 from predinav.evaluation.trajectory import Trajectory
+from predinav.self_motion import SelfMotion
 from predinav.sensors.g2o import G2oFile, optimize, parse_g2o
 from predinav.sensors.scan import RangeScan
 
@@ -98,7 +102,9 @@ class KillianLog:
 
     ``angles`` (B,) beam bearings; ``ranges`` (N, B); ``timestamps`` (N,) s; ``vertices`` (N, 3)
     the poses of the file; ``reference`` and ``odometry`` trajectories (N poses, metres);
-    ``loop_edges`` (M, 2) scan index pairs (i < j).
+    ``loop_edges`` (M, 2) scan index pairs (i < j); ``odometry_steps`` (N-1, 3) the sequential
+    edge from scan k to k + 1 (the pose of k + 1 in the frame of k) and ``odometry_information``
+    (N-1, 3, 3) its information matrix.
     """
 
     angles: np.ndarray
@@ -110,6 +116,8 @@ class KillianLog:
     odometry: Trajectory
     loop_edges: np.ndarray
     source: str
+    odometry_steps: np.ndarray
+    odometry_information: np.ndarray
 
     def __len__(self) -> int:
         return int(self.ranges.shape[0])
@@ -122,6 +130,32 @@ class KillianLog:
     def scans(self) -> list[RangeScan]:
         """Every scan, in order."""
         return [self.scan(i) for i in range(len(self))]
+
+    def self_motion(self, k: int) -> SelfMotion | None:
+        """The odometry's movement from scan k - 1 to scan k in the frame of k - 1 (metres,
+        radians), None for the first scan.
+
+        The deviations are the marginal ones of the edge's covariance, the inverse of its
+        information matrix: ``sigma_i = sqrt((I^-1)_ii)``. The log gives every sequential edge
+        ``I = diag(500, 500, 5000)``: 0.045 m along and across, 0.014 rad (0.81 deg) in turn. The
+        correlations (zero in this log) are dropped: a SelfMotion carries deviations only.
+        """
+        n = len(self)
+        if not -n <= k < n:
+            raise IndexError(f"scan {k} out of range for a log of {n} scans")
+        k = k % n
+        if k == 0:
+            return None
+        dx, dy, dth = (float(v) for v in self.odometry_steps[k - 1])
+        cov = np.linalg.inv(self.odometry_information[k - 1])
+        sf, sl, st = (float(v) for v in np.sqrt(np.diag(cov)))
+        return SelfMotion(forward=dx, lateral=dy, turn=dth, sigma_forward=sf, sigma_lateral=sl,
+                          sigma_turn=st)
+
+    @property
+    def self_motions(self) -> list[SelfMotion | None]:
+        """:meth:`self_motion` of every scan, in order (None first)."""
+        return [self.self_motion(k) for k in range(len(self))]
 
     @property
     def duration(self) -> float:
@@ -204,10 +238,12 @@ def load_killian(scans: int | None = None, path: str | PathLike[str] | None = No
     ref = _reference(g2o, digest, method, cdir)[:n]
     sub = graph.subgraph(n)
     odo = sub.chain()
+    steps, info = sub.sequential_steps()
     loops = sub.edges[~sub.sequential]
     loops = np.sort(loops, axis=1)
     return KillianLog(
         angles=first.angles, ranges=ranges, max_range=first.max_range, timestamps=timestamps,
         vertices=graph.poses[:n].copy(), reference=Trajectory(timestamps, ref),
         odometry=Trajectory(timestamps, odo), loop_edges=loops, source=str(src),
+        odometry_steps=steps, odometry_information=info,
     )
