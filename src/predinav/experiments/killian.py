@@ -1,7 +1,12 @@
-"""The navigation model on the MIT Killian Court laser log, from the scans alone.
+"""The navigation model on the MIT Killian Court laser log, from the scans alone, and fused with
+the log's own odometry.
 
 Each scan becomes a context (:func:`predinav.sensors.scan_to_context`); the Navigator sees only
-those contexts (no odometry, no poses). For evaluation only, the model's local estimates (pose in
+those contexts (no odometry, no poses). With ``KillianConfig.odometry`` a second, fresh Navigator
+also gets, with each scan, the log's odometry edge from the previous scan as its self-motion
+(:meth:`predinav.sensors.killian.KillianLog.self_motion`): the motion is the prediction and the
+scan corrects it. Both runs are scored by the same code (``model`` and ``fused`` in
+``killian.json``). For evaluation only, the model's local estimates (pose in
 the active place cell's frame) are placed in the world through the final navigation graph: each
 place cell where its edges (loop closures included) agree best, by linear least squares
 (:func:`predinav.evaluation.global_estimate.relaxed_cell_positions`), anchored at the reference
@@ -27,6 +32,7 @@ from dataclasses import dataclass, field
 from functools import partial
 from os import PathLike
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -41,6 +47,9 @@ from predinav.model.params import (
 )
 from predinav.sensors.killian import KillianLog, load_killian
 from predinav.sensors.scan import RangeScan, ScanContextParams
+
+if TYPE_CHECKING:
+    from predinav.self_motion import SelfMotion
 
 ProgressFn = Callable[[int, int], None]
 
@@ -134,11 +143,14 @@ class KillianConfig:
     """A found loop closure is true when the reference poses of its scans are this close (m)."""
     cache_dir: str | None = None
     """Where the reference trajectory is cached (None: the user cache folder)."""
+    odometry: bool = False
+    """Also run a second Navigator fed with the log's odometry as self-motion (the ``fused``
+    section); the scans-only run is made as well, unchanged."""
 
     def to_dict(self) -> dict:
         from dataclasses import asdict
 
-        return {
+        out = {
             "scans": self.scans,
             "rpe_delta_m": self.rpe_delta,
             "closure_distance_m": self.closure_distance,
@@ -146,6 +158,12 @@ class KillianConfig:
             "scan_to_stored_context": None if self.store is None else asdict(self.store),
             "model": self.params.to_dict(),
         }
+        if self.odometry:  # absent when off: the scans-only killian.json stays as it was
+            out["odometry"] = {
+                "source": "the log's sequential edges, one per scan",
+                "sigma_rule": "sqrt of the diagonal of the inverse information matrix",
+            }
+        return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -172,32 +190,65 @@ class KillianResult:
     """Wall time of the model: scans to contexts and Navigator steps (not loading, not scoring)."""
     cpu_seconds: float
     """Processor time of the same work."""
+    dead_reckoned: int = 0
+    """Scans the model placed by the self-motion alone (nothing matched): 0 from scans alone."""
+    fused: KillianResult | None = None
+    """The run fed with the log's odometry as well (``KillianConfig.odometry``), scored alike."""
 
     @property
     def realtime_factor(self) -> float:
         return self.log.duration / self.seconds if self.seconds > 0 else float("inf")
 
-    def summary(self) -> dict:
-        """``killian.json``: the headline figures (RPE, ATE, loop closures), then details."""
-        ref = self.log.reference
-        model = _errors(ref, self.estimate, self.config.rpe_delta)
-        online = _errors(ref, self.estimate_online, self.config.rpe_delta)
-        odo = _errors(ref, self.log.odometry, self.config.rpe_delta)
+    def scores(self) -> dict:
+        """RPE, ATE and loop closures of this run: the ``model`` section of ``killian.json`` (and
+        ``fused``, for the run with odometry)."""
+        out = _errors(self.log.reference, self.estimate, self.config.rpe_delta)
         found = int(self.closures.shape[0])
         tp = int(self.closure_true.sum())
-        model["loop_closures"] = {
+        out["loop_closures"] = {
             "found": found,
             "true_positive": tp,
             "precision": tp / found if found else None,
             "recall": self.recall,
         }
-        dev = self.log.reference_deviation
+        return out
+
+    def run_details(self) -> dict:
+        """What this run cost and covered: place cells, time, scans without an estimate."""
         return {
+            "place_cells": len(self.place_cells),
+            "seconds": self.seconds,
+            "realtime_factor": self.realtime_factor,
+            "cpu_seconds": self.cpu_seconds,
+            "realtime_factor_cpu": (
+                self.log.duration / self.cpu_seconds if self.cpu_seconds > 0 else None
+            ),
+            "no_estimate_scans": self.no_estimate,
+            "dead_reckoned_scans": self.dead_reckoned,
+            "estimated_scans": len(self.estimate),
+            "model_online": _errors(
+                self.log.reference, self.estimate_online, self.config.rpe_delta
+            ),
+        }
+
+    def summary(self) -> dict:
+        """``killian.json``: the headline figures (RPE, ATE, loop closures), then details; with
+        a fused run, ``fused`` (the same keys as ``model``) and ``fused_run`` (its details)."""
+        ref = self.log.reference
+        model = self.scores()
+        online = _errors(ref, self.estimate_online, self.config.rpe_delta)
+        odo = _errors(ref, self.log.odometry, self.config.rpe_delta)
+        dev = self.log.reference_deviation
+        out = {
             "scans": len(self.log),
             "place_cells": len(self.place_cells),
             "seconds": self.seconds,
             "realtime_factor": self.realtime_factor,
             "model": model,
+        }
+        if self.fused is not None:
+            out["fused"] = self.fused.scores()
+        out.update({
             "odometry": odo,
             "model_online": online,
             "cpu_seconds": self.cpu_seconds,
@@ -206,6 +257,10 @@ class KillianResult:
             ),
             "no_estimate_scans": self.no_estimate,
             "estimated_scans": len(self.estimate),
+        })
+        if self.fused is not None:
+            out["fused_run"] = self.fused.run_details()
+        out.update({
             "log": {
                 "duration_s": self.log.duration,
                 "path_length_m": ref.path_length,
@@ -215,7 +270,8 @@ class KillianResult:
                 "source": self.log.source,
             },
             "config": self.config.to_dict(),
-        }
+        })
+        return out
 
 
 def _errors(ref: Trajectory, est: Trajectory, delta: float) -> dict:
@@ -258,6 +314,8 @@ class Tracking:
     place_cells: dict[int, np.ndarray]
     """Position (2,) of each place cell connected to the first one, in its frame."""
     edges: list[tuple[int, int]]
+    dead_reckoned: int = 0
+    """Scans placed by the self-motion alone (nothing matched)."""
 
     def world(self, start_pose: np.ndarray, online: bool = False) -> np.ndarray:
         """The global poses (T, 3) anchored at ``start_pose`` (x, y, heading of the first scan)."""
@@ -298,8 +356,10 @@ def track_scans(
     progress: ProgressFn | None = None,
     total: int = 0,
     store_params: ScanContextParams | None = None,
+    motions: Iterable[SelfMotion | None] | None = None,
 ) -> Tracking:
-    """Feed each scan's context to a fresh Navigator (nothing else: no odometry, no poses).
+    """Feed each scan's context to a fresh Navigator (nothing else: no odometry, no poses), or,
+    with ``motions`` (one per scan, None where there is none), each scan with its self-motion.
 
     ``seconds`` counts only the model's work: scans to contexts and Navigator steps.
     """
@@ -316,21 +376,33 @@ def track_scans(
     recognised: list[tuple[int, int]] = []  # (scan k, place cell c)
     cell_online: dict[int, np.ndarray] = {}  # place cell -> position in the first cell's frame
     no_estimate = 0
+    dead_reckoned = 0
     nan3 = (np.nan, np.nan, np.nan)
     model_time = 0.0
     cpu_time = 0.0
-    for k, scan in enumerate(scans):
+    if motions is None:
+        paired: Iterable[tuple[RangeScan, SelfMotion | None]] = ((s, None) for s in scans)
+    else:
+        paired = _pairs(scans, motions)
+    fused = motions is not None
+    for k, (scan, motion) in enumerate(paired):
         t0, c0 = time.perf_counter(), time.process_time()
         store = (
             None
             if store_params is None
             else partial(stored_context, scan, store_params, nav_params, k)
         )
-        est = nav.step(scan_to_context(scan, scan_params), store=store)
+        ctx = scan_to_context(scan, scan_params)
+        if fused:
+            est = nav.step(ctx, store=store, motion=motion)
+        else:
+            est = nav.step(ctx, store=store)
         model_time += time.perf_counter() - t0
         cpu_time += time.process_time() - c0
         if Event.NO_ESTIMATE in est.events:
             no_estimate += 1
+        if fused and Event.DEAD_RECKONED in est.events:
+            dead_reckoned += 1
         ok = est.place_cell is not None and est.has_estimate
         local.append((est.position[0], est.position[1], est.heading) if ok else nan3)
         cells.append(int(est.place_cell) if ok else -1)
@@ -386,7 +458,21 @@ def track_scans(
         cpu_time,
         {c: np.asarray(p, float) for c, p in positions.items()},
         edges,
+        dead_reckoned,
     )
+
+
+def _pairs(
+    scans: Iterable[RangeScan], motions: Iterable[SelfMotion | None]
+) -> Iterable[tuple[RangeScan, SelfMotion | None]]:
+    """Each scan with its self-motion; a DatasetError when there are more of one than the other."""
+    try:
+        yield from zip(scans, motions, strict=True)
+    except ValueError as exc:
+        if "zip()" not in str(exc):
+            raise
+        raise DatasetError(f"track_scans: the scans and the self-motions differ in number "
+                           f"({exc})") from None
 
 
 def run(
@@ -394,18 +480,38 @@ def run(
     log: KillianLog | None = None,
     progress: ProgressFn | None = None,
 ) -> KillianResult:
-    """Run the model on the log's scans (``log`` is loaded from rtb-data unless given)."""
-    from predinav.evaluation.global_estimate import anchor
+    """Run the model on the log's scans (``log`` is loaded from rtb-data unless given), and with
+    ``config.odometry`` a second one on the scans and the log's odometry (``result.fused``).
 
+    ``progress(k, total)`` counts the steps of both runs (``total`` is twice the scans then).
+    """
     config = config or KillianConfig()
     if log is None:
         log = load_killian(scans=config.scans, cache_dir=config.cache_dir)
     elif config.scans is not None and config.scans != len(log):
         raise DatasetError(f"config.scans = {config.scans} but the log given has {len(log)} scans")
     n = len(log)
+    total = 2 * n if config.odometry else n
     tracking = track_scans(
-        (log.scan(k) for k in range(n)), config.params, config.scan, progress, n, config.store
+        (log.scan(k) for k in range(n)), config.params, config.scan, progress, total, config.store
     )
+    fused = None
+    if config.odometry:
+        after = None if progress is None else (lambda k, _total: progress(n + k, total))
+        fused_tracking = track_scans(
+            (log.scan(k) for k in range(n)), config.params, config.scan, after, total,
+            config.store, motions=log.self_motions,
+        )
+        fused = _result(config, log, fused_tracking)
+    return _result(config, log, tracking, fused)
+
+
+def _result(
+    config: KillianConfig, log: KillianLog, tracking: Tracking, fused: KillianResult | None = None
+) -> KillianResult:
+    """Score one tracking against the log: its global trajectories and its loop closures."""
+    from predinav.evaluation.global_estimate import anchor
+
     start = log.reference.poses[0]
 
     def traj(poses: np.ndarray) -> Trajectory:
@@ -430,6 +536,8 @@ def run(
         tracking.no_estimate,
         tracking.seconds,
         tracking.cpu_seconds,
+        tracking.dead_reckoned,
+        fused,
     )
 
 
@@ -477,8 +585,9 @@ def _recall(log: KillianLog, true_closures: np.ndarray, distance: float) -> floa
 
 
 def write_outputs(result: KillianResult, out: str | PathLike[str]) -> dict[str, Path]:
-    """Write est.tum, ref.tum, odometry.tum, est-online.tum and killian.json (the figure,
-    killian.png, is drawn by ``predinav dataset killian``: experiments do not draw)."""
+    """Write est.tum, ref.tum, odometry.tum, est-online.tum, est-fused.tum (with a fused run) and
+    killian.json (the figure, killian.png, is drawn by ``predinav dataset killian``: experiments
+    do not draw)."""
     import json
 
     from predinav.evaluation.trajectory import write_tum
@@ -505,6 +614,12 @@ def write_outputs(result: KillianResult, out: str | PathLike[str]) -> dict[str, 
             out / "odometry.tum", result.log.odometry, header="the log's sequential edges chained"
         ),
     }
+    if result.fused is not None:
+        files["est_fused"] = write_tum(
+            out / "est-fused.tum",
+            result.fused.estimate,
+            header="predinav model on MIT Killian Court, scans and odometry (final graph)",
+        )
     summary = result.summary()
     files["json"] = out / "killian.json"
     files["json"].write_text(json.dumps(summary, indent=2, default=_json_default) + "\n")

@@ -1,5 +1,6 @@
-"""The Killian Court figure: reference, odometry and the model's estimate over the floor
-plan (the scans' hits placed with the reference poses), with the place cells.
+"""The Killian Court figure: reference, odometry and the model's estimate (and, with a fused run,
+the model fed with the odometry too) over the floor plan (the scans' hits placed with the
+reference poses), with the place cells.
 
 Takes optional ``fig``/``ax`` and returns ``(fig, ax)``; nothing here changes the backend.
 """
@@ -20,6 +21,7 @@ if TYPE_CHECKING:
 REFERENCE_COLOUR = "#222222"
 ODOMETRY_COLOUR = "#e07b00"
 ESTIMATE_COLOUR = "#00a0c8"
+FUSED_COLOUR = "#c8008c"
 PLACE_CELL_COLOUR = "#7b3fbf"
 CLOSURE_TRUE_COLOUR = "#2ca02c"
 CLOSURE_FALSE_COLOUR = "#d62728"
@@ -44,8 +46,9 @@ def plot_killian(
     ax: Axes | None = None,
     show_online: bool = False,
 ) -> tuple[Figure, Axes]:
-    """Reference (black), odometry (orange), the model (cyan), its place cells (purple) and its
-    loop closures (green true, red false) over the floor plan (grey)."""
+    """Reference (black), odometry (orange), the model (cyan), the fused model when there is one
+    (magenta), the scans-only model's place cells (purple) and loop closures (green true, red
+    false) over the floor plan (grey)."""
     import matplotlib.pyplot as plt
 
     if ax is None:
@@ -78,6 +81,12 @@ def plot_killian(
             *result.estimate.xy.T, color=ESTIMATE_COLOUR, lw=1.0, zorder=3,
             label="model (scans only)",
         )
+    fused = result.fused
+    if fused is not None and len(fused.estimate):
+        ax.plot(
+            *fused.estimate.xy.T, color=FUSED_COLOUR, lw=1.0, zorder=3,
+            label="model (scans and odometry)",
+        )
     if result.place_cells:
         cells = np.array(list(result.place_cells.values()))
         ax.scatter(
@@ -108,9 +117,15 @@ def plot_killian(
         return "n/a" if v is None else format(v, spec)
 
     m, o = s["model"], s["odometry"]
+    fused_text = ""
+    if "fused" in s:
+        f = s["fused"]
+        fused_text = (
+            f"; fused {fmt(f['rpe_trans_pct'], '.2f')} %, {fmt(f['ate_rmse_m'], '.1f')} m"
+        )
     ax.set_title(
         f"MIT Killian Court, {s['scans']} scans: model RPE {fmt(m['rpe_trans_pct'], '.2f')} % "
-        f"/ 10 m, ATE {fmt(m['ate_rmse_m'], '.1f')} m; odometry "
+        f"/ 10 m, ATE {fmt(m['ate_rmse_m'], '.1f')} m{fused_text}; odometry "
         f"{fmt(o['rpe_trans_pct'], '.2f')} %, {fmt(o['ate_rmse_m'], '.1f')} m",
         fontsize=9,
     )
