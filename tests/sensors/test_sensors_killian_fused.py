@@ -80,7 +80,9 @@ def test_the_fused_run_is_deterministic(both, log) -> None:
 
 
 def test_scans_with_nothing_seen_are_dead_reckoned_on_the_odometry(log) -> None:
-    blank = set(range(40, 46))  # six scans with no return at all
+    # six scans with no return at all, right after the first: the sensor's calibration (bias,
+    # scale) has not been touched by any match yet, so dead reckoning is the raw odometry
+    blank = set(range(1, 7))
     scans = []
     for k in range(N):
         s = log.scan(k)
