@@ -49,19 +49,30 @@ def plot_fusion(
         a, b = blind["start"], min(blind["start"] + blind["steps"], gt.shape[0])
         ax_map.plot(gt[a:b, 0], gt[a:b, 1], color=BLIND_COLOUR, lw=6, alpha=0.5, zorder=3,
                     label="blind stretch")  # fmt: skip
-    ax_map.legend(loc="upper right", fontsize=8, framealpha=0.85)
+    ax_map.legend(loc="center", fontsize=8, framealpha=0.85)
     ax_map.set_title(f"{run.scenario}, seed {run.seed}: vision, odometry and both")
     steps = np.arange(gt.shape[0])
-    top = 0.1
+    peaks = {}
     for mode, err in run.errors.items():
         ax_err.plot(steps[: err.size], err, color=MODE_COLOURS[mode], lw=1.2,
                     label=MODE_LABELS[mode])  # fmt: skip
-        if np.any(np.isfinite(err)):
-            top = max(top, float(np.nanmax(err)))
+        peaks[mode] = float(np.nanmax(err)) if np.any(np.isfinite(err)) else 0.0
     if run.reference_error_bu is not None:
         ref = run.reference_error_bu
         ax_err.plot(np.arange(ref.size), ref, color=MODE_COLOURS["vision"], lw=0.9, ls=":",
                     label="vision only, no blind stretch")  # fmt: skip
+        if np.any(np.isfinite(ref)):
+            peaks["reference"] = float(np.nanmax(ref))
+    # one mode far off (vision lost in the dark) would flatten the others: cut the axis at
+    # three times the largest of the others and say where that mode went
+    top = max(0.1, max(peaks.values(), default=0.1))
+    for mode, peak in peaks.items():
+        rest = max((v for m, v in peaks.items() if m != mode), default=0.0)
+        if mode in run.modes and rest > 0 and peak > 3 * rest:
+            top = 3 * rest
+            ax_err.text(0.99, 0.95, f"{MODE_LABELS[mode]}: up to {peak:.1f} BU (off the axis)",
+                        transform=ax_err.transAxes, ha="right", va="top", fontsize=8,
+                        color=MODE_COLOURS[mode])  # fmt: skip
     if blind is not None:
         ax_err.axvspan(blind["start"] - 0.5, blind["start"] + blind["steps"] - 0.5,
                        color=BLIND_COLOUR, alpha=0.25, lw=0, label="blind")  # fmt: skip
