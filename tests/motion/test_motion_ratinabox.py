@@ -116,3 +116,27 @@ def test_track_with_a_map_file_keeps_the_graph(tmp_path, capsys):
     with MapStore.open(path, readonly=True) as store:
         again = store.info().place_cells
     assert again <= info.place_cells + 1 and len(first) == info.place_cells
+
+
+def test_track_with_odometry_scores_the_dead_reckoning_beside_the_estimate(tmp_path, capsys):
+    pytest.importorskip("ratinabox")
+    out = tmp_path / "out"
+    args = ["track", "arena", "--motion", "sargolini", "--steps", "300", "--out", str(out)]
+    exact_but_scale = "scale=0.1,forward=0,forward-floor=0,turn=0,turn-floor=0,bias=0,bias-walk=0"
+    assert main([*args, "--odometry", "wheel", "--odometry-noise", exact_but_scale]) == 0
+    assert "odometry alone (dead reckoning): mean" in capsys.readouterr().out
+    data = json.loads((out / "track.json").read_text())
+    assert data["config"]["odometry"]["kind"] == "wheel"
+    assert data["config"]["odometry"]["scale_error"] == 0.1
+    # only a 10 % scale error: dead reckoning puts the agent at start + 1.1 (truth - start)
+    gt = np.array([[float(v) for v in ln.split()[1:3]]
+                   for ln in (out / "gt.tum").read_text().splitlines() if not ln.startswith("#")])
+    expected = 0.1 * float(np.hypot(*(gt[-1] - gt[0])))
+    assert data["odometry_final_error_bu"] == pytest.approx(expected, abs=2e-3)
+    assert data["mean_error_bu"] < data["odometry_mean_error_bu"]
+    assert isinstance(data["dead_reckoned_steps"], int)
+
+
+def test_track_refuses_odometry_noise_without_odometry(capsys):
+    assert main(["track", "arena", "--odometry-noise", "scale=0.1"]) != 0
+    assert "--odometry-noise needs --odometry" in capsys.readouterr().err

@@ -60,6 +60,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--out", metavar="DIR", help="write track.json, TUM files and track.png here")
     _args.add_model_args(p)
+    _args.add_odometry_args(p)
     p.set_defaults(func=run)
 
 
@@ -68,6 +69,7 @@ def run(args: argparse.Namespace) -> int:
 
     from predinav.motion import FollowerParams, TrackConfig, track_motion
 
+    odometry, blind = _args.odometry_config(args)
     follower = FollowerParams()
     if args.margin is not None:
         follower = replace(follower, margin=args.margin)
@@ -77,6 +79,8 @@ def run(args: argparse.Namespace) -> int:
         follower=follower,
         start_s=args.start,
         inset_bu=args.inset,
+        odometry=odometry,
+        blind=blind,
     )
     if args.out:
         from predinav.commands._output import prepare_out_dir
@@ -119,6 +123,10 @@ def run(args: argparse.Namespace) -> int:
         "start_s": config.start_s,
         "inset_bu": config.inset_bu,
     }
+    if odometry is not None:
+        summary["config"]["odometry"] = odometry.to_dict()
+    if blind is not None:
+        summary["config"]["blind"] = {"from": blind.start, "steps": blind.steps}
     print(
         f"{summary['scenario']}: {summary['steps']} steps, {summary['rat_seconds']:.1f} s of rat "
         f"motion, {summary['path_length_bu']:.1f} BU travelled, {summary['place_cells']} place "
@@ -129,6 +137,12 @@ def run(args: argparse.Namespace) -> int:
         f"max {summary['max_error_bu']} BU, final {summary['final_error_bu']} BU, "
         f"heading {summary['mean_heading_error_deg']} deg mean"
     )
+    if odometry is not None:
+        print(
+            f"odometry alone (dead reckoning): mean {summary['odometry_mean_error_bu']} BU, max "
+            f"{summary['odometry_max_error_bu']} BU; {summary['dead_reckoned_steps']} steps "
+            "dead-reckoned by the model"
+        )
     if summary["global_estimate_pct"] < 100.0:
         print(
             f"global estimate on {summary['global_estimate_steps']} of {summary['steps']} steps "

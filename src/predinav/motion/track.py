@@ -48,6 +48,11 @@ class TrackConfig:
     inset_bu: float = 0.0
     """The rat's box is the arena's free square shrunk by the agent's radius and by this much
     (BU): 0 makes the rat's walls the arena's walls (rats follow walls: thigmotaxis)."""
+    odometry: Any = None
+    """A simulated self-motion sensor (``predinav.sim.OdometryParams``) whose measurements the
+    model gets with each view (None: vision alone)."""
+    blind: Any = None
+    """Views that reach the model empty (``predinav.sim.BlindSpan``; None: none)."""
 
     def __post_init__(self) -> None:
         for name in ("angle_noise_deg", "depth_noise", "start_s", "inset_bu"):
@@ -144,6 +149,21 @@ class TrackResult:
             "blocked_moves": self.blocked,
             "elapsed_s": round(self.record.elapsed_s, 3),
             "source": self.source,
+            **self._odometry_summary(),
+        }
+
+    def _odometry_summary(self) -> dict[str, Any]:
+        """With odometry: the odometry's own dead reckoning, scored like the estimate."""
+        dr = self.record.dead_reckoning
+        if dr is None:
+            return {}
+        gt = self.record.ground_truth
+        err = np.hypot(dr[:, 0] - gt[:, 0], dr[:, 1] - gt[:, 1])
+        return {
+            "odometry_mean_error_bu": _r(float(np.mean(err))),
+            "odometry_max_error_bu": _r(float(np.max(err))),
+            "odometry_final_error_bu": _r(float(err[-1])),
+            "dead_reckoned_steps": sum("dead_reckoned" in ev for ev in self.record.events),
         }
 
 
@@ -216,7 +236,7 @@ def track_motion(
     ``store.open_or_create_map``) replaces a fresh ``Navigator(params)``; ``on_step(nav, est)``
     is called after every step (e.g. ``writer.after_step``).
     """
-    from predinav.experiments.common import exploration_record, resolve_scenario
+    from predinav.experiments.common import DeadReckoning, exploration_record, resolve_scenario
     from predinav.session import Session
     from predinav.sim import Pose, Simulation, VisionParams
 
@@ -233,11 +253,17 @@ def track_motion(
     d = path[1] - path[0]
     start = Pose(float(path[0, 0]), float(path[0, 1]), math.atan2(d[1], d[0]))
     vision = VisionParams(angle_noise_deg=config.angle_noise_deg, depth_noise=config.depth_noise)
-    sim = Simulation(scenario, vision, seed, start=start)
+    sim = Simulation(
+        scenario, vision, seed, start=start, odometry=config.odometry, blind=config.blind
+    )
     follower = PathFollower(path[1:], space, scenario.speed, scenario.turn_rate, fp)
     cap = steps if steps is not None else 10 * len(path) + 100
     session = Session(sim, navigator, params=None if navigator is not None else params,
                       capacity=cap)  # fmt: skip
+    dead_reckoning = None
+    if config.odometry is not None:
+        dead_reckoning = DeadReckoning(session.start_pose, cap)
+        session.add_hook(dead_reckoning)
     if on_step is not None:
         session.add_hook(lambda s, est: on_step(s.navigator, est))
     driver = _PathDriver(follower)
@@ -246,6 +272,8 @@ def track_motion(
     record = exploration_record(
         session, f"{scenario.label} ({motion})", seed, time.perf_counter() - t0
     )
+    if dead_reckoning is not None:
+        record.dead_reckoning = dead_reckoning.poses
     return TrackResult(
         motion=motion,
         record=record,
