@@ -14,6 +14,7 @@ from predinav.errors import (
     PredinavError,
     ScenarioError,
 )
+from predinav.self_motion import SelfMotion, SelfMotionError
 
 __version__ = "0.1.0"
 
@@ -26,5 +27,7 @@ __all__ = [
     "MapFileError",
     "PredinavError",
     "ScenarioError",
+    "SelfMotion",
+    "SelfMotionError",
     "__version__",
 ]

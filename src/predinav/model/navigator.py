@@ -448,7 +448,9 @@ class Navigator:
         match = self._measure(ctx, pred_pos, pred_head)
         if match is not None and motion is not None:
             view_cov = self._match_covariance(match.quality)
-            if not self._gate(match, pred_pos, pred_head, view_cov):
+            # a gyro alone leaves the translation to the model's own movement, whose error
+            # grows faster than its deviation says: only a measured translation gates the view
+            if motion.translation_measured and not self._gate(match, pred_pos, pred_head, view_cov):
                 match = None
         if match is None:
             # keep the prediction and say so
@@ -855,8 +857,7 @@ class Navigator:
     def _dead_reckon(self, pred_pos: np.ndarray, pred_head: float) -> None:
         """No view fused: the pose is the prediction from the self-motion, and the movement the
         model would repeat is that movement."""
-        self._vel = pred_pos - self._pos
-        self._omega = float(wrap_angle(pred_head - self._heading))
+        self._remember_movement(pred_pos - self._pos, float(wrap_angle(pred_head - self._heading)))
         self._pos, self._heading = pred_pos, float(wrap_angle(pred_head))
 
     def _fuse(
@@ -877,8 +878,7 @@ class Navigator:
         keep[:, :3] -= gain
         self._cov = keep @ cov @ keep.T + gain @ r_cov @ gain.T
         self._sensor_cov = self._cov[3:, 3:].copy()
-        self._vel = new_pos - self._pos
-        self._omega = float(wrap_angle(new_head - self._heading))
+        self._remember_movement(new_pos - self._pos, float(wrap_angle(new_head - self._heading)))
         self._pos = new_pos
         self._heading = float(wrap_angle(new_head))
 
@@ -946,16 +946,21 @@ class Navigator:
         omega = (
             float(wrap_angle(new_head - self._heading)) if b >= 1.0 else self._omega + b * r_head
         )
+        self._remember_movement(vel, omega)
+        self._pos = new_pos
+        self._heading = float(wrap_angle(new_head))
+
+    def _remember_movement(self, vel: np.ndarray, omega: float) -> None:
+        """The movement the next prediction repeats, clamped to a plausible speed and turn (a
+        jump is not a movement to repeat)."""
         speed = float(np.hypot(*vel))
         spacing = self.primary.params.spacing
         max_speed = spacing if self.params.max_speed is None else self.params.max_speed
-        if speed > max_speed:  # a jump is not a movement to repeat
+        if speed > max_speed:
             vel *= max_speed / speed
         max_turn = np.deg2rad(self.head_direction.params.tracking_window_deg) / 2
         self._vel = vel
         self._omega = float(np.clip(omega, -max_turn, max_turn))
-        self._pos = new_pos
-        self._heading = float(wrap_angle(new_head))
 
     def _upkeep(
         self,

@@ -746,7 +746,10 @@ class FusionParams:
     gate_probability: float | None = 0.999
     """A match whose disagreement with the prediction is beyond this quantile of the chi-square
     distribution (3 degrees of freedom, the innovation's Mahalanobis distance) is not fused:
-    the model dead-reckons on. None: every match is fused."""
+    the model dead-reckons on. None: every match is fused. Only a motion that measures the
+    translation gates the view: with a gyro alone, the translation repeated from the model's
+    own movement drifts faster than its deviation grows, and the gate would never let the view
+    back in."""
 
     def __post_init__(self) -> None:
         for name in ("sigma_xy", "sigma_heading_cells", "sigma_velocity"):
