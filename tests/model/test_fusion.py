@@ -215,3 +215,64 @@ def test_an_estimated_gyro_bias_is_learnt_from_the_view_and_kept_in_the_dark():
         est = nav.step(Context.empty(), motion=SelfMotion(0.05, 0.0, bias, 5e-4, 5e-4, 1e-4))
     raw = 100 * bias
     assert abs(est.heading - h0) < 0.3 * raw
+
+
+@given(
+    st.tuples(*[st.floats(-3, 3)] * 2, st.floats(-3, 3)),
+    st.tuples(*[st.floats(-3, 3)] * 2, st.floats(-3, 3)),
+)
+def test_a_switch_carries_the_fused_pose_through_the_whole_link(pose, link):
+    """The pose moved into a neighbour's frame is the SE(2) relative pose (the pose graph's own
+    composition), and its covariance turns with the frame (its volume unchanged)."""
+    from predinav.model.posegraph import se2_relative
+
+    nav = Navigator()
+    nav._pos, nav._heading = np.array(pose[:2]), float(pose[2])
+    nav._vel = np.array([0.05, 0.0])
+    cov = np.diag([4e-4, 1e-4, 1e-5, 0.0, 1e-3])
+    nav._cov = cov.copy()
+    nav._into_frame(np.array(link))
+    expected = se2_relative(np.array(link), np.array(pose))
+    np.testing.assert_allclose(nav._pos, expected[:2], atol=1e-9)
+    assert math.remainder(nav._heading - expected[2], 2 * math.pi) == pytest.approx(0, abs=1e-9)
+    assert float(np.hypot(*nav._vel)) == pytest.approx(0.05)
+    assert np.linalg.det(nav._cov[:3, :3]) == pytest.approx(np.linalg.det(cov[:3, :3]))
+    assert nav._cov[2, 2] == pytest.approx(cov[2, 2])
+
+
+def test_a_new_place_cell_is_where_the_fused_pose_is_exact():
+    """A place cell made at a border cell, or by a loss, defines its frame by the pose: the
+    pose's covariance there is zero, then grows again with the motion."""
+    nav = Navigator()
+    rng = np.random.default_rng(8)
+    x, created, after = -6.0, 0, []
+    for k in range(120):
+        motion = SelfMotion(0.05, 0.0, 0.0, 1e-3, 1e-3, 1e-4) if k else None
+        est = nav.step(observe(TYPES, XY, (x, 0.0, 0.0), rng, 0.5, 0.01), motion=motion)
+        x += 0.05
+        if k and Event.CREATED in est.events:
+            created += 1
+            np.testing.assert_array_equal(est.covariance, np.zeros((3, 3)))
+        elif created and len(after) < created:
+            after.append(np.trace(est.covariance))
+    assert created >= 2
+    assert all(t > 0.0 for t in after)
+
+
+def test_a_view_the_gate_refuses_is_not_taken_for_being_lost():
+    """With relocalisation on, views that do not fit a confident prediction leave the model
+    dead-reckoning, not lost: it trusts its self-motion until the view fits again."""
+    from predinav.model.params import RelocalisationParams
+
+    nav = Navigator(replace(NavigatorParams(), relocalisation=RelocalisationParams(enabled=True)))
+    rng = np.random.default_rng(4)
+    still = SelfMotion(0.0, 0.0, 0.0, 1e-4, 1e-4, 1e-5)
+    for k in range(40):  # standing still, seen well: the recent quality is known
+        nav.step(observe(TYPES, XY, (0.0, 0.0, 0.0), rng, 0.5, 0.01), motion=still if k else None)
+    view = observe(TYPES, XY, (0.0, 0.0, 0.0), rng, 0.5, 0.01)
+    events = [nav.step(view, motion=SelfMotion(0.5, 0.0, 0.0, sigma_forward=1e-4)).events]
+    for _ in range(6):
+        view = observe(TYPES, XY, (0.0, 0.0, 0.0), rng, 0.5, 0.01)
+        events.append(nav.step(view, motion=still).events)
+    assert all(e == (Event.DEAD_RECKONED,) for e in events), events
+    assert not nav.lost

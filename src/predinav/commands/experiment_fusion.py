@@ -126,8 +126,8 @@ def run_fusion_command(args: argparse.Namespace) -> int:
     from predinav.commands._output import prepare_out_dir, write_or_keep
     from predinav.experiments.fusion import run_fusion
 
+    config = fusion_config(args)  # every flag checked before the folder is made
     prepare_out_dir(args.out)
-    config = fusion_config(args)
     total = len(config.units())
     count = [0]
 

@@ -70,6 +70,10 @@ def run(args: argparse.Namespace) -> int:
     from predinav.motion import FollowerParams, TrackConfig, track_motion
 
     odometry, blind = _args.odometry_config(args)
+    if blind is not None and args.steps is not None and blind.start >= args.steps:
+        from predinav.errors import PredinavError
+
+        raise PredinavError(f"--blind-from {blind.start}: the run has {args.steps} steps")
     follower = FollowerParams()
     if args.margin is not None:
         follower = replace(follower, margin=args.margin)
@@ -126,7 +130,7 @@ def run(args: argparse.Namespace) -> int:
     if odometry is not None:
         summary["config"]["odometry"] = odometry.to_dict()
     if blind is not None:
-        summary["config"]["blind"] = {"from": blind.start, "steps": blind.steps}
+        summary["config"]["blind"] = blind.to_dict()
     print(
         f"{summary['scenario']}: {summary['steps']} steps, {summary['rat_seconds']:.1f} s of rat "
         f"motion, {summary['path_length_bu']:.1f} BU travelled, {summary['place_cells']} place "

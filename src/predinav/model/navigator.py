@@ -446,12 +446,13 @@ class Navigator:
         else:
             pred_pos, pred_head = self._predict_motion(motion)
         match = self._measure(ctx, pred_pos, pred_head)
+        refused = False
         if match is not None and motion is not None:
             view_cov = self._match_covariance(match.quality)
             # a gyro alone leaves the translation to the model's own movement, whose error
             # grows faster than its deviation says: only a measured translation gates the view
             if motion.translation_measured and not self._gate(match, pred_pos, pred_head, view_cov):
-                match = None
+                match, refused = None, True
         if match is None:
             # keep the prediction and say so
             if motion is not None:
@@ -459,7 +460,9 @@ class Navigator:
             else:
                 self._pos, self._heading = pred_pos, float(wrap_angle(pred_head))
             self._match = None
-            if self._relocalise and not ctx.is_empty:  # cues seen, none fits: a surprise
+            # cues seen, none fits: a surprise (a view the gate refused is not: the model
+            # trusts its self-motion until the view fits again)
+            if self._relocalise and not ctx.is_empty and not refused:
                 found = self._lost_and_found(ctx, 0.0, stored_ctx, previous)
                 if found is not None and found.events:
                     return found
@@ -545,6 +548,7 @@ class Navigator:
         self._fragment = {cell.id}
         self._activate(cell.id)
         self._pos = np.zeros(2)
+        self._frame_defined()
         self._vel = np.zeros(2)
         self._omega = 0.0
         self._match = None
@@ -568,7 +572,7 @@ class Navigator:
         self._heading = float(wrap_angle(heading))
         self._vel = np.array(velocity, dtype=float)
         self._omega = float(omega)
-        self._cov = None
+        self._cov = self._fresh_covariance() if self._fused else None
 
     def _search_map(self, ctx: Context) -> tuple[int, ModuleMatch] | None:
         """While lost: the places outside the lost fragment that the view matches, each followed
@@ -816,6 +820,7 @@ class Navigator:
         noise[3, 3] = math.radians(fp.bias_walk_deg) ** 2
         noise[4, 4] = fp.scale_walk**2
         self._cov = jac @ cov @ jac.T + noise
+        self._sensor_cov = self._cov[3:, 3:].copy()
         return pred_pos, pred_head
 
     def _fresh_covariance(self, pose: np.ndarray | float | None = None) -> np.ndarray:
@@ -828,6 +833,27 @@ class Navigator:
         cov[:3, :3] = self._match_covariance(pose) if np.ndim(pose) == 0 else pose
         cov[3:, 3:] = self._sensor_cov
         return cov
+
+    def _into_frame(self, link: np.ndarray) -> None:
+        """Move the pose, the movement repeated and the covariance into the frame of a place
+        cell whose pose (x, y, rotation) in the current frame is ``link``."""
+        rot = float(link[2])
+        c, s = math.cos(-rot), math.sin(-rot)
+        r = np.array([[c, -s], [s, c]])
+        self._pos = r @ (self._pos - link[:2])
+        self._heading = float(wrap_angle(self._heading - rot))
+        self._vel = r @ self._vel
+        if self._cov is not None:
+            t = np.eye(5)
+            t[:2, :2] = r
+            self._cov = t @ self._cov @ t.T
+
+    def _frame_defined(self) -> None:
+        """A new place cell's frame was just defined by the pose: the pose is exact in it and
+        correlated with nothing (the sensor's calibration is kept)."""
+        if self._cov is not None:
+            self._cov[:3, :] = 0.0
+            self._cov[:, :3] = 0.0
 
     def _match_covariance(self, quality: float) -> np.ndarray:
         """The grid match's covariance (``FusionParams``): sigma / q on each axis."""
@@ -1067,6 +1093,7 @@ class Navigator:
             mp.add_created(self._active, pc.id)
         self._pos = residual
         self._activate(pc.id)
+        self._frame_defined()
         return pc.id
 
     def _secondary_modules(self, ctx: Context) -> None:
@@ -1189,13 +1216,12 @@ class Navigator:
             if match[1] < gp.switch_quality_ratio * current_quality:
                 continue
             m = match[0]
+            left = self._active
             self._activate(nb)
             if self._fused and self._cov is not None:
-                # the fused pose moved into the neighbour's frame, corrected by the view there
-                vel, omega = self._vel, self._omega  # a change of frame is not a movement
-                self._pos = self._pos - neighbours[nb]
-                self._fuse(m, self._pos.copy(), self._heading, self._match_covariance(m.quality))
-                self._vel, self._omega = vel, omega
+                # the fused pose moved into the neighbour's frame through the link (the view
+                # was fused already): the frame changes, not the estimate
+                self._into_frame(self.graph.edge_pose(left, nb))
             else:
                 self._pos = m.position.copy()
                 self._heading = float(wrap_angle(m.heading))
