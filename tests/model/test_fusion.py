@@ -276,3 +276,29 @@ def test_a_view_the_gate_refuses_is_not_taken_for_being_lost():
         events.append(nav.step(view, motion=still).events)
     assert all(e == (Event.DEAD_RECKONED,) for e in events), events
     assert not nav.lost
+
+
+def test_with_a_gyro_alone_the_repeated_movement_turns_with_the_agent_in_the_dark():
+    """Seen walking east at 0.05 BU a step, then in the dark along an arc turning 3 degrees a
+    step at the same speed: the gyro's turns bend the repeated movement along the arc."""
+    nav = Navigator()
+    rng = np.random.default_rng(12)
+    x = -6.0
+    for k in range(40):
+        nav.step(observe(TYPES, XY, (x, 0.0, 0.0), rng, 0.5, 0.01),
+                 motion=SelfMotion.turn_only(0.0, 1e-4) if k else None)  # fmt: skip
+        x += 0.05
+    start = -nav.place_cell_position(0)  # the agent in the first place cell's frame
+    turn = np.deg2rad(3.0)
+    heading, pos = 0.0, np.zeros(2)
+    truth = []
+    for _ in range(30):
+        heading += turn
+        pos = pos + 0.05 * np.array([np.cos(heading), np.sin(heading)])
+        truth.append(pos.copy())
+        est = nav.step(Context.empty(), motion=SelfMotion.turn_only(turn, 1e-4))
+    got = -nav.place_cell_position(0) - start
+    assert est.events == (Event.DEAD_RECKONED,)
+    assert float(np.hypot(*(got - truth[-1]))) < 0.1, (got, truth[-1])
+    straight = np.array([30 * 0.05, 0.0])
+    assert float(np.hypot(*(straight - truth[-1]))) > 0.5  # what not turning would give

@@ -792,7 +792,8 @@ class Navigator:
         """Predict from a self-motion (path integration): the measured movement, corrected by
         the sensor's estimated bias and scale, applied to the last estimate; the covariance
         propagated through the motion's Jacobians (EKF, ``FusionParams``). A gyro alone measures
-        the turn; the translation is then the model's own prediction (``sigma_velocity``)."""
+        the turn; the translation is then the model's last movement turned by it
+        (``sigma_velocity``)."""
         fp = self.params.fusion
         cov = self._cov if self._cov is not None else self._fresh_covariance()
         bias, scale = float(self._sensor[0]), float(self._sensor[1])
@@ -814,7 +815,13 @@ class Navigator:
             measured = np.diag([motion.sigma_forward**2, motion.sigma_lateral**2])
             noise[:2, :2] = rot @ measured @ rot.T
         else:
-            pred_pos, _ = self._predict()
+            # the last movement, turned with the agent (a constant velocity in the body frame)
+            turned = motion.turn - bias
+            ct, st = math.cos(turned), math.sin(turned)
+            v = self._vel if self.params.extrapolate else np.zeros(2)
+            step = np.array([ct * v[0] - st * v[1], st * v[0] + ct * v[1]])
+            pred_pos = self._pos + step
+            jac[0, 3], jac[1, 3] = step[1], -step[0]  # d step / d bias
             noise[0, 0] = noise[1, 1] = fp.sigma_velocity**2
         noise[2, 2] = motion.sigma_turn**2
         noise[3, 3] = math.radians(fp.bias_walk_deg) ** 2

@@ -729,7 +729,8 @@ class FusionParams:
     """Match qualities below this count as this."""
     sigma_velocity: float = 0.02
     """Standard deviation per step (BU, each axis) of the movement the model repeats when the
-    motion measures the turn only (a gyro): the translation is then the model's own estimate."""
+    motion measures the turn only (a gyro): the translation is then the model's last movement,
+    turned with the agent."""
     bias_prior_deg: float = 0.0
     """Prior standard deviation of the gyro's bias, degrees per step (0: the bias is not
     estimated). Off by default: a view's heading errors persist over the steps spent in one
