@@ -290,6 +290,56 @@ def odometry_noise(text: str) -> dict[str, float]:
 odometry_noise.__name__ = "noise"
 
 
+def add_run_args(
+    p: argparse.ArgumentParser,
+    out_help: str,
+    max_steps_help: str = "stop each run after N steps (default: the whole route)",
+) -> None:
+    """``--out DIR`` (default predinav-out), ``--jobs N`` and ``--max-steps N``: where an
+    experiment writes, how many processes run its seeds, and each run's step budget."""
+    p.add_argument("--out", default="predinav-out", metavar="DIR", help=out_help)
+    p.add_argument(
+        "--jobs",
+        type=jobs,
+        default=1,
+        metavar="N",
+        help=f"parallel processes, at most {JOBS_PER_CPU} per CPU (default 1)",
+    )
+    p.add_argument("--max-steps", type=count, default=None, metavar="N", help=max_steps_help)
+
+
+GENERATED_KINDS = ("rooms", "maze", "arena", "campus", "all")
+"""What ``--kind`` takes: a generator's kind, or all (rooms, maze and arena)."""
+
+
+def add_world_args(p: argparse.ArgumentParser, condition: str = "") -> None:
+    """``--worlds N`` (default 20) and ``--size W H``: how many generated worlds of each kind,
+    and their size; ``condition`` prefixes the help (e.g. "with --kind: ")."""
+    p.add_argument(
+        "--worlds", type=count, default=20, help=f"{condition}worlds of each kind (default 20)"
+    )
+    p.add_argument(
+        "--size",
+        nargs=2,
+        type=int_range(1, 100_000, "a size in BU"),
+        default=None,
+        metavar=("W", "H"),
+        help=f"{condition}world size in BU (default: each kind's default)",
+    )
+
+
+def generated_kinds(kind: str) -> tuple[str, ...]:
+    """The kinds ``--kind`` asks for (all: rooms, maze and arena), refused in one line."""
+    from predinav.errors import PredinavError
+    from predinav.experiments.generalise import ALL_KINDS
+
+    if kind not in GENERATED_KINDS:
+        raise PredinavError(
+            f"--kind must be one of {', '.join(GENERATED_KINDS)}, got {kind!r}"
+        )
+    return ALL_KINDS if kind == "all" else (kind,)
+
+
 def add_odometry_args(p: argparse.ArgumentParser, default: str = "none") -> None:
     """``--odometry none|wheel|imu``, ``--odometry-noise KEY=VALUE,...`` and
     ``--blind-from STEP --blind-steps N``: self-motion fused with vision, and a stretch without

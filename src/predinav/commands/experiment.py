@@ -27,26 +27,7 @@ def _common(p: argparse.ArgumentParser, runs: int) -> None:
     )
     add_noise_args(p)
     _args.add_model_args(p)
-    p.add_argument(
-        "--out",
-        default="predinav-out",
-        metavar="DIR",
-        help="folder for the JSON, figures and trajectories (default predinav-out)",
-    )
-    p.add_argument(
-        "--jobs",
-        type=_args.jobs,
-        default=1,
-        metavar="N",
-        help=f"parallel processes, at most {_args.JOBS_PER_CPU} per CPU (default 1)",
-    )
-    p.add_argument(
-        "--max-steps",
-        type=_args.count,
-        default=None,
-        metavar="N",
-        help="stop each run after N steps (default: the whole route)",
-    )
+    _args.add_run_args(p, "folder for the JSON, figures and trajectories (default predinav-out)")
     p.add_argument(
         "--kernel",
         choices=("numpy", "reference", "fast"),

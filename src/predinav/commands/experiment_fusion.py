@@ -13,8 +13,6 @@ import sys
 from predinav.commands import _args
 from predinav.commands._args import add_noise_args
 
-_KINDS = ("rooms", "maze", "arena", "campus", "all")
-
 
 def add_fusion_experiment(sub: argparse._SubParsersAction) -> None:
     """Add ``fusion`` to ``predinav experiment``'s sub-commands."""
@@ -44,20 +42,7 @@ def add_fusion_experiment(sub: argparse._SubParsersAction) -> None:
         help="run in generated worlds instead: rooms, maze, arena, campus, or all (rooms, maze "
         "and arena), one run per world as in 'experiment generalise' (default: --scenario)",
     )
-    p.add_argument(
-        "--worlds",
-        type=_args.count,
-        default=20,
-        help="with --kind: worlds of each kind (default 20)",
-    )
-    p.add_argument(
-        "--size",
-        nargs=2,
-        type=_args.int_range(1, 100_000, "a size in BU"),
-        default=None,
-        metavar=("W", "H"),
-        help="with --kind: world size in BU (default: each kind's default)",
-    )
+    _args.add_world_args(p, "with --kind: ")
     p.add_argument(
         "--seed",
         type=_args.seed,
@@ -67,44 +52,19 @@ def add_fusion_experiment(sub: argparse._SubParsersAction) -> None:
     add_noise_args(p)
     _args.add_model_args(p)
     _args.add_odometry_args(p, default="wheel")
-    p.add_argument(
-        "--out",
-        default="predinav-out",
-        metavar="DIR",
-        help="folder for fusion.json and fusion.png (default predinav-out)",
-    )
-    p.add_argument(
-        "--jobs",
-        type=_args.jobs,
-        default=1,
-        metavar="N",
-        help=f"parallel processes, at most {_args.JOBS_PER_CPU} per CPU (default 1)",
-    )
-    p.add_argument(
-        "--max-steps",
-        type=_args.count,
-        default=None,
-        metavar="N",
-        help="stop each run after N steps (default: the whole route)",
-    )
+    _args.add_run_args(p, "folder for fusion.json and fusion.png (default predinav-out)")
     p.set_defaults(func=run_fusion_command)
 
 
 def fusion_config(args: argparse.Namespace):
     """The FusionConfig the flags ask for, checked before any run (the blind span against the
     route when the scenario is one)."""
-    from predinav.errors import PredinavError
     from predinav.experiments.common import resolve_scenario
     from predinav.experiments.fusion import FusionConfig
-    from predinav.experiments.generalise import ALL_KINDS
 
-    if args.kind is not None and args.kind not in _KINDS:
-        raise PredinavError(f"--kind must be one of {', '.join(_KINDS)}, got {args.kind!r}")
+    kinds = () if args.kind is None else _args.generated_kinds(args.kind)
     odometry, blind = _args.odometry_config(args)
-    kinds: tuple[str, ...] = ()
-    if args.kind is not None:
-        kinds = ALL_KINDS if args.kind == "all" else (args.kind,)
-    else:
+    if not kinds:
         _args.check_blind_within_route(blind, resolve_scenario(args.scenario), args.max_steps)
     return FusionConfig(
         scenario=args.scenario,

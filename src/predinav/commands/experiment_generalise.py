@@ -12,8 +12,6 @@ import sys
 from predinav.commands import _args
 from predinav.commands._args import add_noise_args
 
-_KINDS = ("rooms", "maze", "arena", "campus", "all")
-
 
 def add_generalise_experiment(sub: argparse._SubParsersAction) -> None:
     """Add ``generalise`` to ``predinav experiment``'s sub-commands."""
@@ -32,34 +30,11 @@ def add_generalise_experiment(sub: argparse._SubParsersAction) -> None:
         metavar="KIND",
         help="rooms, maze, arena, campus, or all (rooms, maze and arena; default rooms)",
     )
-    p.add_argument(
-        "--worlds", type=_args.count, default=20, help="worlds of each kind (default 20)"
-    )
+    _args.add_world_args(p)
     p.add_argument("--seed", type=_args.seed, default=0, help="first world seed (default 0)")
-    p.add_argument(
-        "--size",
-        nargs=2,
-        type=_args.int_range(1, 100_000, "a size in BU"),
-        default=None,
-        metavar=("W", "H"),
-        help="world size in BU (default: each kind's default)",
-    )
     add_noise_args(p)
     _args.add_model_args(p)
-    p.add_argument(
-        "--out",
-        default="predinav-out",
-        metavar="DIR",
-        help="folder for the JSON and the figure (default predinav-out)",
-    )
-    p.add_argument("--jobs", type=_args.jobs, default=1, metavar="N", help="parallel processes")
-    p.add_argument(
-        "--max-steps",
-        type=_args.count,
-        default=None,
-        metavar="N",
-        help="stop each run after N steps (default: the whole route)",
-    )
+    _args.add_run_args(p, "folder for the JSON and the figure (default predinav-out)")
     _args.add_odometry_args(p)
     p.set_defaults(func=run_generalise_command)
 
@@ -71,15 +46,13 @@ def run_generalise_command(args: argparse.Namespace) -> int:
     import matplotlib.pyplot as plt
 
     from predinav.errors import PredinavError
-    from predinav.experiments.generalise import ALL_KINDS, GeneraliseConfig, run_generalise
+    from predinav.experiments.generalise import GeneraliseConfig, run_generalise
     from predinav.plotting.generalise import plot_generalise
 
-    if args.kind not in _KINDS:
-        raise PredinavError(f"--kind must be one of {', '.join(_KINDS)}, got {args.kind!r}")
+    kinds = _args.generated_kinds(args.kind)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise PredinavError(f"--out {out}: is a file, not a folder")
-    kinds = ALL_KINDS if args.kind == "all" else (args.kind,)
     odometry, blind = _args.odometry_config(args)
     config = GeneraliseConfig(
         kinds=kinds,

@@ -37,21 +37,10 @@ def _arguments(p: argparse.ArgumentParser, default_scenario: str) -> None:
     p.add_argument("--seed", type=_args.seed, default=0, help="first seed; run k uses seed + k")
     add_noise_args(p)
     _args.add_model_args(p)
-    p.add_argument(
-        "--out",
-        default="predinav-out",
-        metavar="DIR",
-        help="folder for the JSON and the figure (default predinav-out)",
-    )
-    p.add_argument(
-        "--jobs",
-        type=_args.jobs,
-        default=1,
-        metavar="N",
-        help=f"parallel processes, at most {_args.JOBS_PER_CPU} per CPU (default 1)",
-    )
-    p.add_argument("--max-steps", type=_args.count, default=None, metavar="N",
-                   help="step budget of each task run (default 8000)")  # fmt: skip
+    _args.add_run_args(
+        p, "folder for the JSON and the figure (default predinav-out)",
+        "step budget of each task run (default 8000)",
+    )  # fmt: skip
     p.add_argument(
         "--map",
         default=None,
