@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 from pathlib import Path
 
 import pytest
+from cli_errors import one_line_error
 
 from predinav.cli import build_parser, main
 from predinav.commands import _args
@@ -57,24 +57,11 @@ def test_no_flag_takes_an_unchecked_number():
                 assert action.type.__module__ == _args.__name__, (path, action.option_strings)
 
 
-def _one_line_error(capsys, argv: list[str], *needles: str) -> str:
-    t0 = time.perf_counter()
-    assert main(argv) == 1
-    captured = capsys.readouterr()
-    assert time.perf_counter() - t0 < 10.0  # refused before any work
-    err = captured.err
-    assert err.startswith("predinav: error: ") and err.count("\n") == 1, err
-    assert "Traceback" not in err + captured.out
-    for needle in needles:
-        assert needle in err, (needle, err)
-    return err
-
-
 @pytest.mark.parametrize("command", COMMANDS, ids=" ".join)
 def test_a_negative_seed_is_refused_by_every_command(capsys, command):
     assert "--seed" in _flags(command) or command == ["dataset", "killian"]
     if "--seed" in _flags(command):
-        _one_line_error(capsys, [*command, "--seed", "-1"], "--seed", "got -1")
+        one_line_error(capsys, [*command, "--seed", "-1"], "--seed", "got -1")
 
 
 @pytest.mark.parametrize(
@@ -90,13 +77,13 @@ def test_out_of_range_values_are_refused_by_every_command_that_takes_them(capsys
     users = [c for c in COMMANDS if flag in _flags(c)]
     assert users, flag
     for command in users:
-        _one_line_error(capsys, [*command, flag, *value.split()], flag)
+        one_line_error(capsys, [*command, flag, *value.split()], flag)
 
 
 def test_jobs_is_capped_at_a_multiple_of_the_cpus(capsys):
     top = _args.max_jobs()
     assert build_parser().parse_args(["experiment", "drift", "--jobs", str(top)]).jobs == top
-    _one_line_error(capsys, ["experiment", "drift", "--jobs", str(top + 1)], f"1..{top}")
+    one_line_error(capsys, ["experiment", "drift", "--jobs", str(top + 1)], f"1..{top}")
 
 
 @pytest.mark.parametrize("kind", ["file", "under a file", "unwritable"])
@@ -109,19 +96,19 @@ def test_an_unusable_out_is_refused_before_the_first_step(tmp_path, capsys, kind
     afile = tmp_path / "afile"
     afile.write_text("x")
     out = {"file": afile, "under a file": afile / "sub", "unwritable": Path("/proc/predinav")}
-    _one_line_error(capsys, [*command, "--out", str(out[kind])], "--out", str(out[kind]))
+    one_line_error(capsys, [*command, "--out", str(out[kind])], "--out", str(out[kind]))
     assert afile.read_text() == "x"
 
 
 def test_render_out_at_a_folder_is_refused(tmp_path, capsys):
-    _one_line_error(capsys, ["render", "loop", "--out", str(tmp_path)], "--out", "folder")
+    one_line_error(capsys, ["render", "loop", "--out", str(tmp_path)], "--out", "folder")
     (tmp_path / "x.png").mkdir()
-    _one_line_error(capsys, ["render", "loop", "--out", str(tmp_path / "x.png")], "folder")
+    one_line_error(capsys, ["render", "loop", "--out", str(tmp_path / "x.png")], "folder")
 
 
 def test_start_and_goal_beyond_the_route_are_one_line_errors(tmp_path, capsys):
     out = str(tmp_path / "o")
-    _one_line_error(capsys, ["run", CORRIDOR, "--task", "goal", "--goal-cell", "0"], "--goal-cell")
+    one_line_error(capsys, ["run", CORRIDOR, "--task", "goal", "--goal-cell", "0"], "--goal-cell")
     assert main(["run", CORRIDOR, "--task", "goal", "--goal-cell", "999", "--out", out]) == 1
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--goal-cell 999 is beyond the route's" in err

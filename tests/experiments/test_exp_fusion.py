@@ -6,10 +6,10 @@ from __future__ import annotations
 
 import json
 import math
-import time
 
 import numpy as np
 import pytest
+from cli_errors import one_line_error
 
 from predinav.cli import main
 from predinav.commands import _args
@@ -22,19 +22,6 @@ from predinav.experiments.fusion import (
     steps_to_recover,
 )
 from predinav.sim import BlindSpan, OdometryParams, load_scenario
-
-
-def _one_line_error(capsys, argv: list[str], *needles: str) -> str:
-    t0 = time.perf_counter()
-    assert main(argv) == 1
-    captured = capsys.readouterr()
-    assert time.perf_counter() - t0 < 10.0  # refused before any work
-    err = captured.err
-    assert err.startswith("predinav: error: ") and err.count("\n") == 1, err
-    assert "Traceback" not in err + captured.out
-    for needle in needles:
-        assert needle in err, (needle, err)
-    return err
 
 
 @pytest.mark.parametrize(
@@ -57,17 +44,17 @@ def _one_line_error(capsys, argv: list[str], *needles: str) -> str:
     ],
 )
 def test_bad_self_motion_flags_are_one_line_errors(capsys, tmp_path, command, flags, needles):
-    _one_line_error(capsys, [*command, *flags, "--out", str(tmp_path / "o")], *needles)
+    one_line_error(capsys, [*command, *flags, "--out", str(tmp_path / "o")], *needles)
 
 
 def test_noise_without_odometry_and_a_span_beyond_the_route_are_refused(capsys, tmp_path):
     out = str(tmp_path / "o")
-    _one_line_error(
+    one_line_error(
         capsys,
         ["experiment", "drift", "--odometry-noise", "scale=0.01", "--out", out],
         "--odometry-noise needs --odometry",
     )
-    _one_line_error(
+    one_line_error(
         capsys,
         ["experiment", "fusion", "--blind-from", "100000", "--blind-steps", "5", "--out", out],
         "--blind-from 100000",
