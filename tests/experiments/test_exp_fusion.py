@@ -63,6 +63,25 @@ def test_noise_without_odometry_and_a_span_beyond_the_route_are_refused(capsys, 
     assert not (tmp_path / "o" / "fusion.json").exists()
 
 
+def test_a_span_beyond_a_generated_worlds_route_is_refused_naming_the_world(capsys, tmp_path):
+    from predinav.experiments.common import resolve_scenario
+    from predinav.sim import route_steps
+
+    sc = resolve_scenario("generate:maze:1")
+    views = int(route_steps(sc.start, sc.waypoints, sc.speed, sc.turn_rate)) + 1
+    out = str(tmp_path / "o")
+    for command in ("fusion", "generalise"):
+        one_line_error(
+            capsys,
+            ["experiment", command, "--kind", "maze", "--worlds", "1", "--seed", "1",
+             "--odometry", "wheel", "--blind-from", str(views), "--blind-steps", "5",
+             "--out", out],  # fmt: skip
+            f"--blind-from {views}",
+            sc.label,
+        )
+    assert not (tmp_path / "o").exists()
+
+
 def test_odometry_noise_pairs_set_the_named_fields():
     values = _args.odometry_noise("scale=0.05, turn_floor=0.2,bias-walk=1e-4")
     assert values == {"scale_error": 0.05, "turn_floor_deg": 0.2, "bias_walk_deg": 1e-4}

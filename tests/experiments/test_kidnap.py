@@ -2,6 +2,8 @@
 
 import json
 
+import numpy as np
+
 from predinav.cli import main
 from predinav.experiments.kidnap import KidnapConfig, run_kidnap
 
@@ -36,3 +38,37 @@ def test_kidnap_command_writes_json_and_figure(tmp_path):
     data = json.loads((tmp_path / "kidnap.json").read_text())
     assert data["experiment"] == "kidnap" and len(data["kidnaps"]) == 2
     assert (tmp_path / "kidnap.png").stat().st_size > 10_000
+
+
+def test_kidnap_with_odometry_gives_the_model_the_measurements_and_records_them():
+    from predinav.sim.odometry import OdometryParams
+
+    base = dict(scenario="corridor", runs=1, kidnaps=2, steps_after=60)
+    vision_run = run_kidnap(KidnapConfig(**base))
+    vision = vision_run.to_dict()
+    config = KidnapConfig(**base, odometry=OdometryParams.defaults("wheel"))
+    fused_run = run_kidnap(config)
+    fused = fused_run.to_dict()
+    assert fused == run_kidnap(config).to_dict()  # the odometry's stream is seeded too
+    assert vision["odometry"] is None
+    assert fused["odometry"] == OdometryParams.defaults("wheel").to_dict()
+    # the kidnap poses come from their own stream: the same with and without odometry
+    assert [k["pose"] for k in fused["kidnaps"]] == [k["pose"] for k in vision["kidnaps"]]
+    # the model used the measurements: its estimates after the kidnaps are not vision's
+    a, b = fused_run.traces[0], vision_run.traces[0]
+    assert np.array_equal(a["truth"], b["truth"], equal_nan=True)  # the same drive
+    assert not np.array_equal(a["estimate"], b["estimate"], equal_nan=True)
+
+
+def test_kidnap_command_takes_odometry_but_no_dark_stretch(tmp_path, capsys):
+    from cli_errors import one_line_error
+
+    args = ["experiment", "kidnap", "--scenario", "corridor", "--runs", "1", "--kidnaps", "1",
+            "--steps-after", "30", "--odometry", "imu", "--out", str(tmp_path)]  # fmt: skip
+    assert main(args) == 0
+    data = json.loads((tmp_path / "kidnap.json").read_text())
+    assert data["odometry"]["kind"] == "imu"
+    capsys.readouterr()
+    one_line_error(capsys, [*args, "--blind-from", "5", "--blind-steps", "5"], "--blind-from")
+    one_line_error(capsys, ["experiment", "kidnap", "--odometry", "imu", "--odometry-noise",
+                            "scale=0.1"], "scale", "imu")  # fmt: skip

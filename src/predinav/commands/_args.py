@@ -340,12 +340,16 @@ def generated_kinds(kind: str) -> tuple[str, ...]:
     return ALL_KINDS if kind == "all" else (kind,)
 
 
-def add_odometry_args(p: argparse.ArgumentParser, default: str = "none") -> None:
-    """``--odometry none|wheel|imu``, ``--odometry-noise KEY=VALUE,...`` and
+def add_odometry_args(
+    p: argparse.ArgumentParser, default: str = "none", blind: bool = True
+) -> None:
+    """``--odometry none|wheel|imu``, ``--odometry-noise KEY=VALUE,...`` and (with ``blind``)
     ``--blind-from STEP --blind-steps N``: self-motion fused with vision, and a stretch without
     sight."""
     g = p.add_argument_group(
-        "self-motion", "simulated odometry given to the model with each view, and a dark stretch"
+        "self-motion",
+        "simulated odometry given to the model with each view"
+        + (", and a dark stretch" if blind else ""),
     )
     g.add_argument(
         "--odometry",
@@ -366,6 +370,8 @@ def add_odometry_args(p: argparse.ArgumentParser, default: str = "none") -> None
         "degrees), bias (the gyro's bias at the start, deg per step) and bias-walk (its random "
         "walk, deg per step per sqrt(step)); e.g. scale=0.05,bias-walk=1e-4",
     )
+    if not blind:
+        return
     g.add_argument(
         "--blind-from",
         type=int_range(1, MAX_STEPS, "a step index"),
@@ -410,6 +416,19 @@ def odometry_config(args: argparse.Namespace) -> tuple[Any, Any]:
         raise PredinavError(f"{given} needs {missing}")
     blind = None if start is None else BlindSpan(start, steps)
     return odometry, blind
+
+
+def check_blind_within_worlds(
+    blind: Any, names: list[str], max_steps: int | None = None
+) -> None:
+    """:func:`check_blind_within_route` for each scenario of ``names`` (generated worlds: each is
+    built, a fraction of a second each), before any run."""
+    if blind is None:
+        return
+    from predinav.experiments.common import resolve_scenario
+
+    for name in names:
+        check_blind_within_route(blind, resolve_scenario(name), max_steps)
 
 
 def check_blind_within_route(blind: Any, scenario: Any, max_steps: int | None = None) -> None:

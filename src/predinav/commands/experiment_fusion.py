@@ -58,7 +58,7 @@ def add_fusion_experiment(sub: argparse._SubParsersAction) -> None:
 
 def fusion_config(args: argparse.Namespace):
     """The FusionConfig the flags ask for, checked before any run (the blind span against the
-    route when the scenario is one)."""
+    route of the scenario, or of every generated world)."""
     from predinav.experiments.common import resolve_scenario
     from predinav.experiments.fusion import FusionConfig
 
@@ -66,7 +66,7 @@ def fusion_config(args: argparse.Namespace):
     odometry, blind = _args.odometry_config(args)
     if not kinds:
         _args.check_blind_within_route(blind, resolve_scenario(args.scenario), args.max_steps)
-    return FusionConfig(
+    config = FusionConfig(
         scenario=args.scenario,
         runs=args.runs,
         seed=args.seed,
@@ -80,6 +80,11 @@ def fusion_config(args: argparse.Namespace):
         odometry=odometry,
         blind=blind,
     )
+    gen = config.generated
+    if gen is not None:
+        names = [gen.scenario_name(k, w) for k, w in gen.worlds_to_run()]
+        _args.check_blind_within_worlds(blind, names, args.max_steps)
+    return config
 
 
 def run_fusion_command(args: argparse.Namespace) -> int:

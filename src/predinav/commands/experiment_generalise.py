@@ -66,7 +66,9 @@ def run_generalise_command(args: argparse.Namespace) -> int:
         odometry=odometry,
         blind=blind,
     )
-    total = len(config.worlds_to_run())
+    names = [config.scenario_name(k, w) for k, w in config.worlds_to_run()]
+    _args.check_blind_within_worlds(blind, names, args.max_steps)
+    total = len(names)
     count = [0]
 
     def progress(run) -> None:

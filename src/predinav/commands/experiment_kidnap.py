@@ -20,7 +20,8 @@ def add_kidnap_experiment(sub: argparse._SubParsersAction, common, params) -> No
         description="Explore the scenario's route once per run, then kidnap the agent KIDNAPS "
         "times: carried to a random free pose, it drives on along the route from there. Writes "
         "kidnap.json (per kidnap: steps_to_lost, steps_to_relocalised, right_place; a summary) "
-        "and kidnap.png. The model's lost-and-found is switched on for it.",
+        "and kidnap.png. The model's lost-and-found is switched on for it. With --odometry the "
+        "model also gets the simulated odometry, which feels nothing of a kidnapping.",
     )
     common(p, runs=5)
     p.add_argument("--kidnaps", type=_args.count, default=10, help="kidnaps per run (default 10)")
@@ -38,6 +39,7 @@ def add_kidnap_experiment(sub: argparse._SubParsersAction, common, params) -> No
         metavar="BU",
         help="kidnap poses within this distance of the route (default 1; 0: anywhere free)",
     )
+    _args.add_odometry_args(p, blind=False)
     p.set_defaults(func=partial(run_kidnap_command, params=params))
 
 
@@ -51,6 +53,7 @@ def run_kidnap_command(args: argparse.Namespace, params) -> int:
             "--relocalisation off: the kidnap experiment measures relocalisation and always "
             "switches it on (--model paper keeps the rest of the paper's model)"
         )
+    odometry, _ = _args.odometry_config(args)
     config = KidnapConfig(
         scenario=args.scenario,
         runs=args.runs,
@@ -61,6 +64,7 @@ def run_kidnap_command(args: argparse.Namespace, params) -> int:
         kidnaps=args.kidnaps,
         steps_after=args.steps_after,
         route_distance=args.route_distance if args.route_distance > 0 else None,
+        odometry=odometry,
     )
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -11,6 +11,11 @@ at its creation, puts the agent within 1 BU of where it truly is).
 
 The model's lost-and-found is switched on for this experiment whatever the parameters say
 (``RelocalisationParams.enabled``): the experiment is there to measure it.
+
+With ``KidnapConfig.odometry`` the model is also given the simulated odometry's measurement with
+each view (``Navigator.step(context, motion=...)``). The odometry feels nothing of a kidnapping
+(``Simulation.teleport``): it goes on reporting the movement the wheels made, so the model has to
+find out from the view alone that the prediction has become wrong.
 """
 
 from __future__ import annotations
@@ -24,6 +29,7 @@ import numpy as np
 from predinav.experiments.common import ExperimentConfig, resolve_scenario, vision_params
 from predinav.model.params import ParameterError
 from predinav.session import RouteDriver, Session
+from predinav.sim.odometry import OdometryParams
 
 
 @dataclass(frozen=True)
@@ -40,6 +46,8 @@ class KidnapConfig(ExperimentConfig):
     drives on by the route follower, in straight legs toward the route's waypoints: from deep
     inside a part of the world the route never saw it would press against walls, and nothing
     of the map could be recognised there."""
+    odometry: OdometryParams | None = None
+    """Simulated odometry given to the model with each view (None: vision alone)."""
 
     min_runs: ClassVar[int] = 1
 
@@ -52,6 +60,10 @@ class KidnapConfig(ExperimentConfig):
         d = self.route_distance
         if d is not None and not (isinstance(d, int | float) and math.isfinite(d) and d > 0):
             raise ParameterError(f"KidnapConfig.route_distance must be > 0 or None, got {d!r}")
+        if self.odometry is not None and not isinstance(self.odometry, OdometryParams):
+            raise ParameterError(
+                f"KidnapConfig.odometry must be OdometryParams or None, got {self.odometry!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -116,6 +128,7 @@ class KidnapResult:
             "seed": c.seed,
             "kidnaps_per_run": c.kidnaps,
             "steps_after": c.steps_after,
+            "odometry": None if c.odometry is None else c.odometry.to_dict(),
             "summary": self.summary(),
             "kidnaps": [k.to_dict() for k in self.kidnaps],
         }
@@ -166,7 +179,12 @@ def run_kidnap(config: KidnapConfig | None = None, progress=None) -> KidnapResul
     wp = np.asarray(scenario.waypoints, float)
     route = np.vstack([np.asarray(scenario.start.xy, float).reshape(1, 2), wp])
     for seed in config.seeds:
-        sim = Simulation(scenario, vision_params(config.angle_noise_deg, config.depth_noise), seed)
+        sim = Simulation(
+            scenario,
+            vision_params(config.angle_noise_deg, config.depth_noise),
+            seed,
+            odometry=config.odometry,
+        )
         session = Session(sim, params=params)
         session.run(RouteDriver(sim))
         explore_lost.append(len(session.log.lost_steps))
