@@ -40,4 +40,5 @@ for key, name, p, n in (("loop_paper", "loop", NavigatorParams(), 1735),
                         ("rooms_all_on", "generate:rooms:7", all_on(), 3000)):
     out[key], out[key + "_events"] = run(name, p, n)
 np.savez_compressed(sys.argv[1], **out)
-for k, v in out.items(): print(k, v.shape, v[-1])
+for k, v in out.items():
+    print(k, v.shape, v[-1])
