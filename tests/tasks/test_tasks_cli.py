@@ -41,3 +41,34 @@ def test_homing_experiment_json_has_runs_and_summary(tmp_path: Path) -> None:
 def test_bad_arguments_are_one_line_errors(tmp_path: Path, capsys) -> None:
     assert main(["run", "no-such-scenario", "--task", "repeat", "--out", str(tmp_path)]) == 1
     assert capsys.readouterr().err.startswith("predinav: error:")
+
+
+def test_task_experiments_give_the_model_the_odometry_while_exploring_and_after(
+    tmp_path: Path,
+) -> None:
+    from predinav.experiments.repeat import TaskConfig, build_graph, task_simulation
+    from predinav.sim.odometry import OdometryParams
+
+    wheel = OdometryParams.defaults("wheel")
+    config = TaskConfig(scenario=CORRIDOR, runs=1, odometry=wheel)
+    built = build_graph(config, 0)
+    assert built.sim.odometry is not None and built.sim.odometry.params == wheel
+    sim = task_simulation(config, built, 0, built.sequence[0])
+    assert sim.observe().motion is None  # nothing moved yet
+    sim.apply(("forward", 0.1))
+    assert sim.observe().motion.translation_measured
+    assert task_simulation(TaskConfig(scenario=CORRIDOR, runs=1), built, 0, 0).odometry is None
+
+    parser = argparse.ArgumentParser()
+    add_task_experiments(parser.add_subparsers(dest="experiment"))
+    outs = {}
+    for kind in ("none", "wheel"):
+        out = tmp_path / kind
+        args = parser.parse_args(["homing", "--scenario", CORRIDOR, "--runs", "1",
+                                  "--odometry", kind, "--out", str(out)])  # fmt: skip
+        assert args.func(args) == 0
+        outs[kind] = json.loads((out / "homing.json").read_text())
+    assert outs["none"]["parameters"]["odometry"] is None
+    assert outs["wheel"]["parameters"]["odometry"]["kind"] == "wheel"
+    # the model was given the measurements: it homed on other estimates
+    assert outs["wheel"]["runs"][0]["final_error_bu"] != outs["none"]["runs"][0]["final_error_bu"]

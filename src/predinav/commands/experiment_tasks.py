@@ -37,6 +37,7 @@ def _arguments(p: argparse.ArgumentParser, default_scenario: str) -> None:
     p.add_argument("--seed", type=_args.seed, default=0, help="first seed; run k uses seed + k")
     add_noise_args(p)
     _args.add_model_args(p)
+    _args.add_odometry_args(p, blind=False)
     _args.add_run_args(
         p, "folder for the JSON and the figure (default predinav-out)",
         "step budget of each task run (default 8000)",
@@ -91,7 +92,7 @@ def config_from_args(args: argparse.Namespace):
     kw = {
         "scenario": args.scenario, "runs": args.runs, "seed": args.seed,
         "angle_noise_deg": args.angle_noise, "depth_noise": args.depth_noise, "task": task,
-        "params": _args.model_params(args),
+        "params": _args.model_params(args), "odometry": _args.odometry_config(args)[0],
     }  # fmt: skip
     name = args.experiment_name
     if name == "robustness":

@@ -18,6 +18,7 @@ import numpy as np
 from predinav.experiments.common import ExperimentConfig, resolve_scenario, vision_params
 from predinav.model.params import ParameterError
 from predinav.parallel import ProcessExecutor
+from predinav.sim.odometry import OdometryParams
 from predinav.tasks import (
     Experimenter,
     RepeatController,
@@ -46,9 +47,16 @@ class TaskConfig(ExperimentConfig):
     """The place cells' context update during the task (Sec. 5.5 turns it off)."""
     recognition: bool = True
     """The Navigator's recognition of known place cells (Sec. 4.6) during the task."""
+    odometry: OdometryParams | None = None
+    """Simulated odometry given to the model with each view, while exploring and during the task
+    (None: vision alone, the paper's experiments)."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        if self.odometry is not None and not isinstance(self.odometry, OdometryParams):
+            raise ParameterError(
+                f"TaskConfig.odometry must be OdometryParams or None, got {self.odometry!r}"
+            )
         if not isinstance(self.start_cell, int) or self.start_cell < 0:
             raise ParameterError(
                 f"TaskConfig.start_cell must be an int >= 0, got {self.start_cell!r}"
@@ -72,6 +80,7 @@ class TaskConfig(ExperimentConfig):
             "context_update": self.context_update,
             "recognition": self.recognition,
             "task": asdict(self.task),
+            "odometry": None if self.odometry is None else self.odometry.to_dict(),
             "model": self.params.to_dict(),
         }
 
@@ -128,7 +137,12 @@ def build_graph(config: TaskConfig, seed: int, navigator=None, on_step=None) -> 
     from predinav.sim import Simulation
 
     scenario = resolve_scenario(config.scenario)
-    sim = Simulation(scenario, vision_params(config.angle_noise_deg, config.depth_noise), seed)
+    sim = Simulation(
+        scenario,
+        vision_params(config.angle_noise_deg, config.depth_noise),
+        seed,
+        odometry=config.odometry,
+    )
     nav = Navigator(config.params) if navigator is None else navigator
     tp = config.task.for_scenario(scenario)
     budget = max(tp.max_steps, 20 * _route_steps(scenario))
@@ -156,7 +170,9 @@ def task_simulation(config: TaskConfig, built: Built, seed: int, cell: int):
     vision = vision_params(config.angle_noise_deg, config.depth_noise)
     # the task's perception noise is a child stream of the run's seed
     rng = np.random.default_rng(np.random.SeedSequence([seed, 1]))
-    return Simulation(scenario, vision, rng, start=built.start_pose(cell))
+    return Simulation(
+        scenario, vision, rng, start=built.start_pose(cell), odometry=config.odometry
+    )
 
 
 def trajectory_deviation(path: np.ndarray, reference: np.ndarray) -> np.ndarray:
