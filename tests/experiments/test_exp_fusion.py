@@ -20,6 +20,7 @@ from predinav.experiments.fusion import (
     odometry_drift,
     odometry_record,
     steps_to_recover,
+    steps_to_relock,
 )
 from predinav.sim import BlindSpan, OdometryParams, load_scenario
 
@@ -177,6 +178,19 @@ def test_recovery_is_the_first_view_that_stays_within_the_band():
     assert steps_to_recover(np.full(30, 2.3), np.full(30, 2.0), 0, 1.2, 0.05, hold=5) == 0
 
 
+def test_relocking_is_the_first_recognition_of_a_known_place_after_the_stretch():
+    events = [()] * 30
+    events[5] = ("switched", "recognised")  # before the stretch's end: not counted
+    events[12] = ("created",)
+    events[17] = ("lost",)
+    events[21] = ("relocalised",)
+    events[25] = ("recognised",)
+    assert steps_to_relock(events, 10) == 11  # the relocalisation at view 21
+    assert steps_to_relock(events, 22) == 3
+    assert steps_to_relock(events, 26) is None
+    assert steps_to_relock(events, 5) == 0
+
+
 def test_fusion_config_names_the_runs_and_checks_itself():
     cfg = FusionConfig(runs=3, seed=4)
     assert cfg.units() == [("loop", 4), ("loop", 5), ("loop", 6)]
@@ -238,8 +252,11 @@ def test_a_tiny_fusion_run_writes_fusion_json_with_the_keys(tmp_path, capsys):
     assert run["odometry"]["place_cells"] == 0 and run["fused"]["place_cells"] > 0
     assert run["blind"]["start"] == 150 and run["blind"]["odometry_drift_bu"] > 0
     for mode in ("vision", "odometry", "fused"):
-        assert {"error_at_start_bu", "error_at_end_bu", "steps_to_recover"} <= set(
-            run["blind"][mode]
-        )
+        keys = {"error_at_start_bu", "error_at_end_bu", "steps_to_recover", "steps_to_relock"}
+        assert keys <= set(run["blind"][mode])
+    assert run["blind"]["odometry"]["steps_to_relock"] is None  # it has no map
+    for mode in ("vision", "fused"):
+        relock = [r["blind"][mode]["steps_to_relock"] for r in data["runs"]]
+        assert data["summary"][mode]["relocked"] == sum(v is not None for v in relock)
     assert data["parameters"]["odometry"]["kind"] == "wheel"
     assert "fused beats both" in capsys.readouterr().out

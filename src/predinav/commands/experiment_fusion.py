@@ -183,6 +183,11 @@ def print_fusion_table(result, file=None) -> None:
                 f"{f(s[m]['error_at_blind_end_bu']['median'])} BU, recovered "
                 f"{s[m]['recovered']}/{len(result.runs)}"
             )
+            if m != "odometry":
+                line += (
+                    f", a known place recognised {s[m]['relocked']}/{len(result.runs)} (median "
+                    f"{f(s[m]['steps_to_relock']['median'], '.0f')} views after the stretch)"
+                )
         print(line, file=file)
     wins = result.fused_beats_both()
     print(

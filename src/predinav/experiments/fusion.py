@@ -14,7 +14,10 @@ span (its measurements over the span chained from the true pose just before it);
 to recover after sight returns, measured against a third run, vision alone without the span: the
 first view from which the error stays within ``recovery_ratio`` times that run's error, or within
 ``recovery_margin_bu`` of it, whichever is looser, for ``recovery_hold`` views in a row (or to
-the end of the run). The odometry mode never sees, so it has nothing to recover (None).
+the end of the run). The odometry mode never sees, so it has nothing to recover (None). Beside
+it, the views until the model recognises a place it knew (``steps_to_relock``): the recovery
+the model can make by itself, at once on known ground; after a stretch on ground seen for the
+first time, not before the route comes back to known places, whatever the error.
 """
 
 from __future__ import annotations
@@ -193,6 +196,9 @@ class FusionResult:
             steps = [b["steps_to_recover"] for b in blind]
             summary["recovered"] = sum(s is not None for s in steps)
             summary["steps_to_recover"] = _spread(steps)
+            relock = [b["steps_to_relock"] for b in blind]
+            summary["relocked"] = sum(s is not None for s in relock)
+            summary["steps_to_relock"] = _spread(relock)
         return summary
 
     @property
@@ -308,6 +314,17 @@ def _first_recovered(ok: np.ndarray, hold: int) -> int | None:
     return int(idx[0]) if idx.size else None
 
 
+def steps_to_relock(events: list[tuple[str, ...]], start: int) -> int | None:
+    """Views from ``start`` to the first one at which the model recognised a place cell it knew
+    (a loop closure or a relocalisation: its estimate is tied to the map again); None if never.
+    After a stretch on a part of the route never seen before, nothing can be recognised before
+    the route comes back to known places."""
+    for k in range(max(start, 0), len(events)):
+        if "recognised" in events[k] or "relocalised" in events[k]:
+            return k - start
+    return None
+
+
 def _error_at(error: np.ndarray, k: int) -> float | None:
     v = float(error[k]) if 0 <= k < error.size else math.nan
     return v if math.isfinite(v) else None
@@ -335,10 +352,14 @@ def run_unit(config: FusionConfig, unit: tuple[str, int]) -> FusionRun:
     info["odometry_drift_bu"] = drift
     info["vision_unblinded_error_at_end_bu"] = _error_at(ref, blind.end - 1)
     for mode in MODES:
-        err = run.modes[mode].record.errors.position_bu
+        record = run.modes[mode].record
+        err = record.errors.position_bu
         info[mode] = {
             "error_at_start_bu": _error_at(err, blind.start - 1),
             "error_at_end_bu": _error_at(err, blind.end - 1),
+            "steps_to_relock": None if mode == "odometry" else steps_to_relock(
+                record.events, blind.end
+            ),
             "steps_to_recover": None
             if mode == "odometry"  # it never saw: nothing to recover
             else steps_to_recover(
