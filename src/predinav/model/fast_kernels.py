@@ -53,6 +53,7 @@ __all__ = [
     "grid_activity_fast",
     "grid_activity_pairs",
     "place_cell_activity_fast",
+    "place_cell_activity_gathered",
     "self_similarity_fast",
 ]
 
@@ -138,6 +139,87 @@ def place_cell_activity_fast(
 def self_similarity_fast(types: np.ndarray, xy: np.ndarray, alpha: float) -> float:
     """Eq. 4 of a context against itself at no rotation (the normaliser of Sec. 4.3)."""
     return float(place_cell_activity_fast(types, xy, types, xy, np.zeros(1), alpha)[0])
+
+
+@nb.njit(cache=True)
+def _reachable_pairs(ot, r_obs, pt, r_pc, alpha):  # pragma: no cover
+    # the pairs (i, j) with | |p_i| - |c_j| | < alpha, in row-major order (np.nonzero's), and
+    # their id(e_i, e_j) of Eq. 4
+    n, m = r_obs.shape[0], r_pc.shape[0]
+    k = 0
+    for i in range(n):
+        for j in range(m):
+            if abs(r_obs[i] - r_pc[j]) < alpha:
+                k += 1
+    ii = np.empty(k, np.int64)
+    jj = np.empty(k, np.int64)
+    w = np.empty(k)
+    k = 0
+    for i in range(n):
+        for j in range(m):
+            if abs(r_obs[i] - r_pc[j]) < alpha:
+                ii[k] = i
+                jj[k] = j
+                w[k] = 1.0 if ot[i] == pt[j] else -1.0
+                k += 1
+    return ii, jj, w
+
+
+@nb.njit(cache=True)
+def _pair_f1(px, py, cx, cy, cs, sn, alpha):  # pragma: no cover
+    # f1(|R(h) p_k - c_k|) (h, K), each element by the same operations, in the same order, as
+    # kernels.place_cell_activity_numpy's array expressions (so the same bits)
+    n_h, n_k = cs.shape[0], px.shape[0]
+    out = np.empty((n_h, n_k))
+    for h in range(n_h):
+        c = cs[h]
+        s = sn[h]
+        for k in range(n_k):
+            dx = c * px[k] - s * py[k] - cx[k]
+            dy = s * px[k] + c * py[k] - cy[k]
+            v = 1.0 - math.sqrt(dx * dx + dy * dy) / alpha
+            out[h, k] = v if v > 0.0 else 0.0
+    return out
+
+
+_GATHER_CHUNK_ELEMENTS = 2_000_000
+"""Headings x pairs evaluated at once; the value of ``kernels._CHUNK_ELEMENTS``, so that the
+matrix-vector products (and their rounding) are the same."""
+
+
+def place_cell_activity_gathered(
+    obs_types: np.ndarray,
+    obs_xy: np.ndarray,
+    pc_types: np.ndarray,
+    pc_xy: np.ndarray,
+    headings: np.ndarray,
+    alpha: float,
+) -> np.ndarray:
+    """Eq. 4 for each rotation of the observed context (H,), bit for bit
+    ``kernels.place_cell_activity_numpy``: the pairs and their f1 compiled, the same
+    matrix-vector product (so the same summation order) left to NumPy."""
+    obs_xy = np.asarray(obs_xy, np.float64).reshape(-1, 2)
+    pc_xy = np.asarray(pc_xy, np.float64).reshape(-1, 2)
+    headings = np.asarray(headings, np.float64).reshape(-1)
+    out = np.zeros(headings.shape[0])
+    if obs_xy.shape[0] == 0 or pc_xy.shape[0] == 0:
+        return out
+    r_obs = np.hypot(obs_xy[:, 0], obs_xy[:, 1])
+    r_pc = np.hypot(pc_xy[:, 0], pc_xy[:, 1])
+    ii, jj, w = _reachable_pairs(
+        np.asarray(obs_types, np.int64).reshape(-1), r_obs,
+        np.asarray(pc_types, np.int64).reshape(-1), r_pc, float(alpha),
+    )
+    if ii.size == 0:
+        return out
+    px, py = obs_xy[ii, 0], obs_xy[ii, 1]
+    cx, cy = pc_xy[jj, 0], pc_xy[jj, 1]
+    step = max(1, _GATHER_CHUNK_ELEMENTS // max(1, ii.size))
+    for start in range(0, headings.shape[0], step):
+        h = headings[start : start + step]
+        vals = _pair_f1(px, py, cx, cy, np.cos(h), np.sin(h), float(alpha))
+        out[start : start + step] = vals @ w
+    return out
 
 
 @nb.njit(cache=True)

@@ -15,6 +15,7 @@ import heapq
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from predinav.errors import PredinavError
@@ -38,6 +39,66 @@ class Reach:
     """Number of edges in the sequence."""
     previous: int | None
     """The place cell before it on the sequence (None for the source)."""
+
+
+@dataclass(frozen=True)
+class ReachTable:
+    """Every place cell reached from a source, as arrays in the order the search first reached
+    them (the order of ``reach_from``'s dict): what callers scoring all of them at once need,
+    without a Reach object per place cell."""
+
+    ids: np.ndarray
+    """Place cell ids (K,), int64; the source first."""
+    position: np.ndarray
+    """Positions relative to the source (K, 2), BU."""
+    length: np.ndarray
+    """Sequence lengths (K,), BU."""
+    hops: np.ndarray
+    """Edges in each sequence (K,), int64."""
+    previous: np.ndarray
+    """The place cell before each on its sequence (K,), int64; -1 for the source."""
+
+
+@numba.njit(cache=True)
+def _dijkstra(indptr, nbr, off_x, off_y, weight, node_id, source):  # pragma: no cover
+    # NavigationGraph.reach_from_reference's search on arrays (nodes by index, each node's edges
+    # in its adjacency dict's order): the same pops, the same ties, the same sums
+    n = indptr.shape[0] - 1
+    x = np.zeros(n)
+    y = np.zeros(n)
+    dist = np.zeros(n)
+    hops = np.zeros(n, np.int64)
+    prev = np.full(n, -1, np.int64)
+    found = np.zeros(n, np.bool_)
+    done = np.zeros(n, np.bool_)
+    order = np.empty(n, np.int64)
+    order[0] = source
+    m = 1
+    found[source] = True
+    heap = [(0.0, np.int64(0), np.int64(source))]
+    while len(heap) > 0:
+        d, _, node = heapq.heappop(heap)
+        if done[node]:
+            continue
+        done[node] = True
+        hx = x[node]
+        hy = y[node]
+        hp = hops[node]
+        for e in range(indptr[node], indptr[node + 1]):
+            b = nbr[e]
+            nd = d + weight[e]
+            if not found[b] or nd < dist[b] - 1e-12:
+                if not found[b]:
+                    found[b] = True
+                    order[m] = b
+                    m += 1
+                x[b] = hx + off_x[e]
+                y[b] = hy + off_y[e]
+                dist[b] = nd
+                hops[b] = hp + 1
+                prev[b] = node
+                heapq.heappush(heap, (nd, node_id[b], b))
+    return order[:m], x, y, dist, hops, prev
 
 
 @dataclass(frozen=True)
@@ -93,6 +154,10 @@ class NavigationGraph:
         self._length: dict[tuple[int, int], float] = {}
         """Edge lengths by (a, b), both directions (Dijkstra's weights)."""
         self._next_id = 0
+        self._csr: tuple | None = None
+        """(adjacency version, ids, index of id, indptr, neighbours, offsets x, y, lengths): the
+        adjacency as arrays for the compiled search, rebuilt when nodes or edges change."""
+        self._adj_version = 0
         self.version = 0
         """Incremented at every change of nodes or edges (callers cache on it)."""
 
@@ -110,6 +175,7 @@ class NavigationGraph:
         self._cells[pc.id] = pc
         self._adj[pc.id] = {}
         self._next_id += 1
+        self._adj_version += 1
         self.version += 1
         return pc
 
@@ -166,6 +232,7 @@ class NavigationGraph:
         self._adj[b][a] = -off
         self._links[(a, b)] = (rot, info, bool(closure))
         self._length[(a, b)] = self._length[(b, a)] = float(np.hypot(off[0], off[1]))
+        self._adj_version += 1
         self.version += 1
 
     def unlink(self, a: int, b: int) -> None:
@@ -177,6 +244,7 @@ class NavigationGraph:
         del self._length[(a, b)], self._length[(b, a)]
         self._links.pop((a, b), None)
         self._links.pop((b, a), None)
+        self._adj_version += 1
         self.version += 1
 
     def edge(self, a: int, b: int) -> Link:
@@ -264,6 +332,51 @@ class NavigationGraph:
     # shortest sequences (Sec. 4.8, Eq. 3) --------------------------------------------------------
     def reach_from(self, source: int) -> dict[int, Reach]:
         """Dijkstra on edge lengths from ``source``: every reachable place cell's Reach."""
+        t = self.reach_table(source)
+        xy = t.position.tolist()
+        return {
+            k: Reach(np.array(p), length, hops, None if prev < 0 else prev)
+            for k, p, length, hops, prev in zip(
+                t.ids.tolist(), xy, t.length.tolist(), t.hops.tolist(), t.previous.tolist(),
+                strict=True,
+            )
+        }
+
+    def reach_table(self, source: int) -> ReachTable:
+        """``reach_from`` as arrays (compiled: the search runs for every view that may close a
+        loop, over every place cell)."""
+        self[source]  # noqa: B018
+        _, ids, index, indptr, nbr, off_x, off_y, weight = self._adjacency_arrays()
+        order, x, y, dist, hops, prev = _dijkstra(
+            indptr, nbr, off_x, off_y, weight, ids, np.int64(index[source])
+        )
+        previous = np.where(prev[order] < 0, -1, ids[np.maximum(prev[order], 0)])
+        return ReachTable(
+            ids[order], np.column_stack([x[order], y[order]]), dist[order], hops[order], previous
+        )
+
+    def _adjacency_arrays(self) -> tuple:
+        if self._csr is None or self._csr[0] != self._adj_version:
+            cells = self._cells
+            ids = np.fromiter(cells, dtype=np.int64, count=len(cells))
+            index = {c: k for k, c in enumerate(cells)}
+            adj, lengths = self._adj, self._length
+            degree = np.fromiter((len(adj[a]) for a in cells), dtype=np.int64, count=len(cells))
+            indptr = np.concatenate([[0], np.cumsum(degree)]).astype(np.int64)
+            nbr = [index[b] for a in cells for b in adj[a]]
+            offs = [off for a in cells for off in adj[a].values()]
+            weight = [lengths[(a, b)] for a in cells for b in adj[a]]
+            off_xy = (np.concatenate(offs) if offs else np.zeros(0)).reshape(-1, 2)
+            self._csr = (
+                self._adj_version, ids, index, indptr, np.array(nbr, np.int64),
+                np.ascontiguousarray(off_xy[:, 0]), np.ascontiguousarray(off_xy[:, 1]),
+                np.array(weight, np.float64),
+            )
+        return self._csr
+
+    def reach_from_reference(self, source: int) -> dict[int, Reach]:
+        """``reach_from`` as a plain Python Dijkstra: the reference the compiled search is tested
+        against."""
         self[source]  # noqa: B018
         # (x, y, length, hops, previous) as plain floats while searching: the same sums in the
         # same order as with arrays, without an array per relaxed edge

@@ -1454,18 +1454,20 @@ class Navigator:
                 return se2_compose(pose_of[cid], np.array([*m.position, m.heading]))[:2]
 
             return ids, local[:, :2], bounds, heads, implied_map
-        reach = self.graph.reach_from(self._active)
-        ids = [c for c, r in reach.items() if c != self._active and r.hops >= gp.min_hops]
+        reach = self.graph.reach_table(self._active)
+        keep = (reach.ids != self._active) & (reach.hops >= gp.min_hops)
+        ids = reach.ids[keep].tolist()
         if not ids:
             return None
         # the gate, for all place cells at once: the agent's expected position in each
-        positions = np.array([reach[c].position for c in ids]).reshape(-1, 2)
-        bounds = gp.drift_bound + gp.drift_per_bu * np.array([reach[c].length for c in ids])
+        positions = reach.position[keep]
+        bounds = gp.drift_bound + gp.drift_per_bu * reach.length[keep]
         heads = dict.fromkeys(ids, self._heading)
+        position_of = dict(zip(ids, positions, strict=True))
 
         def implied_sums(cid: int, m: ModuleMatch) -> np.ndarray:
             # where this match puts the agent, in the active place cell's frame
-            return reach[cid].position + m.position
+            return position_of[cid] + m.position
 
         return ids, self._pos[None, :] - positions, bounds, heads, implied_sums
 
