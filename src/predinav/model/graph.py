@@ -60,10 +60,10 @@ class ReachTable:
 
 
 @numba.njit(cache=True)
-def _dijkstra(indptr, nbr, off_x, off_y, weight, node_id, source):  # pragma: no cover
-    # NavigationGraph.reach_from_reference's search on arrays (nodes by index, each node's edges
+def _dijkstra(degree, nbr, off_x, off_y, weight, node_id, source):  # pragma: no cover
+    # NavigationGraph.reach_from_reference's search on arrays (nodes by row, each row's edges
     # in its adjacency dict's order): the same pops, the same ties, the same sums
-    n = indptr.shape[0] - 1
+    n = degree.shape[0]
     x = np.zeros(n)
     y = np.zeros(n)
     dist = np.zeros(n)
@@ -84,21 +84,79 @@ def _dijkstra(indptr, nbr, off_x, off_y, weight, node_id, source):  # pragma: no
         hx = x[node]
         hy = y[node]
         hp = hops[node]
-        for e in range(indptr[node], indptr[node + 1]):
-            b = nbr[e]
-            nd = d + weight[e]
+        for e in range(degree[node]):
+            b = nbr[node, e]
+            nd = d + weight[node, e]
             if not found[b] or nd < dist[b] - 1e-12:
                 if not found[b]:
                     found[b] = True
                     order[m] = b
                     m += 1
-                x[b] = hx + off_x[e]
-                y[b] = hy + off_y[e]
+                x[b] = hx + off_x[node, e]
+                y[b] = hy + off_y[node, e]
                 dist[b] = nd
                 hops[b] = hp + 1
                 prev[b] = node
                 heapq.heappush(heap, (nd, node_id[b], b))
     return order[:m], x, y, dist, hops, prev
+
+
+class _AdjacencyArrays:
+    """The graph's adjacency as padded arrays (a row per place cell, its edges in the order of
+    its adjacency dict: a replaced edge keeps its slot, a removed one closes the gap), updated
+    in place so that the compiled search never waits for a rebuild."""
+
+    def __init__(self) -> None:
+        self.ids: list[int] = []
+        self.row: dict[int, int] = {}
+        self.degree = np.zeros(0, np.int64)
+        self.nbr = np.zeros((0, 4), np.int64)
+        self.off_x = np.zeros((0, 4))
+        self.off_y = np.zeros((0, 4))
+        self.weight = np.zeros((0, 4))
+
+    def _grow(self, rows: int, cols: int) -> None:
+        r0, c0 = self.nbr.shape
+        if rows <= r0 and cols <= c0:
+            return
+        r1 = max(rows, r0) if rows <= r0 else max(rows, 2 * r0, 16)
+        c1 = max(cols, c0) if cols <= c0 else max(cols, 2 * c0)
+        for name in ("nbr", "off_x", "off_y", "weight"):
+            old = getattr(self, name)
+            new = np.zeros((r1, c1), old.dtype)
+            new[:r0, :c0] = old
+            setattr(self, name, new)
+        degree = np.zeros(r1, np.int64)
+        degree[:r0] = self.degree
+        self.degree = degree
+
+    def add_node(self, cell_id: int) -> None:
+        self._grow(len(self.ids) + 1, self.nbr.shape[1])
+        self.row[cell_id] = len(self.ids)
+        self.ids.append(cell_id)
+
+    def set_edge(self, a: int, b: int, off: np.ndarray, length: float) -> None:
+        ra, rb = self.row[a], self.row[b]
+        d = int(self.degree[ra])
+        slots = np.flatnonzero(self.nbr[ra, :d] == rb)
+        if slots.size:
+            k = int(slots[0])
+        else:
+            self._grow(self.nbr.shape[0], d + 1)
+            k = d
+            self.degree[ra] = d + 1
+            self.nbr[ra, k] = rb
+        self.off_x[ra, k] = float(off[0])
+        self.off_y[ra, k] = float(off[1])
+        self.weight[ra, k] = length
+
+    def remove_edge(self, a: int, b: int) -> None:
+        ra, rb = self.row[a], self.row[b]
+        d = int(self.degree[ra])
+        k = int(np.flatnonzero(self.nbr[ra, :d] == rb)[0])
+        for arr in (self.nbr, self.off_x, self.off_y, self.weight):
+            arr[ra, k : d - 1] = arr[ra, k + 1 : d].copy()
+        self.degree[ra] = d - 1
 
 
 @dataclass(frozen=True)
@@ -154,10 +212,8 @@ class NavigationGraph:
         self._length: dict[tuple[int, int], float] = {}
         """Edge lengths by (a, b), both directions (Dijkstra's weights)."""
         self._next_id = 0
-        self._csr: tuple | None = None
-        """(adjacency version, ids, index of id, indptr, neighbours, offsets x, y, lengths): the
-        adjacency as arrays for the compiled search, rebuilt when nodes or edges change."""
-        self._adj_version = 0
+        self._arrays = _AdjacencyArrays()
+        """The adjacency again, as arrays for the compiled search, kept in step by every change."""
         self.version = 0
         """Incremented at every change of nodes or edges (callers cache on it)."""
 
@@ -175,7 +231,7 @@ class NavigationGraph:
         self._cells[pc.id] = pc
         self._adj[pc.id] = {}
         self._next_id += 1
-        self._adj_version += 1
+        self._arrays.add_node(pc.id)
         self.version += 1
         return pc
 
@@ -231,8 +287,10 @@ class NavigationGraph:
         self._adj[a][b] = off
         self._adj[b][a] = -off
         self._links[(a, b)] = (rot, info, bool(closure))
-        self._length[(a, b)] = self._length[(b, a)] = float(np.hypot(off[0], off[1]))
-        self._adj_version += 1
+        length = float(np.hypot(off[0], off[1]))
+        self._length[(a, b)] = self._length[(b, a)] = length
+        self._arrays.set_edge(a, b, off, length)
+        self._arrays.set_edge(b, a, -off, length)
         self.version += 1
 
     def unlink(self, a: int, b: int) -> None:
@@ -244,7 +302,8 @@ class NavigationGraph:
         del self._length[(a, b)], self._length[(b, a)]
         self._links.pop((a, b), None)
         self._links.pop((b, a), None)
-        self._adj_version += 1
+        self._arrays.remove_edge(a, b)
+        self._arrays.remove_edge(b, a)
         self.version += 1
 
     def edge(self, a: int, b: int) -> Link:
@@ -346,33 +405,17 @@ class NavigationGraph:
         """``reach_from`` as arrays (compiled: the search runs for every view that may close a
         loop, over every place cell)."""
         self[source]  # noqa: B018
-        _, ids, index, indptr, nbr, off_x, off_y, weight = self._adjacency_arrays()
+        arr = self._arrays
+        n = len(arr.ids)
+        ids = np.asarray(arr.ids, np.int64)
         order, x, y, dist, hops, prev = _dijkstra(
-            indptr, nbr, off_x, off_y, weight, ids, np.int64(index[source])
+            arr.degree[:n], arr.nbr[:n], arr.off_x[:n], arr.off_y[:n], arr.weight[:n], ids,
+            np.int64(arr.row[source]),
         )
         previous = np.where(prev[order] < 0, -1, ids[np.maximum(prev[order], 0)])
         return ReachTable(
             ids[order], np.column_stack([x[order], y[order]]), dist[order], hops[order], previous
         )
-
-    def _adjacency_arrays(self) -> tuple:
-        if self._csr is None or self._csr[0] != self._adj_version:
-            cells = self._cells
-            ids = np.fromiter(cells, dtype=np.int64, count=len(cells))
-            index = {c: k for k, c in enumerate(cells)}
-            adj, lengths = self._adj, self._length
-            degree = np.fromiter((len(adj[a]) for a in cells), dtype=np.int64, count=len(cells))
-            indptr = np.concatenate([[0], np.cumsum(degree)]).astype(np.int64)
-            nbr = [index[b] for a in cells for b in adj[a]]
-            offs = [off for a in cells for off in adj[a].values()]
-            weight = [lengths[(a, b)] for a in cells for b in adj[a]]
-            off_xy = (np.concatenate(offs) if offs else np.zeros(0)).reshape(-1, 2)
-            self._csr = (
-                self._adj_version, ids, index, indptr, np.array(nbr, np.int64),
-                np.ascontiguousarray(off_xy[:, 0]), np.ascontiguousarray(off_xy[:, 1]),
-                np.array(weight, np.float64),
-            )
-        return self._csr
 
     def reach_from_reference(self, source: int) -> dict[int, Reach]:
         """``reach_from`` as a plain Python Dijkstra: the reference the compiled search is tested

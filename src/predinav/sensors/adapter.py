@@ -19,6 +19,8 @@ the unit of the data.
 
 from __future__ import annotations
 
+import math
+
 import numba as nb
 import numpy as np
 
@@ -98,7 +100,20 @@ def _segment_bounds(idx: np.ndarray, pts: np.ndarray, ranges: np.ndarray, dtheta
 
 
 def geometric_cues(scan: RangeScan, params: ScanContextParams) -> Context:
-    """The corners, occluding edges and sampled hits of a scan (see the module docstring)."""
+    """The corners, occluding edges and sampled hits of a scan (see the module docstring).
+
+    The occluding edges and the interpolated hits come from compiled loops (every scan, and a
+    denser stored context at every new place cell); the same cues as
+    :func:`geometric_cues_reference`, bit for bit."""
+    return _geometric_cues(scan, params, compiled=True)
+
+
+def geometric_cues_reference(scan: RangeScan, params: ScanContextParams) -> Context:
+    """:func:`geometric_cues` with its loops in plain Python: the reference it is tested against."""
+    return _geometric_cues(scan, params, compiled=False)
+
+
+def _geometric_cues(scan: RangeScan, params: ScanContextParams, compiled: bool) -> Context:
     keep = scan.hit & (scan.ranges <= params.max_cue_range)
     idx = np.flatnonzero(keep)  # (n,) beam indices of the usable hits, in beam order
     if idx.size == 0:
@@ -158,31 +173,16 @@ def geometric_cues(scan: RangeScan, params: ScanContextParams) -> Context:
         anchor[np.array(corner_idx)] = True
     if n > 1:
         jump = np.flatnonzero(brk & (np.diff(idx) <= 2))  # gap k between points k and k+1
-        occ: list[int] = []
-        sin_graze = np.sin(np.radians(params.grazing_angle_deg))
-        for k in jump:
-            near_k, far_k = (k, k + 1) if ranges[k] < ranges[k + 1] else (k + 1, k)
-            if not good[near_k] or abs(ranges[k] - ranges[k + 1]) <= params.break_distance:
-                continue
-            # the near surface's direction at its end, over corner_window of it
-            sg = seg_of[near_k]
-            lo_k, hi_k = starts[sg], ends[sg] - 1
-            if near_k == hi_k:
-                other = max(int(np.searchsorted(s, s[near_k] - w, side="right")) - 1, lo_k)
-            else:
-                other = min(int(np.searchsorted(s, s[near_k] + w, side="left")), hi_k)
-            u = pts[near_k] - pts[other]
-            nu = float(np.hypot(u[0], u[1]))
-            if nu == 0.0:
-                continue
-            u /= nu
-            ray = pts[near_k] / max(float(ranges[near_k]), 1e-12)
-            if abs(u[0] * ray[1] - u[1] * ray[0]) < sin_graze:
-                continue  # a surface seen at grazing incidence: its end slides with the sensor
-            q = pts[far_k] - pts[near_k]
-            if abs(u[0] * q[1] - u[1] * q[0]) <= params.break_distance:
-                continue  # the far point continues the same surface: a gap, not an edge
-            occ.append(int(near_k))
+        if compiled:
+            occ = _occluding_edges(
+                jump, ranges, good, seg_of, starts, ends, s, pts[:, 0].copy(), pts[:, 1].copy(),
+                float(w), float(np.sin(np.radians(params.grazing_angle_deg))),
+                float(params.break_distance),
+            ).tolist()
+        else:
+            occ = _occluding_edges_reference(
+                jump, ranges, good, seg_of, starts, ends, s, pts, params
+            )
         if occ:
             oi = np.array(occ)
             anchor[oi] = True
@@ -196,7 +196,8 @@ def geometric_cues(scan: RangeScan, params: ScanContextParams) -> Context:
             types.append(np.full(hx.shape[0], CueType.HIT))
             xys.append(hx)
         elif params.interpolate_hits:
-            hx = _interpolated_hits(pts, s, starts, ends, good_seg, params.hit_spacing)
+            hits = _interpolated_hits_compiled if compiled else _interpolated_hits
+            hx = hits(pts, s, starts, ends, good_seg, params.hit_spacing)
             types.append(np.full(hx.shape[0], CueType.HIT))
             xys.append(hx)
         else:
@@ -210,6 +211,81 @@ def geometric_cues(scan: RangeScan, params: ScanContextParams) -> Context:
     if not types:
         return Context.empty()
     return Context(np.concatenate(types).astype(np.int8), np.concatenate(xys))
+
+
+def _occluding_edges_reference(jump: np.ndarray, ranges: np.ndarray, good: np.ndarray,
+                               seg_of: np.ndarray, starts: np.ndarray, ends: np.ndarray,
+                               s: np.ndarray, pts: np.ndarray, params: ScanContextParams
+                               ) -> list[int]:
+    """The near ends of the depth jumps ``jump`` (gap k between points k and k+1) that are
+    occluding edges: not a grazing surface's end, not a gap in one surface."""
+    w = params.corner_window
+    occ: list[int] = []
+    sin_graze = np.sin(np.radians(params.grazing_angle_deg))
+    for k in jump:
+        near_k, far_k = (k, k + 1) if ranges[k] < ranges[k + 1] else (k + 1, k)
+        if not good[near_k] or abs(ranges[k] - ranges[k + 1]) <= params.break_distance:
+            continue
+        # the near surface's direction at its end, over corner_window of it
+        sg = seg_of[near_k]
+        lo_k, hi_k = starts[sg], ends[sg] - 1
+        if near_k == hi_k:
+            other = max(int(np.searchsorted(s, s[near_k] - w, side="right")) - 1, lo_k)
+        else:
+            other = min(int(np.searchsorted(s, s[near_k] + w, side="left")), hi_k)
+        u = pts[near_k] - pts[other]
+        nu = float(np.hypot(u[0], u[1]))
+        if nu == 0.0:
+            continue
+        u /= nu
+        ray = pts[near_k] / max(float(ranges[near_k]), 1e-12)
+        if abs(u[0] * ray[1] - u[1] * ray[0]) < sin_graze:
+            continue  # a surface seen at grazing incidence: its end slides with the sensor
+        q = pts[far_k] - pts[near_k]
+        if abs(u[0] * q[1] - u[1] * q[0]) <= params.break_distance:
+            continue  # the far point continues the same surface: a gap, not an edge
+        occ.append(int(near_k))
+    return occ
+
+
+@nb.njit(cache=True)
+def _occluding_edges(jump, ranges, good, seg_of, starts, ends, s, px, py, w, sin_graze,
+                     break_distance):  # pragma: no cover
+    # _occluding_edges_reference, compiled: the same tests in the same order
+    occ = np.empty(jump.shape[0], np.int64)
+    m = 0
+    for k in jump:
+        if ranges[k] < ranges[k + 1]:
+            near_k, far_k = k, k + 1
+        else:
+            near_k, far_k = k + 1, k
+        if not good[near_k] or abs(ranges[k] - ranges[k + 1]) <= break_distance:
+            continue
+        sg = seg_of[near_k]
+        lo_k, hi_k = starts[sg], ends[sg] - 1
+        if near_k == hi_k:
+            other = max(np.searchsorted(s, s[near_k] - w, side="right") - 1, lo_k)
+        else:
+            other = min(np.searchsorted(s, s[near_k] + w, side="left"), hi_k)
+        ux = px[near_k] - px[other]
+        uy = py[near_k] - py[other]
+        nu = math.hypot(ux, uy)
+        if nu == 0.0:
+            continue
+        ux /= nu
+        uy /= nu
+        rn = max(ranges[near_k], 1e-12)
+        rx = px[near_k] / rn
+        ry = py[near_k] / rn
+        if abs(ux * ry - uy * rx) < sin_graze:
+            continue
+        qx = px[far_k] - px[near_k]
+        qy = py[far_k] - py[near_k]
+        if abs(ux * qy - uy * qx) <= break_distance:
+            continue
+        occ[m] = near_k
+        m += 1
+    return occ[:m]
 
 
 def _anchored_hits(pts: np.ndarray, s: np.ndarray, starts: np.ndarray, ends: np.ndarray,
@@ -260,3 +336,61 @@ def _interpolated_hits(pts: np.ndarray, s: np.ndarray, starts: np.ndarray, ends:
         out.append(np.column_stack([np.interp(marks, seg_s, pts[a:b, 0]),
                                     np.interp(marks, seg_s, pts[a:b, 1])]))
     return np.concatenate(out) if out else np.zeros((0, 2))
+
+
+def _interpolated_hits_compiled(pts: np.ndarray, s: np.ndarray, starts: np.ndarray,
+                                ends: np.ndarray, good_seg: np.ndarray, step: float
+                                ) -> np.ndarray:
+    """:func:`_interpolated_hits` compiled (NumPy's arange and interp, written out)."""
+    return _interpolated_hits_kernel(
+        pts[:, 0].copy(), pts[:, 1].copy(), s, starts.astype(np.int64), ends.astype(np.int64),
+        np.flatnonzero(good_seg).astype(np.int64), float(step),
+    )
+
+
+@nb.njit(cache=True)
+def _interp_at(x, xp, fp, a, b):  # pragma: no cover
+    # np.interp(x, xp[a:b], fp[a:b]) for one x, by NumPy's own steps (compiled_base.c)
+    n = b - a
+    if n == 1:
+        return fp[a]  # x is xp[a] here
+    if x > xp[b - 1]:
+        return fp[b - 1]
+    if x < xp[a]:
+        return fp[a]
+    lo, hi = a, b  # the last j with xp[j] <= x
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if xp[mid] <= x:
+            lo = mid
+        else:
+            hi = mid
+    j = lo
+    if j == b - 1 or xp[j] == x:
+        return fp[j]
+    slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
+    v = slope * (x - xp[j]) + fp[j]
+    if math.isnan(v):
+        v = slope * (x - xp[j + 1]) + fp[j + 1]
+        if math.isnan(v) and fp[j] == fp[j + 1]:
+            v = fp[j]
+    return v
+
+
+@nb.njit(cache=True)
+def _interpolated_hits_kernel(px, py, s, starts, ends, segs, step):  # pragma: no cover
+    count = 0
+    for seg in segs:
+        a, b = starts[seg], ends[seg]
+        count += max(0, math.ceil((s[b - 1] - s[a] + 1e-12) / step))
+    out = np.empty((count, 2))
+    m = 0
+    for seg in segs:
+        a, b = starts[seg], ends[seg]
+        k = max(0, math.ceil((s[b - 1] - s[a] + 1e-12) / step))
+        for i in range(k):
+            x = s[a] + i * step  # np.arange(0.0, ., step)[i] is i * step
+            out[m, 0] = _interp_at(x, s, px, a, b)
+            out[m, 1] = _interp_at(x, s, py, a, b)
+            m += 1
+    return out
