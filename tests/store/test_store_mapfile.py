@@ -445,3 +445,102 @@ def test_a_map_with_a_dangling_edge_is_reported_not_crashed(tmp_path):
     with pytest.raises(MapFileError, match="corrupt map file .1 row.s. of edges"):
         MapStore.open(path)
     assert _digest(path) == before
+
+
+def test_a_fused_run_saved_reopened_and_continued_goes_on_as_if_never_interrupted(tmp_path):
+    """With self-motion, the filter's state (the pose's covariance, the odometer's calibration)
+    is saved with the map: N + M fused steps in one go, and N saved, reopened and continued for
+    M, give the same estimates, bit for bit; without the filter state they do not."""
+    import json
+    import shutil
+    import sqlite3
+
+    from predinav.model.navigator import Navigator
+    from predinav.sim import OdometryParams, Simulation, load_scenario
+    from predinav.store import open_or_create_map
+
+    n, m = 120, 150
+    scenario = load_scenario("arena")
+    wheel = OdometryParams.defaults("wheel")
+
+    def drive(sim, follower, nav, steps, writer=None):
+        out = []
+        for _ in range(steps):
+            obs = sim.observe()
+            est = nav.step(obs.context, motion=obs.motion)
+            if writer is not None:
+                writer.after_step(nav, est)
+            out.append((est.place_cell, *est.position, est.heading))
+            sim.apply(follower.next_command(sim.true_pose))
+        return out
+
+    def fresh():
+        sim = Simulation(scenario, seed=3, odometry=wheel)
+        return sim, sim.route_follower()
+
+    sim, follower = fresh()
+    reference_nav = Navigator()
+    reference = drive(sim, follower, reference_nav, n + m)
+
+    path = tmp_path / "run.map"
+    sim, follower = fresh()
+    nav, writer = open_or_create_map(path)
+    first = drive(sim, follower, nav, n, writer)
+    saved = nav.filter_state
+    writer.close(nav)
+    assert saved.calibrated and saved.sensor[1] != 0.0  # the view has calibrated the odometer
+    with MapStore.open(path) as store:
+        stored = json.loads(store.meta()["state"])["filter"]
+    assert np.array_equal(np.array(stored["covariance"]), saved.covariance)
+    assert stored["sensor"] == list(saved.sensor)
+
+    # resumed with the filter state: the same run
+    bare = tmp_path / "bare.map"
+    shutil.copyfile(path, bare)
+    nav2, writer2 = open_or_create_map(path, resume="last")
+    assert np.array_equal(nav2.filter_state.covariance, saved.covariance)
+    second = drive(sim, follower, nav2, m, writer2)
+    writer2.close(nav2)
+    assert first + second == reference
+
+    # the same map without the filter state (as a map saved before it was kept): another run
+    con = sqlite3.connect(bare)
+    state = json.loads(con.execute("SELECT value FROM meta WHERE key = 'state'").fetchone()[0])
+    del state["filter"]
+    con.execute("UPDATE meta SET value = ? WHERE key = 'state'", (json.dumps(state),))
+    con.commit()
+    con.close()
+    sim, follower = fresh()
+    drive(sim, follower, Navigator(), n)  # the simulation at step n again (it ignores the model)
+    nav3, writer3 = open_or_create_map(bare, resume="last")
+    assert not nav3.filter_state.calibrated
+    third = drive(sim, follower, nav3, m, writer3)
+    writer3.close(nav3)
+    assert third != second
+
+
+def test_a_corrupt_filter_state_is_refused_naming_the_file(tmp_path):
+    import json
+    import sqlite3
+
+    from predinav.store import open_or_create_map
+
+    path = tmp_path / "f.map"
+    nav, writer = open_or_create_map(path)
+    writer.close(nav)
+    good = {"covariance": None, "sensor": [0.0, 0.01], "sensor_covariance": [[0, 0], [0, 1e-4]]}
+    bad = [
+        {**good, "sensor": [0.0]},
+        {**good, "sensor_covariance": [[0, 1], [0, 1e-4]]},  # not symmetric
+        {**good, "covariance": [[0.0] * 5] * 4},
+        {**good, "sensor": [float("nan"), 0.0]},
+    ]
+    for fs in bad:
+        con = sqlite3.connect(path)
+        state = {"active": None, "step": 0, "filter": fs}
+        con.execute("INSERT OR REPLACE INTO meta (key, value) VALUES ('state', ?)",
+                    (json.dumps(state),))  # fmt: skip
+        con.commit()
+        con.close()
+        with pytest.raises(MapFileError, match=r"f\.map: corrupt map file \(meta state: filter"):
+            MapStore.open(path).close()

@@ -107,6 +107,39 @@ class Estimate:
         return Event.NO_ESTIMATE not in self.events
 
 
+@dataclass(frozen=True, eq=False)
+class FilterState:
+    """What the self-motion filter carries from one step to the next (``FusionParams``): kept
+    with a saved map, so that a fused run resumed from it goes on as if never interrupted."""
+
+    covariance: np.ndarray | None
+    """Covariance (5, 5) of (x, y, heading, gyro bias, scale error), the pose in the active
+    place cell's frame; None when the last step was given no self-motion."""
+    sensor: tuple[float, float]
+    """The estimated gyro bias (rad per step) and odometer scale error."""
+    sensor_covariance: np.ndarray
+    """Their covariance (2, 2)."""
+
+    def __post_init__(self) -> None:
+        def square(name: str, value: object, n: int) -> None:
+            a = np.asarray(value, dtype=float)
+            if a.shape != (n, n) or not np.all(np.isfinite(a)) or not np.allclose(a, a.T):
+                raise ContextError(
+                    f"FilterState.{name} must be a finite symmetric {n} x {n} matrix"
+                )
+
+        if self.covariance is not None:
+            square("covariance", self.covariance, 5)
+        square("sensor_covariance", self.sensor_covariance, 2)
+        if len(self.sensor) != 2 or not all(np.isfinite(v) for v in self.sensor):
+            raise ContextError("FilterState.sensor must be two finite numbers")
+
+    @property
+    def calibrated(self) -> bool:
+        """Whether anything here differs from a fresh Navigator's (fusion has run)."""
+        return self.covariance is not None or any(v != 0.0 for v in self.sensor)
+
+
 class Navigator:
     """The navigation model of Sec. 3-4, fed by contexts only."""
 
@@ -919,6 +952,24 @@ class Navigator:
     def sensor_calibration(self) -> tuple[float, float]:
         """The fused sensor's estimated gyro bias (rad per step) and odometer scale error."""
         return float(self._sensor[0]), float(self._sensor[1])
+
+    @property
+    def filter_state(self) -> FilterState:
+        """The self-motion filter's state now (a copy), for saving with a map."""
+        return FilterState(
+            None if self._cov is None else self._cov.copy(),
+            self.sensor_calibration,
+            self._sensor_cov.copy(),
+        )
+
+    def set_filter_state(self, state: FilterState) -> None:
+        """Restore a saved :attr:`filter_state` (after ``set_pose``, which resets it): the
+        pose's covariance and the sensor's calibration, so that fusion goes on where it was."""
+        if not isinstance(state, FilterState):
+            raise ContextError(f"set_filter_state needs a FilterState, got {state!r}")
+        self._cov = None if state.covariance is None else np.array(state.covariance, float)
+        self._sensor = np.array(state.sensor, dtype=float)
+        self._sensor_cov = np.array(state.sensor_covariance, dtype=float)
 
     def _predict(self) -> tuple[np.ndarray, float]:
         """Predict: the pose after repeating the last estimated movement (Sec. 3.3), or the last

@@ -516,6 +516,33 @@ def _check_state(path: Path, state: Any) -> None:
     step = state.get("step", 0)
     if not isinstance(step, int) or isinstance(step, bool):
         raise fail("step must be an integer")
+    if "filter" in state:
+        _check_filter_state(state["filter"], fail)
+
+
+def _check_filter_state(fs: Any, fail: Any) -> None:
+    """The stored filter state (``navigator_state``'s ``filter``): matrices of finite numbers,
+    symmetric, of the filter's sizes."""
+
+    def matrix(key: str, n: int, nullable: bool = False) -> None:
+        v = fs.get(key)
+        if v is None and nullable:
+            return
+        ok = (
+            isinstance(v, list)
+            and len(v) == n
+            and all(isinstance(r, list) and len(r) == n and all(map(_finite_number, r)) for r in v)
+        )
+        if not ok or not np.allclose(np.asarray(v, float), np.asarray(v, float).T):
+            raise fail(f"filter {key} must be a symmetric {n} x {n} matrix of finite numbers")
+
+    if not isinstance(fs, dict):
+        raise fail("filter is not an object")
+    sensor = fs.get("sensor")
+    if not (isinstance(sensor, list) and len(sensor) == 2 and all(map(_finite_number, sensor))):
+        raise fail("filter sensor must be two finite numbers")
+    matrix("covariance", 5, nullable=True)
+    matrix("sensor_covariance", 2)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1083,8 +1110,10 @@ def _initialise(con: sqlite3.Connection, params: NavigatorParams) -> None:
 # ---------------------------------------------------------------------------------------------
 def navigator_state(nav: Navigator) -> dict[str, Any]:
     """The navigator's pose state, JSON-ready: active place cell, position and heading in its
-    frame, the last movement it extrapolates, and the step counter."""
-    return {
+    frame, the last movement it extrapolates, and the step counter; once self-motion has been
+    fused, also the filter's state (``filter``: the pose's covariance and the sensor's
+    calibration, ``Navigator.filter_state``)."""
+    state: dict[str, Any] = {
         "active": nav.active_id,
         "position": [float(v) for v in nav.position],
         "heading": float(nav.heading),
@@ -1092,6 +1121,14 @@ def navigator_state(nav: Navigator) -> dict[str, Any]:
         "omega": nav.omega,
         "step": nav.step_index,
     }
+    fs = nav.filter_state
+    if fs.calibrated:
+        state["filter"] = {
+            "covariance": None if fs.covariance is None else fs.covariance.tolist(),
+            "sensor": [float(v) for v in fs.sensor],
+            "sensor_covariance": fs.sensor_covariance.tolist(),
+        }
+    return state
 
 
 def restore_navigator_state(nav: Navigator, state: dict[str, Any]) -> None:
@@ -1115,6 +1152,18 @@ def restore_navigator_state(nav: Navigator, state: dict[str, Any]) -> None:
     if not (finite and math.isfinite(heading) and math.isfinite(omega)):
         raise MapFileError("stored navigator state is not finite")
     nav.set_pose(int(active), position, heading, velocity=velocity, omega=omega, step=step)
+    fs = state.get("filter")
+    if fs is not None:
+        from predinav.model.navigator import FilterState
+
+        cov = fs.get("covariance")
+        nav.set_filter_state(
+            FilterState(
+                None if cov is None else np.asarray(cov, float),
+                (float(fs["sensor"][0]), float(fs["sensor"][1])),
+                np.asarray(fs["sensor_covariance"], float),
+            )
+        )
 
 
 def _install_graph(nav: Navigator, graph: NavigationGraph) -> None:
