@@ -425,8 +425,13 @@ def check_blind_within_worlds(
     built, a fraction of a second each), before any run."""
     if blind is None:
         return
+    import sys
+
     from predinav.experiments.common import resolve_scenario
 
+    if len(names) > 1:
+        print(f"checking --blind-from against the routes of {len(names)} worlds", file=sys.stderr,
+              flush=True)  # fmt: skip
     for name in names:
         check_blind_within_route(blind, resolve_scenario(name), max_steps)
 

@@ -46,6 +46,7 @@ import numba as nb
 import numpy as np
 
 from predinav.errors import PredinavError
+from predinav.model import kernels as _kernels
 
 __all__ = [
     "FastGridScorer",
@@ -182,9 +183,9 @@ def _pair_f1(px, py, cx, cy, cs, sn, alpha):  # pragma: no cover
     return out
 
 
-_GATHER_CHUNK_ELEMENTS = 2_000_000
-"""Headings x pairs evaluated at once; the value of ``kernels._CHUNK_ELEMENTS``, so that the
-matrix-vector products (and their rounding) are the same."""
+_GATHER_CHUNK_ELEMENTS = _kernels._CHUNK_ELEMENTS
+"""Headings x pairs evaluated at once: the reference's chunks, so that the matrix-vector
+products (and their rounding) are the same."""
 
 
 def place_cell_activity_gathered(

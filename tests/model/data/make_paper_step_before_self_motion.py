@@ -3,9 +3,10 @@ self-motion entered the Navigator) as
 
     PYTHONPATH=src python tests/model/data/make_paper_step_before_self_motion.py OUT.npz
 
-and kept with the rooms run cut to its first 2000 steps. The paper's step on loop (seed 0), and
-on a generated rooms world with relaxation, relocalisation and all-round contexts on: per step
-the local estimate (x, y, heading), the active place cell (-1: none) and the events."""
+(the record was cut from a 3000-step rooms run: the same first 2000 steps). The paper's step
+on loop (seed 0), and on a generated rooms world with relaxation, relocalisation and all-round
+contexts on: per step the local estimate (x, y, heading), the active place cell (-1: none) and
+the events."""
 import sys
 from dataclasses import replace
 
@@ -37,7 +38,7 @@ def all_on():
 
 out = {}
 for key, name, p, n in (("loop_paper", "loop", NavigatorParams(), 1735),
-                        ("rooms_all_on", "generate:rooms:7", all_on(), 3000)):
+                        ("rooms_all_on", "generate:rooms:7", all_on(), 2000)):
     out[key], out[key + "_events"] = run(name, p, n)
 np.savez_compressed(sys.argv[1], **out)
 for k, v in out.items():
