@@ -46,6 +46,13 @@ def test_bench_quick_json_has_every_key(tmp_path, capsys):
         assert relax[n]["gtsam_per_closure_s"] is None  # quick: GTSAM not timed
     for key in ("cpu", "cores", "python", "numpy", "numba"):
         assert data["machine"][key]
+    # each compiled path beside its reference, on the same inputs, with the same output
+    for name in ("place_cell_activity", "shortest_paths", "scan_cues"):
+        fp = data["fast_paths"][name]
+        assert fp["equal"] is True, name
+        assert fp["reference_ms"] > 0 and fp["fast_ms"] > 0, name
+        assert fp["speedup"] == fp["reference_ms"] / fp["fast_ms"]
+    assert "fast paths" in table and "gate, 1,000 place cells" in table
 
 
 def test_tiny_step_and_ratinabox_anchor_give_a_positive_ratio():

@@ -26,6 +26,19 @@ def format_table(result: dict) -> str:
         f"{'  max score difference':<28}{k['max_score_diff']:>14.2e}",
         f"{'  argmax agrees':<28}{k['argmax_agrees']!s:>14}",
         "",
+    ]
+    fp = result.get("fast_paths")
+    if fp is not None:
+        head = f"{'fast paths':<28}{'reference ms':>14}{'fast ms':>10}{'speedup':>9}{'equal':>7}"
+        lines.append(head)
+        for name, label in (("place_cell_activity", "Eq. 4, 360 headings"),
+                            ("shortest_paths", "gate, 1,000 place cells"),
+                            ("scan_cues", "a scan's cues")):  # fmt: skip
+            r = fp[name]
+            lines.append(f"{'  ' + label:<28}{r['reference_ms']:>14.3f}{r['fast_ms']:>10.3f}"
+                         f"{r['speedup']:>9.1f}{r['equal']!s:>7}")  # fmt: skip
+        lines.append("")
+    lines += [
         f"{'step (loop, fast kernel)':<28}{'value':>14}",
         f"{'  steps per s':<28}{s['steps_per_s']:>14.0f}",
         f"{'  model share':<28}{s['model_share']:>14.2f}",

@@ -244,6 +244,99 @@ def bench_kernel(cfg: BenchConfig) -> dict:
 
 
 # --------------------------------------------------------------------------------------------
+# the other compiled paths, each beside its plain reference
+# --------------------------------------------------------------------------------------------
+
+FAST_PATH_CELLS = 1000
+"""Place cells of the graph whose shortest paths are timed."""
+
+
+def _pair_timing(reference: Callable[[], object], fast: Callable[[], object], repeats: int,
+                 equal: bool) -> dict:  # fmt: skip
+    ref_ms = _median_ms(reference, max(1, repeats // 4))
+    fast_ms = _median_ms(fast, repeats)
+    return {
+        "reference_ms": ref_ms,
+        "fast_ms": fast_ms,
+        "speedup": ref_ms / fast_ms if fast_ms > 0 else math.inf,
+        "equal": bool(equal),
+    }
+
+
+def _chain_graph(n: int, seed: int):
+    """A navigation graph of ``n`` place cells along a random walk, with a closure link back to
+    an earlier cell every 10 cells (the shape the recognition gate searches)."""
+    from predinav.model.graph import NavigationGraph
+
+    rng = np.random.default_rng([seed, 0x6A7])
+    graph = NavigationGraph()
+    one = np.zeros(1, np.int8), np.zeros((1, 2))
+    ids = [graph.add_place_cell(*one).id for _ in range(n)]
+    for a, b in zip(ids[:-1], ids[1:], strict=True):
+        graph.link(a, b, rng.uniform(-1.0, 1.0, 2))
+    for b in ids[20::10]:
+        graph.link(int(rng.integers(0, b - 10)), b, rng.uniform(-3.0, 3.0, 2))
+    return graph
+
+
+def bench_fast_paths(cfg: BenchConfig) -> dict:
+    """Eq. 4 over 360 headings (the place cell activity of Eq. 1: NumPy reference against the
+    compiled pairs), the recognition gate's shortest paths over 1,000 place cells (Python
+    Dijkstra against the compiled one) and the cue detection of a planar range scan (Python
+    loops against compiled ones), each on the same inputs, with whether the outputs are equal."""
+    from predinav.model.fast_kernels import place_cell_activity_gathered
+    from predinav.model.kernels import place_cell_activity_numpy
+    from predinav.sensors.adapter import geometric_cues, geometric_cues_reference
+    from predinav.sensors.scan import RangeScan, ScanContextParams
+    from predinav.sim import Simulation, load_scenario
+
+    headings = np.deg2rad(np.arange(360.0))
+    alpha = 1.0
+    act_ref, act_fast, act_equal = [], [], True
+    for stored, observed in kernel_contexts(cfg.kernel_pairs, cfg.seed):
+        args = (observed.types, observed.xy, stored.types, stored.xy, headings, alpha)
+        equal = np.array_equal(place_cell_activity_numpy(*args),
+                               place_cell_activity_gathered(*args))  # fmt: skip
+        t = _pair_timing(lambda a=args: place_cell_activity_numpy(*a),
+                         lambda a=args: place_cell_activity_gathered(*a), cfg.kernel_repeats,
+                         bool(equal))  # fmt: skip
+        act_equal &= t["equal"]
+        act_ref.append(t["reference_ms"])
+        act_fast.append(t["fast_ms"])
+    ref, fast = float(np.mean(act_ref)), float(np.mean(act_fast))
+    activity = {"reference_ms": ref, "fast_ms": fast, "speedup": ref / fast, "equal": act_equal,
+                "headings": 360}  # fmt: skip
+
+    graph = _chain_graph(FAST_PATH_CELLS, cfg.seed)
+    src = FAST_PATH_CELLS // 2
+    a, b = graph.reach_from_reference(src), graph.reach_from(src)
+    same = list(a) == list(b) and all(
+        np.array_equal(a[c].position, b[c].position) and a[c].length == b[c].length for c in a
+    )
+    paths = _pair_timing(lambda: graph.reach_from_reference(src), lambda: graph.reach_table(src),
+                         cfg.kernel_repeats, same)  # fmt: skip
+    paths["place_cells"] = FAST_PATH_CELLS
+
+    sim = Simulation(load_scenario("loop"), seed=cfg.seed)
+    rays = sim.eye.scan(sim.world, sim.true_pose)
+    scan = RangeScan(rays.angles, np.where(np.isfinite(rays.ranges), rays.ranges, 0.0),
+                     float(sim.vision.max_range))  # fmt: skip
+    params = ScanContextParams(detector="segments", hit_spacing=0.25, interpolate_hits=True)
+    r, f = geometric_cues_reference(scan, params), geometric_cues(scan, params)
+    cues = _pair_timing(lambda: geometric_cues_reference(scan, params),
+                        lambda: geometric_cues(scan, params), cfg.kernel_repeats,
+                        bool(np.array_equal(r.types, f.types) and np.array_equal(r.xy, f.xy)))
+    cues["beams"] = int(scan.angles.size)
+    return {
+        "place_cell_activity": activity,
+        "shortest_paths": paths,
+        "scan_cues": cues,
+        "note": "reference against fast on the same inputs in this process; equal: the outputs "
+        "are the same bit for bit",
+    }
+
+
+# --------------------------------------------------------------------------------------------
 # step
 # --------------------------------------------------------------------------------------------
 
@@ -501,6 +594,8 @@ def run_bench(
     }
     say("kernel: reference and fast grid search, 360 x 121")
     result["kernel"] = bench_kernel(cfg)
+    say("fast paths: Eq. 4, the gate's shortest paths and a scan's cues against their references")
+    result["fast_paths"] = bench_fast_paths(cfg)
     say(f"step: {cfg.steps} exploration steps on loop")
     result["step"] = bench_step(cfg)
     say(f"peers: {cfg.ratinabox_updates} RatInABox Agent.update() calls")

@@ -14,7 +14,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "bench",
         help="measure the kernels, the step rate, place recognition and memory side by side",
         description="Measure, in one process: the reference and the fast grid search (360 x 121 "
-        "on contexts of 'loop'), the full step over 2,000 exploration steps, place recognition "
+        "on contexts of 'loop'), the model's other compiled paths beside their plain references "
+        "(Eq. 4 over 360 headings, the recognition gate's shortest paths over 1,000 place cells, "
+        "a range scan's cue detection), the full step over 2,000 exploration steps, place "
+        "recognition "
         "for 100, 1,000 and 10,000 stored place cells (query time, recall@1 against the "
         "exhaustive search), memory per place cell, Numba's on-disk cache, and, beside the step "
         "rate, RatInABox's Agent.update() rate (the ratio of the two compares machines whose "
