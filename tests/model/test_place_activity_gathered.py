@@ -70,3 +70,10 @@ def test_place_cell_activities_are_the_numpy_kernel_normalised() -> None:
         if norm > 0:
             np.testing.assert_array_equal(
                 pc.activities(Context(ot, ox), headings), np.clip(raw / norm, -1.0, 1.0))
+
+
+def test_the_gathered_chunks_are_the_references() -> None:
+    # the matrix-vector products are bit for bit the reference's only over the same chunks
+    from predinav.model import fast_kernels
+
+    assert fast_kernels._GATHER_CHUNK_ELEMENTS == kernels._CHUNK_ELEMENTS

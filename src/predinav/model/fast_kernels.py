@@ -46,7 +46,6 @@ import numba as nb
 import numpy as np
 
 from predinav.errors import PredinavError
-from predinav.model import kernels as _kernels
 
 __all__ = [
     "FastGridScorer",
@@ -183,8 +182,9 @@ def _pair_f1(px, py, cx, cy, cs, sn, alpha):  # pragma: no cover
     return out
 
 
-_GATHER_CHUNK_ELEMENTS = _kernels._CHUNK_ELEMENTS
-"""Headings x pairs evaluated at once: the reference's chunks, so that the matrix-vector
+_GATHER_CHUNK_ELEMENTS = 2_000_000
+"""Headings x pairs evaluated at once: the reference's chunks (``kernels._CHUNK_ELEMENTS``, held
+equal by a test; the two kernel modules do not import each other), so that the matrix-vector
 products (and their rounding) are the same."""
 
 
