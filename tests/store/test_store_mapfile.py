@@ -447,7 +447,9 @@ def test_a_map_with_a_dangling_edge_is_reported_not_crashed(tmp_path):
     assert _digest(path) == before
 
 
-def test_a_fused_run_saved_reopened_and_continued_goes_on_as_if_never_interrupted(tmp_path):
+def test_a_fused_run_saved_reopened_and_continued_goes_on_as_if_never_interrupted(
+    tmp_path, capsys
+):
     """With self-motion, the filter's state (the pose's covariance, the odometer's calibration)
     is saved with the map: N + M fused steps in one go, and N saved, reopened and continued for
     M, give the same estimates, bit for bit; without the filter state they do not."""
@@ -493,6 +495,9 @@ def test_a_fused_run_saved_reopened_and_continued_goes_on_as_if_never_interrupte
         stored = json.loads(store.meta()["state"])["filter"]
     assert np.array_equal(np.array(stored["covariance"]), saved.covariance)
     assert stored["sensor"] == list(saved.sensor)
+    assert main(["map", "info", str(path)]) == 0
+    shown = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("self-motion")]
+    assert len(shown) == 1 and f"{100 * saved.sensor[1]:+.2f} %" in shown[0]
 
     # resumed with the filter state: the same run
     bare = tmp_path / "bare.map"

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -51,6 +52,18 @@ def run_info(args: argparse.Namespace) -> int:
             f"last pose     place cell {s['active']}, ({x:.3f}, {y:.3f}) BU, "
             f"heading {s['heading'] * 57.29577951308232:.1f} deg, step {s['step']}"
         )
+        fs = s.get("filter")
+        if fs is not None:
+            bias, scale = fs["sensor"]
+            cov = fs.get("covariance")
+            sd = "none kept" if cov is None else (
+                f"{math.sqrt(max(cov[0][0], 0.0)):.3f}, {math.sqrt(max(cov[1][1], 0.0)):.3f} BU, "
+                f"{math.degrees(math.sqrt(max(cov[2][2], 0.0))):.2f} deg"
+            )
+            print(
+                f"self-motion   odometer scale error {100 * scale:+.2f} %, gyro bias "
+                f"{math.degrees(bias):+.4f} deg per step; pose deviation {sd}"
+            )
     print("parameters")
     for line in _flatten(info.params):
         print(f"  {line}")
