@@ -191,6 +191,23 @@ def test_relocking_is_the_first_recognition_of_a_known_place_after_the_stretch()
     assert steps_to_relock(events, 5) == 0
 
 
+def test_on_ground_already_mapped_the_fused_model_relocks_soon_after_the_dark():
+    from pathlib import Path
+
+    from predinav.experiments.fusion import run_fusion
+
+    # twice around a small ring: the stretch lies early in the second lap, on mapped ground
+    scenario = str(Path(__file__).parent / "two_laps.toml")
+    config = FusionConfig(scenario=scenario, runs=1, blind=BlindSpan(450, 60))
+    (run,) = run_fusion(config).runs
+    fused = run.blind["fused"]
+    assert fused["steps_to_relock"] is not None and 0 <= fused["steps_to_relock"] <= 100
+    k = run.blind["start"] + run.blind["steps"] + fused["steps_to_relock"]
+    events = run.modes["fused"].record.events
+    assert "recognised" in events[k] or "relocalised" in events[k]
+    assert not any("recognised" in e for e in events[run.blind["start"] : k])
+
+
 def test_fusion_config_names_the_runs_and_checks_itself():
     cfg = FusionConfig(runs=3, seed=4)
     assert cfg.units() == [("loop", 4), ("loop", 5), ("loop", 6)]
