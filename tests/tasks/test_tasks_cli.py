@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
 
 from predinav.cli import main
@@ -55,8 +56,13 @@ def test_task_experiments_give_the_model_the_odometry_while_exploring_and_after(
     assert built.sim.odometry is not None and built.sim.odometry.params == wheel
     sim = task_simulation(config, built, 0, built.sequence[0])
     assert sim.observe().motion is None  # nothing moved yet
+    before = sim.true_pose
     sim.apply(("forward", 0.1))
-    assert sim.observe().motion.translation_measured
+    moved = sim.true_pose.x - before.x, sim.true_pose.y - before.y
+    motion = sim.observe().motion
+    assert motion.translation_measured and math.hypot(*moved) > 0.0
+    # what the wheels measured is the move the agent made (to the odometer's 2 % and its noise)
+    assert abs(motion.forward / math.hypot(*moved) - 1.0) < 0.06 and abs(motion.turn) < 0.01
     assert task_simulation(TaskConfig(scenario=CORRIDOR, runs=1), built, 0, 0).odometry is None
 
     parser = argparse.ArgumentParser()
