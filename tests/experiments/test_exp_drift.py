@@ -87,3 +87,28 @@ def test_spacing_probe_precision_of_the_barycenter_falls_with_spacing():
     assert fine.probe.barycenter_error_bu < coarse.probe.barycenter_error_bu
     doc = res.to_json()
     assert {"spacing", "mean_error_bu", "noise_sensitivity_bu"} <= set(doc["spacings"][0])
+
+
+def test_spacing_with_odometry_gives_its_drift_runs_the_measurements(tmp_path, capsys):
+    from cli_errors import one_line_error
+
+    from predinav.sim import OdometryParams
+
+    base = dict(spacings=(0.3,), runs=1, probe_every=12.0, probe_repeats=3, max_steps=300,
+                figure_spacings=(0.3,))  # fmt: skip
+    vision = run_spacing(SpacingConfig(**base))
+    fused = run_spacing(SpacingConfig(**base, odometry=OdometryParams.defaults("wheel")))
+    # the probe takes no motion; the drift runs do
+    assert fused.points[0].probe == vision.points[0].probe
+    assert fused.points[0].mean_error_bu != vision.points[0].mean_error_bu
+    assert fused.to_json()["parameters"]["odometry"]["kind"] == "wheel"
+    assert vision.to_json()["parameters"]["odometry"] is None
+    out = tmp_path / "o"
+    one_line_error(capsys, ["experiment", "spacing", "--odometry-noise", "scale=0.1", "--out",
+                            str(out)], "--odometry-noise needs --odometry")  # fmt: skip
+    assert not out.exists()
+    args = ["experiment", "spacing", "--spacings", "0.3", "--runs", "1", "--max-steps", "100",
+            "--odometry", "imu", "--out", str(out)]  # fmt: skip
+    assert main(args) == 0
+    doc = json.loads((out / "spacing.json").read_text())
+    assert doc["parameters"]["odometry"]["kind"] == "imu"

@@ -75,6 +75,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=(0.1, 0.2, 0.3, 0.5, 0.7, 0.9, 1.0),
         help="comma-separated spacings in BU (default 0.1,0.2,0.3,0.5,0.7,0.9,1.0)",
     )
+    _args.add_odometry_args(s, blind=False)
     s.set_defaults(func=run_spacing_command)
     from predinav.commands.experiment_generalise import add_generalise_experiment
     from predinav.commands.experiment_tasks import add_task_experiments
@@ -285,6 +286,7 @@ def run_spacing_command(args: argparse.Namespace) -> int:
     from predinav.experiments.spacing import SpacingConfig, run_spacing
     from predinav.plotting.drift import plot_grid_activities
 
+    odometry, _ = _args.odometry_config(args)  # every flag checked before the folder is made
     _check(args)
     config = SpacingConfig(
         scenario=args.scenario,
@@ -295,6 +297,7 @@ def run_spacing_command(args: argparse.Namespace) -> int:
         depth_noise=args.depth_noise,
         params=_params(args),
         max_steps=args.max_steps,
+        odometry=odometry,
     )
 
     def progress(spacing: float) -> None:

@@ -22,6 +22,7 @@ from predinav.experiments.common import ExperimentConfig, resolve_scenario, visi
 from predinav.experiments.drift import DriftConfig, run_one
 from predinav.model.params import NavigatorParams, ParameterError
 from predinav.parallel import ProcessExecutor
+from predinav.sim.odometry import OdometryParams
 
 PAPER_SPACINGS = (0.1, 0.2, 0.3, 0.5, 0.7, 0.9, 1.0)
 """Sec. 5.2 tests spacings from 0.1 to 1 BU."""
@@ -43,6 +44,9 @@ class SpacingConfig(ExperimentConfig):
     figure_spacings: tuple[float, ...] = (0.1, 0.3, 0.9)
     """The spacings of Fig. 9."""
     max_steps: int | None = None
+    odometry: OdometryParams | None = None
+    """Simulated odometry given to the model in the drift runs (None: vision alone); the noise
+    probe localises one module from single views and takes none."""
 
     min_runs: ClassVar[int] = 0
 
@@ -52,6 +56,10 @@ class SpacingConfig(ExperimentConfig):
             raise ParameterError(f"SpacingConfig.spacings must be positive, got {self.spacings!r}")
         if not isinstance(self.probe_repeats, int) or self.probe_repeats < 2:
             raise ParameterError("SpacingConfig.probe_repeats must be an int >= 2")
+        if self.odometry is not None and not isinstance(self.odometry, OdometryParams):
+            raise ParameterError(
+                f"SpacingConfig.odometry must be OdometryParams or None, got {self.odometry!r}"
+            )
 
     def params_for(self, spacing: float) -> NavigatorParams:
         modules = self.params.grid_modules
@@ -70,6 +78,7 @@ class SpacingConfig(ExperimentConfig):
             "probe_repeats": self.probe_repeats,
             "probe_offset": list(self.probe_offset),
             "max_steps": self.max_steps,
+            "odometry": None if self.odometry is None else self.odometry.to_dict(),
             "model": self.params.to_dict(),
         }
 
@@ -224,6 +233,7 @@ def _spacing_point(config: SpacingConfig, spacing: float) -> tuple[SpacingPoint,
             depth_noise=config.depth_noise,
             params=config.params_for(spacing),
             max_steps=config.max_steps,
+            odometry=config.odometry,
         )
         runs = [run_one(drift_cfg, s) for s in drift_cfg.seeds]
         point = SpacingPoint(
