@@ -55,6 +55,7 @@ __all__ = [
     "place_cell_activity_fast",
     "place_cell_activity_gathered",
     "self_similarity_fast",
+    "self_similarity_gathered",
 ]
 
 
@@ -221,6 +222,11 @@ def place_cell_activity_gathered(
         vals = _pair_f1(px, py, cx, cy, np.cos(h), np.sin(h), float(alpha))
         out[start : start + step] = vals @ w
     return out
+
+
+def self_similarity_gathered(types: np.ndarray, xy: np.ndarray, alpha: float) -> float:
+    """``kernels.self_similarity`` (the same bits), through :func:`place_cell_activity_gathered`."""
+    return float(place_cell_activity_gathered(types, xy, types, xy, np.zeros(1), alpha)[0])
 
 
 @nb.njit(cache=True)

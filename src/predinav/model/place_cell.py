@@ -15,7 +15,7 @@ import numpy as np
 from predinav.context import Context
 from predinav.errors import ContextTruncatedWarning
 from predinav.model import kernels
-from predinav.model.fast_kernels import place_cell_activity_gathered
+from predinav.model.fast_kernels import place_cell_activity_gathered, self_similarity_gathered
 from predinav.model.params import PlaceCellParams
 
 
@@ -101,7 +101,7 @@ class PlaceCell:
     def self_similarity(self) -> float:
         """Eq. 4 of the stored context against itself."""
         if self._self_sim is None:
-            self._self_sim = _self_similarity(self._types, self._xy, self.params.alpha)
+            self._self_sim = self_similarity_gathered(self._types, self._xy, self.params.alpha)
         return self._self_sim
 
     # Eq. 4 and Eq. 1 ----------------------------------------------------------------------------
@@ -148,7 +148,7 @@ class PlaceCell:
         """Eq. 4 of an observed context against itself, with this place cell's alpha: the same
         for every place cell of one graph, so computed once per context by callers that score
         it against many."""
-        return _self_similarity(context.types, context.xy, self.params.alpha)
+        return self_similarity_gathered(context.types, context.xy, self.params.alpha)
 
     def activity(
         self,
@@ -236,11 +236,6 @@ class PlaceCell:
 
     def __repr__(self) -> str:
         return f"PlaceCell(id={self.id}, cues={len(self)})"
-
-
-def _self_similarity(types: np.ndarray, xy: np.ndarray, alpha: float) -> float:
-    """``kernels.self_similarity`` (the same bits), through the compiled pairs of Eq. 4."""
-    return float(place_cell_activity_gathered(types, xy, types, xy, np.zeros(1), alpha)[0])
 
 
 def _same_type_similarity(types: np.ndarray, xy: np.ndarray, alpha: float) -> float:
