@@ -59,13 +59,10 @@ def add_fusion_experiment(sub: argparse._SubParsersAction) -> None:
 def fusion_config(args: argparse.Namespace):
     """The FusionConfig the flags ask for, checked before any run (the blind span against the
     route of the scenario, or of every generated world)."""
-    from predinav.experiments.common import resolve_scenario
     from predinav.experiments.fusion import FusionConfig
 
     kinds = () if args.kind is None else _args.generated_kinds(args.kind)
     odometry, blind = _args.odometry_config(args)
-    if not kinds:
-        _args.check_blind_within_route(blind, resolve_scenario(args.scenario), args.max_steps)
     config = FusionConfig(
         scenario=args.scenario,
         runs=args.runs,
@@ -80,10 +77,8 @@ def fusion_config(args: argparse.Namespace):
         odometry=odometry,
         blind=blind,
     )
-    gen = config.generated
-    if gen is not None:
-        names = [gen.scenario_name(k, w) for k, w in gen.worlds_to_run()]
-        _args.check_blind_within_worlds(blind, names, args.max_steps)
+    names = list(dict.fromkeys(name for name, _ in config.units()))  # each world once
+    _args.check_blind_within_worlds(blind, names, args.max_steps)
     return config
 
 
