@@ -21,6 +21,7 @@ from predinav.model.graph import NavigationGraph
 from predinav.model.navigator import Estimate, Navigator
 from predinav.model.params import NavigatorParams, ParameterError
 from predinav.session import Recognition, true_origin
+from predinav.sim.odometry import OdometryParams
 
 if TYPE_CHECKING:
     from predinav.session import Session
@@ -70,6 +71,8 @@ class ExperimentConfig:
     params: NavigatorParams = field(default_factory=NavigatorParams)
 
     min_runs: ClassVar[int] = 1
+    odometry_required: ClassVar[bool] = False
+    """Whether a subclass's ``odometry`` (its simulated self-motion sensor) may be None."""
 
     def __post_init__(self) -> None:
         name = type(self).__name__
@@ -81,6 +84,15 @@ class ExperimentConfig:
             v = getattr(self, field_name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
                 raise ParameterError(f"{name}.{field_name} must be a finite number >= 0, got {v!r}")
+        # the experiments that give the model a simulated odometry hold it in ``odometry``
+        if hasattr(self, "odometry"):
+            odometry = self.odometry
+            allowed = "OdometryParams" if self.odometry_required else "OdometryParams or None"
+            if not (
+                isinstance(odometry, OdometryParams)
+                or (odometry is None and not self.odometry_required)
+            ):
+                raise ParameterError(f"{name}.odometry must be {allowed}, got {odometry!r}")
 
     @property
     def seeds(self) -> list[int]:

@@ -42,9 +42,6 @@ class DriftConfig(ExperimentConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if self.odometry is not None and not isinstance(self.odometry, OdometryParams):
-            raise ParameterError(f"DriftConfig.odometry must be OdometryParams or None, got "
-                                 f"{self.odometry!r}")  # fmt: skip
         if self.blind is not None and not isinstance(self.blind, BlindSpan):
             raise ParameterError(f"DriftConfig.blind must be a BlindSpan or None, got "
                                  f"{self.blind!r}")  # fmt: skip

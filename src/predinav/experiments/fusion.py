@@ -26,6 +26,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from functools import partial
+from typing import ClassVar
 
 import numpy as np
 
@@ -53,6 +54,7 @@ class FusionConfig(ExperimentConfig):
     max_steps: int | None = None
     closure_radius: float = 3.0
     odometry: OdometryParams = field(default_factory=OdometryParams)
+    odometry_required: ClassVar[bool] = True
     blind: BlindSpan | None = None
     recovery_ratio: float = 1.2
     """Recovered: within this many times the unblinded vision error ..."""
@@ -63,9 +65,6 @@ class FusionConfig(ExperimentConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if not isinstance(self.odometry, OdometryParams):
-            raise ParameterError(f"FusionConfig.odometry must be OdometryParams, got "
-                                 f"{self.odometry!r}")  # fmt: skip
         if self.blind is not None and not isinstance(self.blind, BlindSpan):
             raise ParameterError(f"FusionConfig.blind must be a BlindSpan or None, got "
                                  f"{self.blind!r}")  # fmt: skip

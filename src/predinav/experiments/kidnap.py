@@ -60,10 +60,6 @@ class KidnapConfig(ExperimentConfig):
         d = self.route_distance
         if d is not None and not (isinstance(d, int | float) and math.isfinite(d) and d > 0):
             raise ParameterError(f"KidnapConfig.route_distance must be > 0 or None, got {d!r}")
-        if self.odometry is not None and not isinstance(self.odometry, OdometryParams):
-            raise ParameterError(
-                f"KidnapConfig.odometry must be OdometryParams or None, got {self.odometry!r}"
-            )
 
 
 @dataclass(frozen=True)

@@ -53,10 +53,6 @@ class TaskConfig(ExperimentConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if self.odometry is not None and not isinstance(self.odometry, OdometryParams):
-            raise ParameterError(
-                f"TaskConfig.odometry must be OdometryParams or None, got {self.odometry!r}"
-            )
         if not isinstance(self.start_cell, int) or self.start_cell < 0:
             raise ParameterError(
                 f"TaskConfig.start_cell must be an int >= 0, got {self.start_cell!r}"

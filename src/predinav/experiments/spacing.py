@@ -56,10 +56,6 @@ class SpacingConfig(ExperimentConfig):
             raise ParameterError(f"SpacingConfig.spacings must be positive, got {self.spacings!r}")
         if not isinstance(self.probe_repeats, int) or self.probe_repeats < 2:
             raise ParameterError("SpacingConfig.probe_repeats must be an int >= 2")
-        if self.odometry is not None and not isinstance(self.odometry, OdometryParams):
-            raise ParameterError(
-                f"SpacingConfig.odometry must be OdometryParams or None, got {self.odometry!r}"
-            )
 
     def params_for(self, spacing: float) -> NavigatorParams:
         modules = self.params.grid_modules
