@@ -9,9 +9,13 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import TYPE_CHECKING, TextIO
 
 from predinav.commands import _args
 from predinav.commands._args import add_noise_args
+
+if TYPE_CHECKING:
+    from predinav.experiments.repeat import TaskExperimentResult
 
 _EXPERIMENTS = {
     "repeat": ("Sec. 5.4 / Fig. 12: build the graph on the route, then repeat it forward", "loop"),
@@ -145,7 +149,10 @@ def write_outputs(result, out_dir) -> list:
     return [path, out / f"{name}.png"]
 
 
-def print_table(result, file=sys.stdout) -> None:
+def print_table(result: TaskExperimentResult, file: TextIO | None = None) -> None:
+    """The runs as a table and the summary, on ``file`` (standard output as it is at the call,
+    so that a redirected or captured stdout is honoured)."""
+    file = sys.stdout if file is None else file
     runs = [r.to_json() for r in result.runs]
     keys = list(runs[0])
     print(" ".join(f"{k[:14]:>14}" for k in keys), file=file)
