@@ -147,3 +147,175 @@ def test_the_map_is_not_searched_beyond_max_lost_travel():
     assert any(Event.LOST in est.events for _, est in after)
     assert not any(Event.RELOCALISED in est.events for _, est in after)
     assert nav.lost
+
+
+def test_a_model_saved_while_lost_is_lost_when_reopened_and_finds_its_place(tmp_path, capsys):
+    """The lost state is kept with a saved map: reopened mid-search, the model is still lost
+    (its fragment's place cells not taken for the map's) and relocalises at the right place;
+    saved after that, the fragment it left is remembered as abandoned. Without the lost state
+    the reopened model would take the fragment for the map and never look."""
+    import json
+    import shutil
+    import sqlite3
+
+    from predinav.cli import main
+    from predinav.store import open_or_create_map
+
+    rng = np.random.default_rng(11)
+    types, xy = scattered_cues(np.random.default_rng(5), n=500, size=14.0, n_types=3)
+    path = tmp_path / "lost.map"
+    nav, writer = open_or_create_map(path, ON)
+    created: dict[int, float] = {}
+    for x in np.arange(-6.0, 6.0, 0.05):
+        est = nav.step(observe(types, xy, (x, 0.0, 0.0), rng, 0.5, 0.01))
+        writer.after_step(nav, est)
+        if Event.CREATED in est.events:
+            created[est.linked] = x
+    # kidnapped back to x = -3: walk on until lost, and a few steps more
+    xs = list(np.arange(-3.0, 1.0, 0.05))
+    k = 0
+    while not nav.lost:
+        writer.after_step(nav, nav.step(observe(types, xy, (xs[k], 0.0, 0.0), rng, 0.5, 0.01)))
+        k += 1
+    for _ in range(3):
+        est = nav.step(observe(types, xy, (xs[k], 0.0, 0.0), rng, 0.5, 0.01))
+        writer.after_step(nav, est)
+        k += 1
+        assert Event.RELOCALISED not in est.events
+    saved = nav.lost_state
+    writer.close(nav)
+    assert saved.lost and nav.active_id in saved.fragment and saved.travel > 0.0
+    assert not saved.fragment & set(created)
+    assert main(["map", "info", str(path)]) == 0
+    shown = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("lost & found")]
+    assert len(shown) == 1 and f"lost for {saved.travel:.1f} BU" in shown[0]
+    assert f"{len(saved.fragment)} place cells made since" in shown[0]
+
+    bare = tmp_path / "bare.map"
+    shutil.copyfile(path, bare)
+    nav2, writer2 = open_or_create_map(path, resume="last")
+    assert nav2.lost and nav2.lost_state == saved
+    found = None
+    for x in xs[k:]:
+        est = nav2.step(observe(types, xy, (x, 0.0, 0.0), rng, 0.5, 0.01))
+        writer2.after_step(nav2, est)
+        if Event.RELOCALISED in est.events:
+            found = (x, est)
+            break
+        assert est.lost
+    assert found is not None, "the reopened model goes on searching and finds its place"
+    x_found, est = found
+    assert est.linked in created
+    assert abs((created[est.linked] + est.position[0]) - x_found) < 0.5
+    writer2.close(nav2)
+    nav3, writer3 = open_or_create_map(path, resume="last")
+    assert not nav3.lost and saved.fragment <= nav3.lost_state.abandoned
+    writer3.close(nav3)
+
+    # the same map without its lost state: reopened, the model does not know it is lost
+    con = sqlite3.connect(bare)
+    state = json.loads(con.execute("SELECT value FROM meta WHERE key = 'state'").fetchone()[0])
+    del state["lost"]
+    con.execute("UPDATE meta SET value = ? WHERE key = 'state'", (json.dumps(state),))
+    con.commit()
+    con.close()
+    nav4, writer4 = open_or_create_map(bare, resume="last")
+    assert not nav4.lost
+    walked = [nav4.step(observe(types, xy, (x, 0.0, 0.0), rng, 0.5, 0.01)) for x in xs[k:]]
+    assert not any(Event.RELOCALISED in e.events or e.lost for e in walked)
+    writer4.close(nav4)
+
+
+def test_a_corrupt_lost_state_is_refused_naming_the_file(tmp_path):
+    import json
+    import sqlite3
+
+    import pytest
+
+    from predinav.errors import MapFileError
+    from predinav.store import MapStore, open_or_create_map
+
+    path = tmp_path / "l.map"
+    nav, writer = open_or_create_map(path)
+    writer.close(nav)
+    good = {"lost": False, "travel": 0.0, "fragment": [], "abandoned": [],
+            "recent_quality": 0.5, "surprises": 0, "doubts": 0}  # fmt: skip
+    bad = [
+        "not an object",
+        {**good, "lost": 1},
+        {**good, "travel": -1.0},
+        {**good, "fragment": [1.5]},
+        {**good, "abandoned": "all"},
+        {**good, "recent_quality": float("nan")},
+        {**good, "doubts": -2},
+    ]
+    for ls in bad:
+        con = sqlite3.connect(path)
+        state = {"active": None, "step": 0, "lost": ls}
+        con.execute("INSERT OR REPLACE INTO meta (key, value) VALUES ('state', ?)",
+                    (json.dumps(state),))  # fmt: skip
+        con.commit()
+        con.close()
+        with pytest.raises(MapFileError, match=r"l\.map: corrupt map file \(meta state: lost"):
+            MapStore.open(path).close()
+
+
+def test_a_resumed_run_watches_for_surprises_as_the_uninterrupted_one(tmp_path):
+    """N + M steps in one go, and N saved, reopened and continued for M: the same estimates and
+    the same lost-and-found state, down to the running mean of the match quality."""
+    from predinav.store import open_or_create_map
+
+    types, xy = scattered_cues(np.random.default_rng(5), n=500, size=14.0, n_types=3)
+    xs = np.arange(-6.0, 6.0, 0.05)
+
+    def views(seed):
+        rng = np.random.default_rng(seed)
+        return [observe(types, xy, (x, 0.0, 0.0), rng, 0.5, 0.01) for x in xs]
+
+    reference = Navigator(ON)
+    ref = [reference.step(v) for v in views(2)]
+    path = tmp_path / "r.map"
+    nav, writer = open_or_create_map(path, ON)
+    seen = views(2)
+    n = 100
+    for v in seen[:n]:
+        writer.after_step(nav, nav.step(v))
+    writer.close(nav)
+    nav2, writer2 = open_or_create_map(path, resume="last")
+    rest = [nav2.step(v) for v in seen[n:]]
+    writer2.close(nav2)
+    assert [(e.place_cell, *e.position, e.heading) for e in rest] == [
+        (e.place_cell, *e.position, e.heading) for e in ref[n:]
+    ]
+    assert nav2.lost_state == reference.lost_state
+    assert nav2.lost_state.recent_quality is not None
+
+
+def test_a_lost_state_that_does_not_fit_the_map_is_refused():
+    import pytest
+
+    from predinav.errors import ContextError
+    from predinav.model.navigator import LostState
+
+    rng = np.random.default_rng(1)
+    types, xy = scattered_cues(np.random.default_rng(5), n=500, size=14.0, n_types=3)
+    nav = Navigator(ON)
+    for x in np.arange(-6.0, -3.0, 0.05):
+        nav.step(observe(types, xy, (x, 0.0, 0.0), rng, 0.5, 0.01))
+    ids = set(nav.graph.ids)
+    active = nav.active_id
+    other = min(ids - {active})
+    with pytest.raises(ContextError, match="which the map lacks"):
+        nav.set_lost_state(LostState(abandoned=frozenset({max(ids) + 1})))
+    with pytest.raises(ContextError, match="active place cell .* is abandoned"):
+        nav.set_lost_state(LostState(abandoned=frozenset({active})))
+    with pytest.raises(ContextError, match="not in the lost fragment"):
+        nav.set_lost_state(LostState(lost=True, fragment=frozenset({other})))
+    with pytest.raises(ContextError, match="fragment without being lost"):
+        LostState(fragment=frozenset({active}))
+    with pytest.raises(ContextError, match="travel"):
+        LostState(lost=True, travel=float("inf"))
+    before = nav.lost_state
+    assert not before.lost and before.recent_quality is not None
+    nav.set_lost_state(LostState(lost=True, travel=1.5, fragment=frozenset({active})))
+    assert nav.lost and nav.lost_state.travel == 1.5

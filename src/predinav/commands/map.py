@@ -64,6 +64,16 @@ def run_info(args: argparse.Namespace) -> int:
                 f"self-motion   odometer scale error {100 * scale:+.2f} %, gyro bias "
                 f"{math.degrees(bias):+.4f} deg per step; pose deviation {sd}"
             )
+        ls = s.get("lost")
+        if ls is not None:
+            where = (
+                f"lost for {ls['travel']:.1f} BU, {len(ls['fragment'])} place cells made since"
+                if ls["lost"] else "not lost"
+            )
+            print(
+                f"lost & found  {where}; {len(ls['abandoned'])} place cells of fragments left "
+                "(never taken for the map's)"
+            )
     print("parameters")
     for line in _flatten(info.params):
         print(f"  {line}")

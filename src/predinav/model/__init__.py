@@ -6,7 +6,7 @@ It never imports the simulator: contexts are its only input.
 from predinav.model.graph import GraphError, NavigationGraph, Reach
 from predinav.model.grid_module import GridModule, ModuleMatch
 from predinav.model.head_direction import HeadDirectionCells
-from predinav.model.navigator import Estimate, Event, FilterState, Navigator
+from predinav.model.navigator import Estimate, Event, FilterState, LostState, Navigator
 from predinav.model.params import (
     FusionParams,
     GraphParams,
@@ -33,6 +33,7 @@ __all__ = [
     "ModuleMatch",
     "NavigationGraph",
     "FilterState",
+    "LostState",
     "Navigator",
     "NavigatorParams",
     "ParameterError",

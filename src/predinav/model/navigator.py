@@ -140,6 +140,54 @@ class FilterState:
         return self.covariance is not None or any(v != 0.0 for v in self.sensor)
 
 
+@dataclass(frozen=True)
+class LostState:
+    """What the lost-and-found search carries from one step to the next
+    (``RelocalisationParams``): kept with a saved map, so that a model saved while lost is
+    still lost when reopened, and never takes a lost fragment's place cells for the map's.
+
+    The hypotheses being followed and a closure waiting for confirmation are not kept: a
+    resumed search gathers its candidates again from the next view."""
+
+    lost: bool = False
+    """Whether the model is lost (``Event.LOST`` without ``Event.RELOCALISED`` since)."""
+    travel: float = 0.0
+    """Distance travelled while lost (BU), against ``RelocalisationParams.max_lost_travel``."""
+    fragment: frozenset[int] = frozenset()
+    """The place cells made since getting lost (their frames are not the map's yet)."""
+    abandoned: frozenset[int] = frozenset()
+    """Place cells of fragments already left: never recognised, never a relocalisation."""
+    recent_quality: float | None = None
+    """The running mean of the match quality that a surprise is measured against."""
+    surprises: int = 0
+    """Surprising steps in a row so far."""
+    doubts: int = 0
+    """Doubtful steps in a row so far."""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.lost, bool):
+            raise ContextError(f"LostState.lost must be a bool, got {self.lost!r}")
+        t = self.travel
+        if not (isinstance(t, int | float) and math.isfinite(t) and t >= 0.0):
+            raise ContextError(f"LostState.travel must be a finite number >= 0, got {t!r}")
+        q = self.recent_quality
+        if q is not None and not (isinstance(q, int | float) and math.isfinite(q)):
+            raise ContextError(f"LostState.recent_quality must be finite or None, got {q!r}")
+        for name in ("surprises", "doubts"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or isinstance(v, bool) or v < 0:
+                raise ContextError(f"LostState.{name} must be an integer >= 0, got {v!r}")
+        if self.fragment & self.abandoned:
+            raise ContextError("LostState: a place cell cannot be in the fragment and abandoned")
+        if self.fragment and not self.lost:
+            raise ContextError("LostState: a fragment without being lost")
+
+    @property
+    def fresh(self) -> bool:
+        """Whether this is a fresh Navigator's state (nothing to keep)."""
+        return self == LostState()
+
+
 class Navigator:
     """The navigation model of Sec. 3-4, fed by contexts only."""
 
@@ -970,6 +1018,45 @@ class Navigator:
         self._cov = None if state.covariance is None else np.array(state.covariance, float)
         self._sensor = np.array(state.sensor, dtype=float)
         self._sensor_cov = np.array(state.sensor_covariance, dtype=float)
+
+    @property
+    def lost_state(self) -> LostState:
+        """The lost-and-found search's state now, for saving with a map."""
+        return LostState(
+            lost=self._lost,
+            travel=float(self._lost_travel),
+            fragment=frozenset(self._fragment),
+            abandoned=frozenset(self._abandoned),
+            recent_quality=self._recent_quality,
+            surprises=self._surprises,
+            doubts=self._doubts,
+        )
+
+    def set_lost_state(self, state: LostState) -> None:
+        """Restore a saved :attr:`lost_state` (after ``set_pose``, which ends any lost state).
+        Every place cell it names must be in the graph; the active one must be in the fragment
+        when lost, and not abandoned."""
+        if not isinstance(state, LostState):
+            raise ContextError(f"set_lost_state needs a LostState, got {state!r}")
+        missing = sorted(i for i in state.fragment | state.abandoned if i not in self.graph)
+        if missing:
+            raise ContextError(f"set_lost_state names place cell {missing[0]}, which the map lacks")
+        if self._active in state.abandoned:
+            raise ContextError(f"set_lost_state: the active place cell {self._active} is abandoned")
+        if state.lost and self._active not in state.fragment:
+            raise ContextError(
+                f"set_lost_state: lost, but the active place cell {self._active} is not in the "
+                "lost fragment"
+            )
+        self._lost = state.lost
+        self._lost_travel = float(state.travel)
+        self._fragment = set(state.fragment)
+        self._abandoned = set(state.abandoned)
+        self._recent_quality = None if state.recent_quality is None else float(state.recent_quality)
+        self._surprises = int(state.surprises)
+        self._doubts = int(state.doubts)
+        self._hypotheses = []
+        self._pending = None
 
     def _predict(self) -> tuple[np.ndarray, float]:
         """Predict: the pose after repeating the last estimated movement (Sec. 3.3), or the last

@@ -59,7 +59,7 @@ from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
-from predinav.errors import MapFileError, PredinavError
+from predinav.errors import ContextError, MapFileError, PredinavError
 from predinav.store import params_json
 
 try:  # POSIX: one writer per map through an exclusive flock
@@ -518,6 +518,34 @@ def _check_state(path: Path, state: Any) -> None:
         raise fail("step must be an integer")
     if "filter" in state:
         _check_filter_state(state["filter"], fail)
+    if "lost" in state:
+        _check_lost_state(state["lost"], fail)
+
+
+def _check_lost_state(ls: Any, fail: Any) -> None:
+    """The stored lost state (``navigator_state``'s ``lost``): the fields ``LostState`` has, of
+    its types (whether the place cells exist is checked when the map is loaded)."""
+    if not isinstance(ls, dict):
+        raise fail("lost is not an object")
+
+    def integer(v: Any) -> bool:
+        return isinstance(v, int) and not isinstance(v, bool) and v >= 0
+
+    if not isinstance(ls.get("lost"), bool):
+        raise fail("lost.lost must be true or false")
+    travel = ls.get("travel")
+    if not (_finite_number(travel) and travel >= 0):
+        raise fail("lost.travel must be a finite number >= 0")
+    for key in ("fragment", "abandoned"):
+        v = ls.get(key)
+        if not (isinstance(v, list) and all(map(integer, v))):
+            raise fail(f"lost.{key} must be a list of place cell ids")
+    q = ls.get("recent_quality")
+    if q is not None and not _finite_number(q):
+        raise fail("lost.recent_quality must be a finite number or null")
+    for key in ("surprises", "doubts"):
+        if not integer(ls.get(key)):
+            raise fail(f"lost.{key} must be an integer >= 0")
 
 
 def _check_filter_state(fs: Any, fail: Any) -> None:
@@ -1053,7 +1081,10 @@ class MapStore:
         elif resume == "last":
             state = self.state()
             if state is not None and state.get("active") is not None:
-                restore_navigator_state(nav, state)
+                try:
+                    restore_navigator_state(nav, state)
+                except MapFileError as exc:
+                    raise MapFileError(f"{self.path}: {exc}") from None
         elif resume not in ("origin", "none"):
             raise MapFileError(f"resume must be 'origin', 'last' or 'none', got {resume!r}")
         return nav
@@ -1112,7 +1143,8 @@ def navigator_state(nav: Navigator) -> dict[str, Any]:
     """The navigator's pose state, JSON-ready: active place cell, position and heading in its
     frame, the last movement it extrapolates, and the step counter; once self-motion has been
     fused, also the filter's state (``filter``: the pose's covariance and the sensor's
-    calibration, ``Navigator.filter_state``)."""
+    calibration, ``Navigator.filter_state``); once the lost-and-found search has anything to
+    keep, its state (``lost``, ``Navigator.lost_state``)."""
     state: dict[str, Any] = {
         "active": nav.active_id,
         "position": [float(v) for v in nav.position],
@@ -1127,6 +1159,17 @@ def navigator_state(nav: Navigator) -> dict[str, Any]:
             "covariance": None if fs.covariance is None else fs.covariance.tolist(),
             "sensor": [float(v) for v in fs.sensor],
             "sensor_covariance": fs.sensor_covariance.tolist(),
+        }
+    ls = nav.lost_state
+    if not ls.fresh:
+        state["lost"] = {
+            "lost": ls.lost,
+            "travel": ls.travel,
+            "fragment": sorted(ls.fragment),
+            "abandoned": sorted(ls.abandoned),
+            "recent_quality": ls.recent_quality,
+            "surprises": ls.surprises,
+            "doubts": ls.doubts,
         }
     return state
 
@@ -1164,6 +1207,24 @@ def restore_navigator_state(nav: Navigator, state: dict[str, Any]) -> None:
                 np.asarray(fs["sensor_covariance"], float),
             )
         )
+    ls = state.get("lost")
+    if ls is not None:
+        from predinav.model.navigator import LostState
+
+        try:
+            nav.set_lost_state(
+                LostState(
+                    lost=bool(ls["lost"]),
+                    travel=float(ls["travel"]),
+                    fragment=frozenset(ls["fragment"]),
+                    abandoned=frozenset(ls["abandoned"]),
+                    recent_quality=ls["recent_quality"],
+                    surprises=ls["surprises"],
+                    doubts=ls["doubts"],
+                )
+            )
+        except ContextError as exc:
+            raise MapFileError(f"stored lost state: {exc}") from None
 
 
 def _install_graph(nav: Navigator, graph: NavigationGraph) -> None:
