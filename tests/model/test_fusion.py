@@ -230,14 +230,14 @@ def test_a_switch_carries_the_fused_pose_through_the_whole_link(pose, link):
     nav._pos, nav._heading = np.array(pose[:2]), float(pose[2])
     nav._vel = np.array([0.05, 0.0])
     cov = np.diag([4e-4, 1e-4, 1e-5, 0.0, 1e-3])
-    nav._cov = cov.copy()
+    nav._ekf.cov = cov.copy()
     nav._into_frame(np.array(link))
     expected = se2_relative(np.array(link), np.array(pose))
     np.testing.assert_allclose(nav._pos, expected[:2], atol=1e-9)
     assert math.remainder(nav._heading - expected[2], 2 * math.pi) == pytest.approx(0, abs=1e-9)
     assert float(np.hypot(*nav._vel)) == pytest.approx(0.05)
-    assert np.linalg.det(nav._cov[:3, :3]) == pytest.approx(np.linalg.det(cov[:3, :3]))
-    assert nav._cov[2, 2] == pytest.approx(cov[2, 2])
+    assert np.linalg.det(nav._ekf.cov[:3, :3]) == pytest.approx(np.linalg.det(cov[:3, :3]))
+    assert nav._ekf.cov[2, 2] == pytest.approx(cov[2, 2])
 
 
 def test_a_new_place_cell_is_where_the_fused_pose_is_exact():
@@ -302,3 +302,34 @@ def test_with_a_gyro_alone_the_repeated_movement_turns_with_the_agent_in_the_dar
     assert float(np.hypot(*(got - truth[-1]))) < 0.1, (got, truth[-1])
     straight = np.array([30 * 0.05, 0.0])
     assert float(np.hypot(*(straight - truth[-1]))) > 0.5  # what not turning would give
+
+
+def test_the_filter_alone_weighs_by_the_two_covariances_and_gates_at_the_chi_square_quantile():
+    """SelfMotionFilter without the Navigator: with independent axes, the correction is the
+    innovation times P / (P + R) on each axis (analytic), the posterior variance P R / (P + R),
+    and the gate passes exactly the innovations within the 3-dof chi-square quantile."""
+    from scipy.stats import chi2
+
+    from predinav.model.fusion import SelfMotionFilter
+    from predinav.model.params import FusionParams
+
+    f = SelfMotionFilter(FusionParams(), spacing=0.3, n_heading_cells=360)
+    p, r = np.array([4e-4, 1e-4, 2e-5]), np.array([1e-4, 1e-4, 1e-5])
+    f.cov = np.zeros((5, 5))
+    f.cov[:3, :3] = np.diag(p)
+    f.cov[3:, 3:] = f.sensor_cov
+    innovation = np.array([0.02, -0.01, 0.003])
+    correction = f.update(innovation, np.diag(r))
+    np.testing.assert_allclose(correction, innovation * p / (p + r), rtol=1e-12)
+    np.testing.assert_allclose(np.diag(f.cov)[:3], p * r / (p + r), rtol=1e-12)
+    assert f.sensor.tolist() == [0.0, 0.0]  # uncorrelated with the pose: nothing learnt
+
+    s = np.diag(p + r)
+    limit = chi2.ppf(0.999, 3)
+    f.cov[:3, :3] = np.diag(p)
+    direction = np.array([1.0, 2.0, -0.5])
+    unit = direction / np.sqrt(direction @ np.linalg.solve(s, direction))  # Mahalanobis 1
+    assert f.gate(unit * np.sqrt(limit) * 0.999, np.diag(r))
+    assert not f.gate(unit * np.sqrt(limit) * 1.001, np.diag(r))
+    f.forget()
+    assert f.gate(unit * 1e6, np.diag(r))  # no covariance kept: nothing to gate against

@@ -3,10 +3,11 @@
 It never imports the simulator: contexts are its only input.
 """
 
+from predinav.model.fusion import FilterState, SelfMotionFilter
 from predinav.model.graph import GraphError, NavigationGraph, Reach
 from predinav.model.grid_module import GridModule, ModuleMatch
 from predinav.model.head_direction import HeadDirectionCells
-from predinav.model.navigator import Estimate, Event, FilterState, LostState, Navigator
+from predinav.model.navigator import Estimate, Event, LostState, Navigator
 from predinav.model.params import (
     FusionParams,
     GraphParams,
@@ -33,6 +34,7 @@ __all__ = [
     "ModuleMatch",
     "NavigationGraph",
     "FilterState",
+    "SelfMotionFilter",
     "LostState",
     "Navigator",
     "NavigatorParams",

@@ -38,6 +38,7 @@ import numpy as np
 
 from predinav.context import Context
 from predinav.errors import ContextError
+from predinav.model.fusion import FilterState, SelfMotionFilter
 from predinav.model.graph import NavigationGraph
 from predinav.model.grid_module import GridModule, ModuleMatch, ScorerFactory
 from predinav.model.head_direction import HeadDirectionCells, wrap_angle
@@ -105,39 +106,6 @@ class Estimate:
     def has_estimate(self) -> bool:
         """Whether there is an estimate (a match, or dead reckoning on a self-motion)."""
         return Event.NO_ESTIMATE not in self.events
-
-
-@dataclass(frozen=True, eq=False)
-class FilterState:
-    """What the self-motion filter carries from one step to the next (``FusionParams``): kept
-    with a saved map, so that a fused run resumed from it goes on as if never interrupted."""
-
-    covariance: np.ndarray | None
-    """Covariance (5, 5) of (x, y, heading, gyro bias, scale error), the pose in the active
-    place cell's frame; None when the last step was given no self-motion."""
-    sensor: tuple[float, float]
-    """The estimated gyro bias (rad per step) and odometer scale error."""
-    sensor_covariance: np.ndarray
-    """Their covariance (2, 2)."""
-
-    def __post_init__(self) -> None:
-        def square(name: str, value: object, n: int) -> None:
-            a = np.asarray(value, dtype=float)
-            if a.shape != (n, n) or not np.all(np.isfinite(a)) or not np.allclose(a, a.T):
-                raise ContextError(
-                    f"FilterState.{name} must be a finite symmetric {n} x {n} matrix"
-                )
-
-        if self.covariance is not None:
-            square("covariance", self.covariance, 5)
-        square("sensor_covariance", self.sensor_covariance, 2)
-        if len(self.sensor) != 2 or not all(np.isfinite(v) for v in self.sensor):
-            raise ContextError("FilterState.sensor must be two finite numbers")
-
-    @property
-    def calibrated(self) -> bool:
-        """Whether anything here differs from a fresh Navigator's (fusion has run)."""
-        return self.covariance is not None or any(v != 0.0 for v in self.sensor)
 
 
 @dataclass(frozen=True)
@@ -239,14 +207,12 @@ class Navigator:
         """A recognised place cell waiting for ``GraphParams.closure_steps`` confirmations."""
         self._recognizer: PlaceRecognizer | None = None
         self._indexed: dict[int, int] = {}
-        self._cov: np.ndarray | None = None
-        """Covariance of the pose while self-motion is fused (None: not kept, or unknown)."""
         self._fused = False
         """Whether this step fuses a self-motion (set by ``step``)."""
-        fp = self.params.fusion
-        self._sensor = np.zeros(2)
-        """The self-motion sensor's estimated gyro bias (rad per step) and scale error."""
-        self._sensor_cov = np.diag([math.radians(fp.bias_prior_deg) ** 2, fp.scale_prior**2])
+        self._ekf = SelfMotionFilter(
+            self.params.fusion, self.primary.params.spacing, self.head_direction.params.n_cells
+        )
+        """The fused pose's covariance and the sensor's calibration (``FusionParams``)."""
 
     # read-only state --------------------------------------------------------------------------
     @property
@@ -513,7 +479,7 @@ class Navigator:
         self._t += 1
         self._fused = motion is not None
         if motion is None and self._active is not None:
-            self._cov = None  # the paper's step keeps no uncertainty: unknown from here
+            self._ekf.forget()  # the paper's step keeps no uncertainty: unknown from here
         self._context = ctx
         stored_ctx: Context | Callable[[], Context] = (
             ctx if store is None else self._limited(store) if isinstance(store, Context) else store
@@ -529,10 +495,11 @@ class Navigator:
         match = self._measure(ctx, pred_pos, pred_head)
         refused = False
         if match is not None and motion is not None:
-            view_cov = self._match_covariance(match.quality)
+            view_cov = self._ekf.match_covariance(match.quality)
             # a gyro alone leaves the translation to the model's own movement, whose error
             # grows faster than its deviation says: only a measured translation gates the view
-            if motion.translation_measured and not self._gate(match, pred_pos, pred_head, view_cov):
+            innovation = self._innovation(match, pred_pos, pred_head)
+            if motion.translation_measured and not self._ekf.gate(innovation, view_cov):
                 match, refused = None, True
         if match is None:
             # keep the prediction and say so
@@ -552,7 +519,7 @@ class Navigator:
         if motion is None:
             self._filter(match, pred_pos, pred_head)
         else:
-            self._fuse(match, pred_pos, pred_head, view_cov)
+            self._fuse(match, pred_pos, pred_head, view_cov, innovation)
         self._secondary_modules(ctx)
         if self._relocalise:
             found = self._lost_and_found(ctx, match.quality, stored_ctx, previous)
@@ -629,7 +596,7 @@ class Navigator:
         self._fragment = {cell.id}
         self._activate(cell.id)
         self._pos = np.zeros(2)
-        self._frame_defined()
+        self._ekf.frame_defined()
         self._vel = np.zeros(2)
         self._omega = 0.0
         self._match = None
@@ -653,7 +620,10 @@ class Navigator:
         self._heading = float(wrap_angle(heading))
         self._vel = np.array(velocity, dtype=float)
         self._omega = float(omega)
-        self._cov = self._fresh_covariance() if self._fused else None
+        if self._fused:
+            self._ekf.reset(self._last_quality())
+        else:
+            self._ekf.forget()
 
     def _search_map(self, ctx: Context) -> tuple[int, ModuleMatch] | None:
         """While lost: the places outside the lost fragment that the view matches, each followed
@@ -865,62 +835,20 @@ class Navigator:
             self._stored(stored_ctx), self._heading, np.zeros(2), ((0, 0),) * len(self.modules)
         )
         self._activate(pc.id)
-        self._cov = self._fresh_covariance()
-        self._cov[:3, :3] = 0.0  # the first place cell's frame is defined by this pose
+        self._ekf.reset(self._last_quality())
+        self._ekf.frame_defined()  # the first place cell's frame is defined by this pose
         return self._estimate((Event.CREATED,), 1.0, pc.id, None)
 
     def _predict_motion(self, motion: SelfMotion) -> tuple[np.ndarray, float]:
-        """Predict from a self-motion (path integration): the measured movement, corrected by
-        the sensor's estimated bias and scale, applied to the last estimate; the covariance
-        propagated through the motion's Jacobians (EKF, ``FusionParams``). A gyro alone measures
-        the turn; the translation is then the model's last movement turned by it
-        (``sigma_velocity``)."""
-        fp = self.params.fusion
-        cov = self._cov if self._cov is not None else self._fresh_covariance()
-        bias, scale = float(self._sensor[0]), float(self._sensor[1])
-        h = self._heading
-        c, s = math.cos(h), math.sin(h)
-        pred_head = h + motion.turn - bias
-        jac = np.eye(5)
-        jac[2, 3] = -1.0
-        noise = np.zeros((5, 5))
-        if motion.translation_measured:
-            f, lat = float(motion.forward), float(motion.lateral)
-            k = 1.0 / (1.0 + scale)
-            fc, lc = f * k, lat * k
-            pred_pos = self._pos + np.array([c * fc - s * lc, s * fc + c * lc])
-            jac[0, 2], jac[1, 2] = -s * fc - c * lc, c * fc - s * lc
-            dk = -k * k  # d(1 / (1 + scale)) / d scale
-            jac[0, 4], jac[1, 4] = dk * (c * f - s * lat), dk * (s * f + c * lat)
-            rot = np.array([[c, -s], [s, c]]) * k
-            measured = np.diag([motion.sigma_forward**2, motion.sigma_lateral**2])
-            noise[:2, :2] = rot @ measured @ rot.T
-        else:
-            # the last movement, turned with the agent (a constant velocity in the body frame)
-            turned = motion.turn - bias
-            ct, st = math.cos(turned), math.sin(turned)
-            v = self._vel if self.params.extrapolate else np.zeros(2)
-            step = np.array([ct * v[0] - st * v[1], st * v[0] + ct * v[1]])
-            pred_pos = self._pos + step
-            jac[0, 3], jac[1, 3] = step[1], -step[0]  # d step / d bias
-            noise[0, 0] = noise[1, 1] = fp.sigma_velocity**2
-        noise[2, 2] = motion.sigma_turn**2
-        noise[3, 3] = math.radians(fp.bias_walk_deg) ** 2
-        noise[4, 4] = fp.scale_walk**2
-        self._cov = jac @ cov @ jac.T + noise
-        self._sensor_cov = self._cov[3:, 3:].copy()
-        return pred_pos, pred_head
+        """Predict from a self-motion (path integration, ``SelfMotionFilter.predict``): the
+        measured movement applied to the last estimate; a gyro alone turns the model's last
+        movement."""
+        v = self._vel if self.params.extrapolate else np.zeros(2)
+        return self._ekf.predict(self._pos, self._heading, v, motion, self._last_quality())
 
-    def _fresh_covariance(self, pose: np.ndarray | float | None = None) -> np.ndarray:
-        """The covariance when the pose has just been set: ``pose`` is its covariance (3, 3), or
-        the quality of the match that set it (None: the last one's); the sensor's part is kept
-        from before."""
-        if pose is None:
-            pose = self._match.quality if self._match is not None else 1.0
-        cov = np.zeros((5, 5))
-        cov[:3, :3] = self._match_covariance(pose) if np.ndim(pose) == 0 else pose
-        cov[3:, 3:] = self._sensor_cov
-        return cov
+    def _last_quality(self) -> float:
+        """The last match's quality (1 without one): the pose's uncertainty when none is kept."""
+        return self._match.quality if self._match is not None else 1.0
 
     def _into_frame(self, link: np.ndarray) -> None:
         """Move the pose, the movement repeated and the covariance into the frame of a place
@@ -931,42 +859,11 @@ class Navigator:
         self._pos = r @ (self._pos - link[:2])
         self._heading = float(wrap_angle(self._heading - rot))
         self._vel = r @ self._vel
-        if self._cov is not None:
-            t = np.eye(5)
-            t[:2, :2] = r
-            self._cov = t @ self._cov @ t.T
-
-    def _frame_defined(self) -> None:
-        """A new place cell's frame was just defined by the pose: the pose is exact in it and
-        correlated with nothing (the sensor's calibration is kept)."""
-        if self._cov is not None:
-            self._cov[:3, :] = 0.0
-            self._cov[:, :3] = 0.0
-
-    def _match_covariance(self, quality: float) -> np.ndarray:
-        """The grid match's covariance (``FusionParams``): sigma / q on each axis."""
-        fp = self.params.fusion
-        q = max(float(quality), fp.min_quality)
-        sxy = fp.sigma_xy * self.primary.params.spacing / q
-        sh = math.radians(fp.sigma_heading_cells * 360.0 / self.head_direction.params.n_cells) / q
-        return np.diag([sxy * sxy, sxy * sxy, sh * sh])
+        self._ekf.rotate(r)
 
     def _innovation(self, match: ModuleMatch, pred_pos: np.ndarray, pred_head: float) -> np.ndarray:
         r = match.position - pred_pos
         return np.array([r[0], r[1], float(wrap_angle(match.heading - pred_head))])
-
-    def _gate(
-        self, match: ModuleMatch, pred_pos: np.ndarray, pred_head: float, view_cov: np.ndarray
-    ) -> bool:
-        """Whether the match may be fused: its innovation's Mahalanobis distance is within the
-        chi-square gate of ``FusionParams.gate_probability``. A refused view leaves the model
-        dead-reckoning, whose uncertainty grows until a view that fits is taken again."""
-        fp = self.params.fusion
-        if fp.gate_probability is None or self._cov is None:
-            return True
-        r = self._innovation(match, pred_pos, pred_head)
-        s = self._cov[:3, :3] + view_cov
-        return float(r @ np.linalg.solve(s, r)) <= _chi2_3(fp.gate_probability)
 
     def _dead_reckon(self, pred_pos: np.ndarray, pred_head: float) -> None:
         """No view fused: the pose is the prediction from the self-motion, and the movement the
@@ -975,23 +872,16 @@ class Navigator:
         self._pos, self._heading = pred_pos, float(wrap_angle(pred_head))
 
     def _fuse(
-        self, match: ModuleMatch, pred_pos: np.ndarray, pred_head: float, r_cov: np.ndarray
-    ) -> None:
-        """The EKF update: the match corrects the predicted pose, and through their correlations
-        the sensor's bias and scale, by the Kalman gain (Joseph form: the covariance stays
-        symmetric and positive)."""
+        self, match: ModuleMatch, pred_pos: np.ndarray, pred_head: float, r_cov: np.ndarray,
+        innovation: np.ndarray,
+    ) -> None:  # fmt: skip
+        """The EKF update (``SelfMotionFilter.update``): the match corrects the predicted pose,
+        and the movement repeated is the corrected one."""
         self._match = match
         self.head_direction.record(match.heading_indices, match.heading_activity)
-        cov = self._cov if self._cov is not None else self._fresh_covariance(r_cov)
-        gain = cov[:, :3] @ np.linalg.inv(cov[:3, :3] + r_cov)  # (5, 3)
-        update = gain @ self._innovation(match, pred_pos, pred_head)
+        update = self._ekf.update(innovation, r_cov)
         new_pos = pred_pos + update[:2]
         new_head = pred_head + update[2]
-        self._sensor = self._sensor + update[3:]
-        keep = np.eye(5)
-        keep[:, :3] -= gain
-        self._cov = keep @ cov @ keep.T + gain @ r_cov @ gain.T
-        self._sensor_cov = self._cov[3:, 3:].copy()
         self._remember_movement(new_pos - self._pos, float(wrap_angle(new_head - self._heading)))
         self._pos = new_pos
         self._heading = float(wrap_angle(new_head))
@@ -999,25 +889,17 @@ class Navigator:
     @property
     def sensor_calibration(self) -> tuple[float, float]:
         """The fused sensor's estimated gyro bias (rad per step) and odometer scale error."""
-        return float(self._sensor[0]), float(self._sensor[1])
+        return float(self._ekf.sensor[0]), float(self._ekf.sensor[1])
 
     @property
     def filter_state(self) -> FilterState:
         """The self-motion filter's state now (a copy), for saving with a map."""
-        return FilterState(
-            None if self._cov is None else self._cov.copy(),
-            self.sensor_calibration,
-            self._sensor_cov.copy(),
-        )
+        return self._ekf.state
 
     def set_filter_state(self, state: FilterState) -> None:
         """Restore a saved :attr:`filter_state` (after ``set_pose``, which resets it): the
         pose's covariance and the sensor's calibration, so that fusion goes on where it was."""
-        if not isinstance(state, FilterState):
-            raise ContextError(f"set_filter_state needs a FilterState, got {state!r}")
-        self._cov = None if state.covariance is None else np.array(state.covariance, float)
-        self._sensor = np.array(state.sensor, dtype=float)
-        self._sensor_cov = np.array(state.sensor_covariance, dtype=float)
+        self._ekf.set_state(state)
 
     @property
     def lost_state(self) -> LostState:
@@ -1203,7 +1085,9 @@ class Navigator:
             linked=linked,
             previous_place_cell=previous,
             lost=self._lost,
-            covariance=None if not self._fused or self._cov is None else self._cov[:3, :3].copy(),
+            covariance=(
+                None if not self._fused or self._ekf.cov is None else self._ekf.cov[:3, :3].copy()
+            ),
         )
 
     def _activate(self, cell_id: int) -> None:
@@ -1238,7 +1122,7 @@ class Navigator:
             mp.add_created(self._active, pc.id)
         self._pos = residual
         self._activate(pc.id)
-        self._frame_defined()
+        self._ekf.frame_defined()
         return pc.id
 
     def _secondary_modules(self, ctx: Context) -> None:
@@ -1363,7 +1247,7 @@ class Navigator:
             m = match[0]
             left = self._active
             self._activate(nb)
-            if self._fused and self._cov is not None:
+            if self._fused and self._ekf.cov is not None:
                 # the fused pose moved into the neighbour's frame through the link (the view
                 # was fused already): the frame changes, not the estimate
                 self._into_frame(self.graph.edge_pose(left, nb))
@@ -1497,8 +1381,8 @@ class Navigator:
                 return None  # the gate rejected it (and unlinked it): not followed
         self._pos = m.position.copy()
         self._heading = float(wrap_angle(m.heading))
-        if self._fused and self._cov is not None:
-            self._cov = self._fresh_covariance(m.quality)
+        if self._fused and self._ekf.cov is not None:
+            self._ekf.reset(m.quality)
         self._activate(cid)
         return cid
 
@@ -1686,19 +1570,6 @@ _EIGHT_DIRECTIONS = np.array(
     [[np.cos(a), np.sin(a)] for a in np.arange(8) * (np.pi / 4.0)]
 )
 """Unit vectors every 45 degrees (the distinctness probes of recognition)."""
-
-
-def _chi2_3(probability: float) -> float:
-    """The chi-square quantile with 3 degrees of freedom (cached: one gate per run)."""
-    value = _CHI2_3.get(probability)
-    if value is None:
-        from scipy.stats import chi2
-
-        value = _CHI2_3[probability] = float(chi2.ppf(probability, 3))
-    return value
-
-
-_CHI2_3: dict[float, float] = {}
 
 
 def _transformed_xy(xy: np.ndarray, angle: float, offset: np.ndarray) -> np.ndarray:
