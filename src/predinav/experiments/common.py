@@ -186,6 +186,17 @@ class DeadReckoning:
     def poses(self) -> np.ndarray:
         return self._poses[: self.n].copy()
 
+    @classmethod
+    def attach(
+        cls, session: Session, odometry: object | None, capacity: int = 1024
+    ) -> DeadReckoning | None:
+        """A dead reckoning hooked to ``session`` when it has an ``odometry`` (None otherwise)."""
+        if odometry is None:
+            return None
+        hook = cls(session.start_pose, capacity)
+        session.add_hook(hook)
+        return hook
+
 
 def explore(
     scenario,
@@ -225,10 +236,7 @@ def explore(
     if navigator is not None and params is not None:
         raise ValueError("explore takes params or a navigator, not both")
     session = Session(sim, navigator, params=params)
-    dead_reckoning = None
-    if odometry is not None:
-        dead_reckoning = DeadReckoning(session.start_pose)
-        session.add_hook(dead_reckoning)
+    dead_reckoning = DeadReckoning.attach(session, odometry)
     if on_step is not None:
         session.add_hook(lambda s, est: on_step(s.navigator, est))
     if progress is not None:

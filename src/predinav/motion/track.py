@@ -260,10 +260,7 @@ def track_motion(
     cap = steps if steps is not None else 10 * len(path) + 100
     session = Session(sim, navigator, params=None if navigator is not None else params,
                       capacity=cap)  # fmt: skip
-    dead_reckoning = None
-    if config.odometry is not None:
-        dead_reckoning = DeadReckoning(session.start_pose, cap)
-        session.add_hook(dead_reckoning)
+    dead_reckoning = DeadReckoning.attach(session, config.odometry, cap)
     if on_step is not None:
         session.add_hook(lambda s, est: on_step(s.navigator, est))
     driver = _PathDriver(follower)
