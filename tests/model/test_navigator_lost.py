@@ -319,3 +319,63 @@ def test_a_lost_state_that_does_not_fit_the_map_is_refused():
     assert not before.lost and before.recent_quality is not None
     nav.set_lost_state(LostState(lost=True, travel=1.5, fragment=frozenset({active})))
     assert nav.lost and nav.lost_state.travel == 1.5
+
+
+def _relocalised_after(confirm_misses: int, poor_every: int) -> tuple[int | None, bool]:
+    """Kidnapped back to x = -3 and walking east, with every ``poor_every``-th view after the
+    loss a poor one (twice its cues again in clutter): the steps to Event.RELOCALISED (None:
+    not within the walk) and whether the place cell found is where the agent truly is."""
+    from predinav.context import Context
+
+    rng = np.random.default_rng(11)
+    types, xy = scattered_cues(np.random.default_rng(5), n=500, size=14.0, n_types=3)
+    params = replace(
+        ON, relocalisation=replace(ON.relocalisation, confirm_misses=confirm_misses)
+    )
+    nav = Navigator(params)
+    created: dict[int, float] = {}
+    _walk(nav, types, xy, np.arange(-6.0, 6.0, 0.05), 0.0, rng, created)
+    hide = np.random.default_rng(4)  # the clutter's own stream
+    since_lost = None
+    for k, x in enumerate(np.arange(-3.0, 3.0, 0.05)):
+        view = observe(types, xy, (x, 0.0, 0.0), rng, 0.5, 0.01)
+        if since_lost is not None and since_lost % poor_every == poor_every - 1:
+            n = 2 * len(view)  # clutter: twice as many cues that fit nothing
+            clutter_xy = hide.uniform([0.5, -5.0], [5.5, 5.0], (n, 2))
+            view = Context(
+                np.concatenate([view.types, hide.integers(0, 3, n)]),
+                np.concatenate([view.xy, clutter_xy]),
+            )
+        est = nav.step(view)
+        if since_lost is not None:
+            since_lost += 1
+        if Event.LOST in est.events:
+            since_lost = 0
+        if Event.RELOCALISED in est.events:
+            right = abs((created[est.linked] + est.position[0]) - x) < 0.5
+            return k, right
+    return None, False
+
+
+def test_a_followed_place_outlives_a_poor_view_but_is_taken_only_on_a_good_one():
+    """With a poor view every 8 steps while lost, a place dropped at its first miss never
+    gathers the travel it needs; allowed two misses in a row, it is followed through them and
+    relocalised where the agent is. Without poor views the two agree."""
+    strict, _ = _relocalised_after(0, poor_every=8)
+    tolerant, right = _relocalised_after(2, poor_every=8)
+    assert tolerant is not None and right
+    assert strict is None or strict > tolerant
+    plain0, right0 = _relocalised_after(0, poor_every=10**6)
+    plain2, right2 = _relocalised_after(2, poor_every=10**6)
+    assert plain0 is not None and right0 and right2 and plain2 <= plain0
+
+
+def test_confirm_misses_is_validated():
+    import pytest
+
+    from predinav.model.params import ParameterError
+
+    for bad in (-1, 1.5, True, "2"):
+        with pytest.raises(ParameterError, match="confirm_misses must be an int >= 0"):
+            RelocalisationParams(confirm_misses=bad)
+    assert RelocalisationParams(confirm_misses=0).confirm_misses == 0

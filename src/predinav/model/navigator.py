@@ -656,8 +656,8 @@ class Navigator:
         if not live:
             return None
         best = live[0]
-        if best.count < rp.confirm_steps or best.travel < rp.confirm_travel:
-            return None
+        if best.count < rp.confirm_steps or best.travel < rp.confirm_travel or best.misses:
+            return None  # not enough evidence yet, or the latest step did not confirm it
         # the ambiguity test: every other live hypothesis that still fits nearly as well must
         # be the same place seen through another place cell
         for other in live[1:]:
@@ -795,18 +795,21 @@ class Navigator:
             ctx.types, ctx.xy, hs, idx, predicted, self.primary.params.tracking_radius,
             place_cell=pc,
         )  # fmt: skip
-        if (
-            m is None
-            or m.quality < rp.confirm_quality
-            or float(np.hypot(*(m.position - predicted))) > rp.confirm_radius
-            or abs(float(wrap_angle(m.heading - heading))) > np.deg2rad(rp.confirm_heading_deg)
-        ):
+        if m is None:
+            return None
+        confirmed = (
+            m.quality >= rp.confirm_quality
+            and float(np.hypot(*(m.position - predicted))) <= rp.confirm_radius
+            and abs(float(wrap_angle(m.heading - heading))) <= np.deg2rad(rp.confirm_heading_deg)
+        )
+        misses = 0 if confirmed else hyp.misses + 1
+        if misses > rp.confirm_misses:
             return None
         moved = float(np.hypot(*d)) + rp.turn_distance * abs(
             float(wrap_angle(self._heading - hyp.fragment_heading))
         )
         return _Hypothesis(cell, m, self._active, self._pos.copy(), self._heading,
-                           hyp.count + 1, hyp.travel + moved)  # fmt: skip
+                           hyp.count + int(confirmed), hyp.travel + moved, misses)  # fmt: skip
 
     def _place_index(self) -> PlaceRecognizer:
         """The recognition cascade over every place cell's current context (kept in step with
@@ -1551,6 +1554,8 @@ class _Hypothesis:
     travel: float = 0.0
     """BU the hypothesis has held over: the distance moved, and turns at
     ``RelocalisationParams.turn_distance`` BU per radian."""
+    misses: int = 0
+    """Steps in a row it has not confirmed (``RelocalisationParams.confirm_misses``)."""
 
 
 @dataclass(frozen=True)

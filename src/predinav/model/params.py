@@ -500,9 +500,10 @@ class RelocalisationParams:
     enabled: bool = False
     """Off (the default): the paper's model, never lost, never relocalised. On the bundled
     ``loop`` (``predinav experiment kidnap --runs 5 --kidnaps 10``: 50 kidnaps to free poses
-    within 1 BU of the route, one after another), 33 were noticed and 30 relocalised, all at
-    the right place, 22 within 200 steps (median 132): a kidnapped agent driving where the
-    route never looked finds no stored view until it reaches one, and a model still lost from
+    within 1 BU of the route, one after another), 45 were noticed and 44 relocalised, all at
+    the right place, 36 within 200 steps (median 119): a kidnapped agent driving where the
+    route never looked, or along it facing the other way, finds no stored view until it
+    reaches one, and a model still lost from
     an earlier kidnap beyond ``max_lost_travel`` no longer searches. Off by default: in
     generated worlds (``generate:rooms:0``, ``generate:maze:0``, ``generate:arena:0``, the
     routes of ``predinav experiment generalise``) the model, once its tracking failed, got lost
@@ -534,6 +535,16 @@ class RelocalisationParams:
     """BU: each step, the grid match in the candidate must lie this near where the fragment's
     own tracking, turned into the candidate's frame, puts the agent (half a grid spacing)."""
     confirm_heading_deg: float = 3.0
+    confirm_misses: int = 2
+    """Steps in a row a followed place may fail to confirm (its match below
+    ``confirm_quality``, or beyond ``confirm_radius`` / ``confirm_heading_deg`` of where the
+    fragment's movement puts it) before it is dropped; a place is only taken on a step that
+    confirms it, and a step that does not adds no confirmation. One poor view, or the lost
+    fragment's own tracking jolting in a turn, is no evidence against a place; an alias drifts
+    off and stays off. Measured on ``loop`` (50 kidnaps, each from the explored map): 0
+    dropped places relocalised 34 within 200 steps, 2 gave 39, none wrong either way; the
+    places dropped at 0 had held 1-2 BU, by views of quality 0.49-0.50 or 0.15-0.18 BU off in
+    a turn. 0: the lost-and-found of before, dropped at the first miss."""
     distinct_shifts: tuple[float, ...] = (1.0, 2.0)
     distinct_ratio: float = 0.9
     confirm_travel: float = 2.0
@@ -573,6 +584,11 @@ class RelocalisationParams:
             v = getattr(self, name)
             if not (isinstance(v, int | float) and 0.0 <= v <= 1.0):
                 raise ParameterError(f"RelocalisationParams.{name} must be in [0, 1], got {v!r}")
+        v = self.confirm_misses
+        if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+            raise ParameterError(
+                f"RelocalisationParams.confirm_misses must be an int >= 0, got {v!r}"
+            )
         for name in ("memory_steps", "lost_steps", "candidates", "confirm_steps", "max_hypotheses",
                      "doubt_steps", "twin_factor"):  # fmt: skip
             v = getattr(self, name)
