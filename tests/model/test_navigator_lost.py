@@ -189,10 +189,19 @@ def test_a_model_saved_while_lost_is_lost_when_reopened_and_finds_its_place(tmp_
     assert main(["map", "info", str(path)]) == 0
     shown = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("lost & found")]
     assert len(shown) == 1 and f"lost for {saved.travel:.1f} BU" in shown[0]
-    assert f"{len(saved.fragment)} place cells made since" in shown[0]
+    assert f"{len(saved.fragment)} place cell" in shown[0] and "made since" in shown[0]
 
     bare = tmp_path / "bare.map"
     shutil.copyfile(path, bare)
+    # a new run from the map's origin (the command line's way) is not lost, but keeps the
+    # fragment apart from the map, in the file too
+    origin = tmp_path / "origin.map"
+    shutil.copyfile(path, origin)
+    for _ in range(2):
+        nav_o, writer_o = open_or_create_map(origin)
+        assert not nav_o.lost and nav_o.active_id == min(nav_o.graph.ids)
+        assert saved.fragment | saved.abandoned <= nav_o.lost_state.abandoned
+        writer_o.close(nav_o)
     nav2, writer2 = open_or_create_map(path, resume="last")
     assert nav2.lost and nav2.lost_state == saved
     found = None
@@ -242,6 +251,9 @@ def test_a_corrupt_lost_state_is_refused_naming_the_file(tmp_path):
             "recent_quality": 0.5, "surprises": 0, "doubts": 0}  # fmt: skip
     bad = [
         "not an object",
+        {k: v for k, v in good.items() if k != "recent_quality"},
+        {**good, "abandoned": [3, 3]},
+        {**good, "recent_quality": -0.5},
         {**good, "lost": 1},
         {**good, "travel": -1.0},
         {**good, "fragment": [1.5]},
@@ -315,6 +327,13 @@ def test_a_lost_state_that_does_not_fit_the_map_is_refused():
         LostState(fragment=frozenset({active}))
     with pytest.raises(ContextError, match="travel"):
         LostState(lost=True, travel=float("inf"))
+    for bad in ({"a"}, {-1}, {True}, 3, "12"):
+        with pytest.raises(ContextError, match="abandoned must"):
+            LostState(abandoned=bad)
+    with pytest.raises(ContextError, match="recent_quality"):
+        LostState(recent_quality=True)
+    given = LostState(abandoned=[2, 1, 2])  # any iterable of ids: kept as a frozenset
+    assert given.abandoned == frozenset({1, 2}) and hash(given) == hash(LostState(abandoned={1, 2}))
     before = nav.lost_state
     assert not before.lost and before.recent_quality is not None
     nav.set_lost_state(LostState(lost=True, travel=1.5, fragment=frozenset({active})))
@@ -379,3 +398,53 @@ def test_confirm_misses_is_validated():
         with pytest.raises(ParameterError, match="confirm_misses must be an int >= 0"):
             RelocalisationParams(confirm_misses=bad)
     assert RelocalisationParams(confirm_misses=0).confirm_misses == 0
+
+
+def test_a_place_is_taken_only_on_a_step_that_confirms_it():
+    """However much travel and how many confirmations a followed place has gathered, the step
+    at which it misses does not take it; the next step that confirms it does."""
+    from predinav.model.navigator import _Hypothesis
+
+    rng = np.random.default_rng(11)
+    types, xy = scattered_cues(np.random.default_rng(5), n=500, size=14.0, n_types=3)
+    nav = Navigator(ON)
+    _walk(nav, types, xy, np.arange(-6.0, -2.0, 0.05), 0.0, rng, {})
+    view = observe(types, xy, (-2.0, 0.0, 0.0), rng, 0.5, 0.01)
+    cell = nav.active_id
+    match = nav.primary.localise(view.types, view.xy, np.array([0.0]), np.array([0]),
+                                 nav.position, None)  # fmt: skip
+    held = _Hypothesis(cell, match, None, np.zeros(2), 0.0, count=100, travel=50.0)
+    nav._new_hypotheses = lambda ctx, k=None: []  # no rival, no twin
+    nav._fragment_fits = lambda best: True
+    for misses, taken in ((1, False), (2, False), (0, True)):
+        nav._follow_hypothesis = lambda ctx, hyp, m=misses: replace(held, misses=m)
+        nav._hypotheses = [held]
+        nav._twin_look = -(10**9)
+        found = nav._search_map(view)
+        assert (found is not None) == taken, misses
+        if taken:
+            assert found[0] == cell
+
+
+def test_a_restored_surprise_streak_goes_on_where_it_was():
+    """The lost state restored mid-streak: one surprising step after a restored surprise makes
+    the model lost (``lost_steps`` 2), where a fresh streak needs two."""
+    from predinav.model.navigator import LostState
+
+    rng = np.random.default_rng(11)
+    types, xy = scattered_cues(np.random.default_rng(5), n=500, size=14.0, n_types=3)
+    other_types, other_xy = scattered_cues(np.random.default_rng(99), n=500, size=14.0, n_types=3)
+    lost_at = {}
+    for streak in (0, 1):
+        nav = Navigator(ON)
+        _walk(nav, types, xy, np.arange(-6.0, 0.0, 0.05), 0.0, rng, {})
+        before = nav.lost_state
+        nav.set_lost_state(replace(before, surprises=streak))
+        assert nav.lost_state.surprises == streak
+        for k in range(5):  # somewhere else entirely: every view a surprise
+            est = nav.step(observe(other_types, other_xy, (0.05 * k, 0.0, 0.0), rng, 0.5, 0.01))
+            if Event.LOST in est.events:
+                lost_at[streak] = k
+                break
+    assert lost_at == {0: 1, 1: 0}
+    assert LostState(surprises=1).surprises == 1

@@ -66,12 +66,15 @@ def run_info(args: argparse.Namespace) -> int:
             )
         ls = s.get("lost")
         if ls is not None:
+            def cells(n: int) -> str:
+                return f"{n} place cell{'' if n == 1 else 's'}"
+
             where = (
-                f"lost for {ls['travel']:.1f} BU, {len(ls['fragment'])} place cells made since"
+                f"lost for {ls['travel']:.1f} BU, {cells(len(ls['fragment']))} made since"
                 if ls["lost"] else "not lost"
             )
             print(
-                f"lost & found  {where}; {len(ls['abandoned'])} place cells of fragments left "
+                f"lost & found  {where}; {cells(len(ls['abandoned']))} of fragments left "
                 "(never taken for the map's)"
             )
     print("parameters")

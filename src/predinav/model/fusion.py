@@ -86,7 +86,7 @@ class SelfMotionFilter:
 
     def set_state(self, state: FilterState) -> None:
         if not isinstance(state, FilterState):
-            raise ContextError(f"set_filter_state needs a FilterState, got {state!r}")
+            raise ContextError(f"the filter's state must be a FilterState, got {state!r}")
         self.cov = None if state.covariance is None else np.array(state.covariance, float)
         self.sensor = np.array(state.sensor, dtype=float)
         self.sensor_cov = np.array(state.sensor_covariance, dtype=float)

@@ -135,12 +135,24 @@ class LostState:
     def __post_init__(self) -> None:
         if not isinstance(self.lost, bool):
             raise ContextError(f"LostState.lost must be a bool, got {self.lost!r}")
+
+        def number(v: object) -> bool:
+            return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+
         t = self.travel
-        if not (isinstance(t, int | float) and math.isfinite(t) and t >= 0.0):
+        if not (number(t) and t >= 0.0):
             raise ContextError(f"LostState.travel must be a finite number >= 0, got {t!r}")
         q = self.recent_quality
-        if q is not None and not (isinstance(q, int | float) and math.isfinite(q)):
-            raise ContextError(f"LostState.recent_quality must be finite or None, got {q!r}")
+        if q is not None and not (number(q) and q >= 0.0):
+            raise ContextError(f"LostState.recent_quality must be a number >= 0 or None, got {q!r}")
+        for name in ("fragment", "abandoned"):
+            ids = getattr(self, name)
+            if isinstance(ids, str | bytes) or not hasattr(ids, "__iter__"):
+                raise ContextError(f"LostState.{name} must be a set of place cell ids, got {ids!r}")
+            ids = frozenset(ids)
+            if not all(isinstance(i, int) and not isinstance(i, bool) and i >= 0 for i in ids):
+                raise ContextError(f"LostState.{name} must hold place cell ids (ints >= 0)")
+            object.__setattr__(self, name, ids)
         for name in ("surprises", "doubts"):
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < 0:
@@ -797,19 +809,26 @@ class Navigator:
         )  # fmt: skip
         if m is None:
             return None
-        confirmed = (
-            m.quality >= rp.confirm_quality
-            and float(np.hypot(*(m.position - predicted))) <= rp.confirm_radius
+        where = (
+            float(np.hypot(*(m.position - predicted))) <= rp.confirm_radius
             and abs(float(wrap_angle(m.heading - heading))) <= np.deg2rad(rp.confirm_heading_deg)
         )
+        confirmed = where and m.quality >= rp.confirm_quality
         misses = 0 if confirmed else hyp.misses + 1
         if misses > rp.confirm_misses:
             return None
+        if not where:
+            # off where the fragment's movement puts it: followed on from the last pose that
+            # fitted, so that a jump is never absorbed (an alias drifting off stays off)
+            return replace(hyp, misses=misses)
         moved = float(np.hypot(*d)) + rp.turn_distance * abs(
             float(wrap_angle(self._heading - hyp.fragment_heading))
         )
+        # a poor view where the place should be: followed from it, but no confirmation and no
+        # travel (evidence comes from confirmed steps only)
         return _Hypothesis(cell, m, self._active, self._pos.copy(), self._heading,
-                           hyp.count + int(confirmed), hyp.travel + moved, misses)  # fmt: skip
+                           hyp.count + int(confirmed), hyp.travel + (moved if confirmed else 0.0),
+                           misses)  # fmt: skip
 
     def _place_index(self) -> PlaceRecognizer:
         """The recognition cascade over every place cell's current context (kept in step with
@@ -920,7 +939,8 @@ class Navigator:
     def set_lost_state(self, state: LostState) -> None:
         """Restore a saved :attr:`lost_state` (after ``set_pose``, which ends any lost state).
         Every place cell it names must be in the graph; the active one must be in the fragment
-        when lost, and not abandoned."""
+        when lost, and not abandoned. With ``relocalisation`` off the model searches nothing:
+        restored lost, it stays lost (as when the switch is turned off while lost)."""
         if not isinstance(state, LostState):
             raise ContextError(f"set_lost_state needs a LostState, got {state!r}")
         missing = sorted(i for i in state.fragment | state.abandoned if i not in self.graph)
@@ -942,6 +962,7 @@ class Navigator:
         self._doubts = int(state.doubts)
         self._hypotheses = []
         self._pending = None
+        self._around = None  # the all-round update's candidates leave abandoned place cells out
 
     def _predict(self) -> tuple[np.ndarray, float]:
         """Predict: the pose after repeating the last estimated movement (Sec. 3.3), or the last
@@ -1543,7 +1564,8 @@ class Navigator:
 @dataclass(frozen=True)
 class _Hypothesis:
     """While lost: a place cell the view may be in, the match there, and the fragment's pose
-    when it was last confirmed; ``count`` confirmations so far."""
+    when the match last fitted where the fragment's movement put it; ``count`` confirmations so
+    far."""
 
     cell: int
     match: ModuleMatch
@@ -1555,7 +1577,9 @@ class _Hypothesis:
     """BU the hypothesis has held over: the distance moved, and turns at
     ``RelocalisationParams.turn_distance`` BU per radian."""
     misses: int = 0
-    """Steps in a row it has not confirmed (``RelocalisationParams.confirm_misses``)."""
+    """Steps in a row it has not confirmed (``RelocalisationParams.confirm_misses``); while
+    the match is off where the fragment's movement puts it, the pose kept is the last that
+    fitted."""
 
 
 @dataclass(frozen=True)

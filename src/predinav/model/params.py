@@ -501,7 +501,7 @@ class RelocalisationParams:
     """Off (the default): the paper's model, never lost, never relocalised. On the bundled
     ``loop`` (``predinav experiment kidnap --runs 5 --kidnaps 10``: 50 kidnaps to free poses
     within 1 BU of the route, one after another), 45 were noticed and 44 relocalised, all at
-    the right place, 36 within 200 steps (median 119): a kidnapped agent driving where the
+    the right place, 37 within 200 steps (median 114): a kidnapped agent driving where the
     route never looked, or along it facing the other way, finds no stored view until it
     reaches one, and a model still lost from
     an earlier kidnap beyond ``max_lost_travel`` no longer searches. Off by default: in
@@ -539,9 +539,11 @@ class RelocalisationParams:
     """Steps in a row a followed place may fail to confirm (its match below
     ``confirm_quality``, or beyond ``confirm_radius`` / ``confirm_heading_deg`` of where the
     fragment's movement puts it) before it is dropped; a place is only taken on a step that
-    confirms it, and a step that does not adds no confirmation. One poor view, or the lost
-    fragment's own tracking jolting in a turn, is no evidence against a place; an alias drifts
-    off and stays off. Measured on ``loop`` (50 kidnaps, each from the explored map): 0
+    confirms it, and only confirmed steps count towards ``confirm_steps`` and
+    ``confirm_travel``. Off where the fragment puts it, the place is followed on from the last
+    pose that fitted, so a jump is never absorbed. One poor view, or the lost fragment's own
+    tracking jolting in a turn, is no evidence against a place; an alias drifts off and stays
+    off. Measured on ``loop`` (50 kidnaps, each from the explored map): 0
     dropped places relocalised 34 within 200 steps, 2 gave 39, none wrong either way; the
     places dropped at 0 had held 1-2 BU, by views of quality 0.49-0.50 or 0.15-0.18 BU off in
     a turn. 0: the lost-and-found of before, dropped at the first miss."""

@@ -69,7 +69,7 @@ except ImportError:  # pragma: no cover - Windows: no lock (documented)
 
 if TYPE_CHECKING:  # the model is imported lazily: ``predinav map info`` needs none of it
     from predinav.model.graph import NavigationGraph
-    from predinav.model.navigator import Estimate, Navigator
+    from predinav.model.navigator import Estimate, LostState, Navigator
     from predinav.model.params import NavigatorParams
 
 SCHEMA_VERSION: int = 1
@@ -522,11 +522,18 @@ def _check_state(path: Path, state: Any) -> None:
         _check_lost_state(state["lost"], fail)
 
 
+_LOST_KEYS = ("lost", "travel", "fragment", "abandoned", "recent_quality", "surprises", "doubts")
+"""The keys of a stored lost state (``navigator_state``'s ``lost``)."""
+
+
 def _check_lost_state(ls: Any, fail: Any) -> None:
     """The stored lost state (``navigator_state``'s ``lost``): the fields ``LostState`` has, of
     its types (whether the place cells exist is checked when the map is loaded)."""
     if not isinstance(ls, dict):
         raise fail("lost is not an object")
+    missing = [k for k in _LOST_KEYS if k not in ls]
+    if missing:
+        raise fail(f"lost lacks {', '.join(missing)}")
 
     def integer(v: Any) -> bool:
         return isinstance(v, int) and not isinstance(v, bool) and v >= 0
@@ -540,9 +547,11 @@ def _check_lost_state(ls: Any, fail: Any) -> None:
         v = ls.get(key)
         if not (isinstance(v, list) and all(map(integer, v))):
             raise fail(f"lost.{key} must be a list of place cell ids")
+        if len(set(v)) != len(v):
+            raise fail(f"lost.{key} lists a place cell twice")
     q = ls.get("recent_quality")
-    if q is not None and not _finite_number(q):
-        raise fail("lost.recent_quality must be a finite number or null")
+    if q is not None and not (_finite_number(q) and q >= 0):
+        raise fail("lost.recent_quality must be a finite number >= 0 or null")
     for key in ("surprises", "doubts"):
         if not integer(ls.get(key)):
             raise fail(f"lost.{key} must be an integer >= 0")
@@ -1068,6 +1077,10 @@ class MapStore:
           the map (the next border event links to it or recognises it);
         - "last": the pose state of the last sync (continuing an interrupted run);
         - "none": no active place cell (the next step starts a new, unconnected component).
+
+        With "last" the lost-and-found state comes back as it was (``Navigator.lost_state``); from
+        another pose the model is not lost, but the place cells of lost fragments, including one
+        it was lost in, stay apart from the map (never recognised, never a relocalisation).
         """
         from predinav.model.navigator import Navigator
 
@@ -1076,17 +1089,20 @@ class MapStore:
         if not nav.relaxation:  # the paper's model places cells by the links, not by poses
             graph.clear_poses()
         _install_graph(nav, graph)
-        if resume == "origin" and len(graph):
-            nav.set_pose(graph.ids[0], np.zeros(2), 0.0)
-        elif resume == "last":
-            state = self.state()
-            if state is not None and state.get("active") is not None:
-                try:
-                    restore_navigator_state(nav, state)
-                except MapFileError as exc:
-                    raise MapFileError(f"{self.path}: {exc}") from None
-        elif resume not in ("origin", "none"):
+        if resume not in ("origin", "last", "none"):
             raise MapFileError(f"resume must be 'origin', 'last' or 'none', got {resume!r}")
+        state = self.state()
+        try:
+            if resume == "last" and state is not None and state.get("active") is not None:
+                restore_navigator_state(nav, state)
+            else:
+                if resume == "origin" and len(graph):
+                    nav.set_pose(graph.ids[0], np.zeros(2), 0.0)
+                lost = _stored_lost_state(state)
+                if lost is not None:
+                    _set_lost_state(nav, _only_abandoned(lost, nav.active_id))
+        except MapFileError as exc:
+            raise MapFileError(f"{self.path}: {exc}") from None
         return nav
 
     # writing -----------------------------------------------------------------------------------
@@ -1197,7 +1213,7 @@ def restore_navigator_state(nav: Navigator, state: dict[str, Any]) -> None:
     nav.set_pose(int(active), position, heading, velocity=velocity, omega=omega, step=step)
     fs = state.get("filter")
     if fs is not None:
-        from predinav.model.navigator import FilterState
+        from predinav.model.fusion import FilterState
 
         cov = fs.get("covariance")
         nav.set_filter_state(
@@ -1207,24 +1223,46 @@ def restore_navigator_state(nav: Navigator, state: dict[str, Any]) -> None:
                 np.asarray(fs["sensor_covariance"], float),
             )
         )
-    ls = state.get("lost")
-    if ls is not None:
-        from predinav.model.navigator import LostState
+    lost = _stored_lost_state(state)
+    if lost is not None:
+        _set_lost_state(nav, lost)
 
-        try:
-            nav.set_lost_state(
-                LostState(
-                    lost=bool(ls["lost"]),
-                    travel=float(ls["travel"]),
-                    fragment=frozenset(ls["fragment"]),
-                    abandoned=frozenset(ls["abandoned"]),
-                    recent_quality=ls["recent_quality"],
-                    surprises=ls["surprises"],
-                    doubts=ls["doubts"],
-                )
-            )
-        except ContextError as exc:
-            raise MapFileError(f"stored lost state: {exc}") from None
+
+def _stored_lost_state(state: dict[str, Any] | None) -> LostState | None:
+    """The lost-and-found state a stored pose state holds (``navigator_state``), or None."""
+    ls = None if state is None else state.get("lost")
+    if ls is None:
+        return None
+    from predinav.model.navigator import LostState
+
+    q = ls["recent_quality"]
+    try:
+        return LostState(
+            lost=bool(ls["lost"]),
+            travel=float(ls["travel"]),
+            fragment=frozenset(ls["fragment"]),
+            abandoned=frozenset(ls["abandoned"]),
+            recent_quality=None if q is None else float(q),
+            surprises=int(ls["surprises"]),
+            doubts=int(ls["doubts"]),
+        )
+    except ContextError as exc:
+        raise MapFileError(f"stored lost state: {exc}") from None
+
+
+def _set_lost_state(nav: Navigator, lost: LostState) -> None:
+    try:
+        nav.set_lost_state(lost)
+    except ContextError as exc:
+        raise MapFileError(f"stored lost state: {exc}") from None
+
+
+def _only_abandoned(lost: LostState, active: int | None) -> LostState:
+    """What a map run from another pose than the saved one keeps of its lost state: the place
+    cells of fragments left, and a fragment it was lost in, are still not the map's."""
+    from predinav.model.navigator import LostState
+
+    return LostState(abandoned=frozenset((lost.abandoned | lost.fragment) - {active}))
 
 
 def _install_graph(nav: Navigator, graph: NavigationGraph) -> None:
