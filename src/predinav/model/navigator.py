@@ -111,8 +111,9 @@ class Estimate:
 @dataclass(frozen=True)
 class LostState:
     """What the lost-and-found search carries from one step to the next
-    (``RelocalisationParams``): kept with a saved map, so that a model saved while lost is
-    still lost when reopened, and never takes a lost fragment's place cells for the map's.
+    (``RelocalisationParams``): kept with a saved map, so that a model saved while lost and
+    resumed where it was is still lost, and no run on the map takes a lost fragment's place
+    cells for the map's.
 
     The hypotheses being followed and a closure waiting for confirmation are not kept: a
     resumed search gathers its candidates again from the next view."""

@@ -1193,9 +1193,10 @@ def navigator_state(nav: Navigator) -> dict[str, Any]:
 def restore_navigator_state(nav: Navigator, state: dict[str, Any]) -> None:
     """Put ``nav`` at a stored pose state (see ``navigator_state``).
 
-    Everything goes through the model's public ``Navigator.set_pose``: the pose, and the last
-    movement that the prediction repeats and the step counter, so that an interrupted run
-    continues exactly (``resume="last"``).
+    Everything goes through the model's public API: ``Navigator.set_pose`` for the pose, the
+    last movement that the prediction repeats and the step counter, then ``set_filter_state``
+    and ``set_lost_state`` for what self-motion and lost and found carry, so that an
+    interrupted run continues exactly (``resume="last"``).
     """
     active = state.get("active")
     if active is None:
