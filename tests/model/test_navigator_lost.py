@@ -235,43 +235,6 @@ def test_a_model_saved_while_lost_is_lost_when_reopened_and_finds_its_place(tmp_
     writer4.close(nav4)
 
 
-def test_a_corrupt_lost_state_is_refused_naming_the_file(tmp_path):
-    import json
-    import sqlite3
-
-    import pytest
-
-    from predinav.errors import MapFileError
-    from predinav.store import MapStore, open_or_create_map
-
-    path = tmp_path / "l.map"
-    nav, writer = open_or_create_map(path)
-    writer.close(nav)
-    good = {"lost": False, "travel": 0.0, "fragment": [], "abandoned": [],
-            "recent_quality": 0.5, "surprises": 0, "doubts": 0}  # fmt: skip
-    bad = [
-        "not an object",
-        {k: v for k, v in good.items() if k != "recent_quality"},
-        {**good, "abandoned": [3, 3]},
-        {**good, "recent_quality": -0.5},
-        {**good, "lost": 1},
-        {**good, "travel": -1.0},
-        {**good, "fragment": [1.5]},
-        {**good, "abandoned": "all"},
-        {**good, "recent_quality": float("nan")},
-        {**good, "doubts": -2},
-    ]
-    for ls in bad:
-        con = sqlite3.connect(path)
-        state = {"active": None, "step": 0, "lost": ls}
-        con.execute("INSERT OR REPLACE INTO meta (key, value) VALUES ('state', ?)",
-                    (json.dumps(state),))  # fmt: skip
-        con.commit()
-        con.close()
-        with pytest.raises(MapFileError, match=r"l\.map: corrupt map file \(meta state: lost"):
-            MapStore.open(path).close()
-
-
 def test_a_resumed_run_watches_for_surprises_as_the_uninterrupted_one(tmp_path):
     """N + M steps in one go, and N saved, reopened and continued for M: the same estimates and
     the same lost-and-found state, down to the running mean of the match quality."""

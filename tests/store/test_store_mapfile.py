@@ -525,11 +525,6 @@ def test_a_fused_run_saved_reopened_and_continued_goes_on_as_if_never_interrupte
 
 
 def test_a_corrupt_filter_state_is_refused_naming_the_file(tmp_path):
-    import json
-    import sqlite3
-
-    from predinav.store import open_or_create_map
-
     path = tmp_path / "f.map"
     nav, writer = open_or_create_map(path)
     writer.close(nav)
@@ -541,11 +536,41 @@ def test_a_corrupt_filter_state_is_refused_naming_the_file(tmp_path):
         {**good, "sensor": [float("nan"), 0.0]},
     ]
     for fs in bad:
-        con = sqlite3.connect(path)
-        state = {"active": None, "step": 0, "filter": fs}
-        con.execute("INSERT OR REPLACE INTO meta (key, value) VALUES ('state', ?)",
-                    (json.dumps(state),))  # fmt: skip
-        con.commit()
-        con.close()
+        _put_state(path, {"active": None, "step": 0, "filter": fs})
         with pytest.raises(MapFileError, match=r"f\.map: corrupt map file \(meta state: filter"):
+            MapStore.open(path).close()
+
+
+def _put_state(path, state) -> None:
+    """Write a pose state into a map's meta table, as a hand edit would."""
+    import json
+
+    con = sqlite3.connect(path)
+    con.execute("INSERT OR REPLACE INTO meta (key, value) VALUES ('state', ?)",
+                (json.dumps(state),))  # fmt: skip
+    con.commit()
+    con.close()
+
+
+def test_a_corrupt_lost_state_is_refused_naming_the_file(tmp_path):
+    path = tmp_path / "l.map"
+    nav, writer = open_or_create_map(path)
+    writer.close(nav)
+    good = {"lost": False, "travel": 0.0, "fragment": [], "abandoned": [],
+            "recent_quality": 0.5, "surprises": 0, "doubts": 0}  # fmt: skip
+    bad = [
+        "not an object",
+        {k: v for k, v in good.items() if k != "recent_quality"},
+        {**good, "abandoned": [3, 3]},
+        {**good, "recent_quality": -0.5},
+        {**good, "lost": 1},
+        {**good, "travel": -1.0},
+        {**good, "fragment": [1.5]},
+        {**good, "abandoned": "all"},
+        {**good, "recent_quality": float("nan")},
+        {**good, "doubts": -2},
+    ]
+    for ls in bad:
+        _put_state(path, {"active": None, "step": 0, "lost": ls})
+        with pytest.raises(MapFileError, match=r"l\.map: corrupt map file \(meta state: lost"):
             MapStore.open(path).close()
