@@ -149,14 +149,14 @@ def test_the_map_is_not_searched_beyond_max_lost_travel():
     assert nav.lost
 
 
-def test_a_model_saved_while_lost_is_lost_when_reopened_and_finds_its_place(tmp_path, capsys):
+def test_a_model_saved_while_lost_is_lost_when_reopened_and_finds_its_place(
+    tmp_path, capsys, edit_map_state
+):
     """The lost state is kept with a saved map: reopened mid-search, the model is still lost
     (its fragment's place cells not taken for the map's) and relocalises at the right place;
     saved after that, the fragment it left is remembered as abandoned. Without the lost state
     the reopened model would take the fragment for the map and never look."""
-    import json
     import shutil
-    import sqlite3
 
     from predinav.cli import main
     from predinav.store import open_or_create_map
@@ -222,12 +222,7 @@ def test_a_model_saved_while_lost_is_lost_when_reopened_and_finds_its_place(tmp_
     writer3.close(nav3)
 
     # the same map without its lost state: reopened, the model does not know it is lost
-    con = sqlite3.connect(bare)
-    state = json.loads(con.execute("SELECT value FROM meta WHERE key = 'state'").fetchone()[0])
-    del state["lost"]
-    con.execute("UPDATE meta SET value = ? WHERE key = 'state'", (json.dumps(state),))
-    con.commit()
-    con.close()
+    edit_map_state(bare, lambda state: {k: v for k, v in state.items() if k != "lost"})
     nav4, writer4 = open_or_create_map(bare, resume="last")
     assert not nav4.lost
     walked = [nav4.step(observe(types, xy, (x, 0.0, 0.0), rng, 0.5, 0.01)) for x in xs[k:]]

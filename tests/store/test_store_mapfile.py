@@ -448,14 +448,13 @@ def test_a_map_with_a_dangling_edge_is_reported_not_crashed(tmp_path):
 
 
 def test_a_fused_run_saved_reopened_and_continued_goes_on_as_if_never_interrupted(
-    tmp_path, capsys
+    tmp_path, capsys, edit_map_state
 ):
     """With self-motion, the filter's state (the pose's covariance, the odometer's calibration)
     is saved with the map: N + M fused steps in one go, and N saved, reopened and continued for
     M, give the same estimates, bit for bit; without the filter state they do not."""
     import json
     import shutil
-    import sqlite3
 
     from predinav.model.navigator import Navigator
     from predinav.sim import OdometryParams, Simulation, load_scenario
@@ -509,12 +508,7 @@ def test_a_fused_run_saved_reopened_and_continued_goes_on_as_if_never_interrupte
     assert first + second == reference
 
     # the same map without the filter state (as a map saved before it was kept): another run
-    con = sqlite3.connect(bare)
-    state = json.loads(con.execute("SELECT value FROM meta WHERE key = 'state'").fetchone()[0])
-    del state["filter"]
-    con.execute("UPDATE meta SET value = ? WHERE key = 'state'", (json.dumps(state),))
-    con.commit()
-    con.close()
+    edit_map_state(bare, lambda state: {k: v for k, v in state.items() if k != "filter"})
     sim, follower = fresh()
     drive(sim, follower, Navigator(), n)  # the simulation at step n again (it ignores the model)
     nav3, writer3 = open_or_create_map(bare, resume="last")
@@ -524,7 +518,7 @@ def test_a_fused_run_saved_reopened_and_continued_goes_on_as_if_never_interrupte
     assert third != second
 
 
-def test_a_corrupt_filter_state_is_refused_naming_the_file(tmp_path):
+def test_a_corrupt_filter_state_is_refused_naming_the_file(tmp_path, edit_map_state):
     path = tmp_path / "f.map"
     nav, writer = open_or_create_map(path)
     writer.close(nav)
@@ -536,23 +530,12 @@ def test_a_corrupt_filter_state_is_refused_naming_the_file(tmp_path):
         {**good, "sensor": [float("nan"), 0.0]},
     ]
     for fs in bad:
-        _put_state(path, {"active": None, "step": 0, "filter": fs})
+        edit_map_state(path, lambda _, fs=fs: {"active": None, "step": 0, "filter": fs})
         with pytest.raises(MapFileError, match=r"f\.map: corrupt map file \(meta state: filter"):
             MapStore.open(path).close()
 
 
-def _put_state(path, state) -> None:
-    """Write a pose state into a map's meta table, as a hand edit would."""
-    import json
-
-    con = sqlite3.connect(path)
-    con.execute("INSERT OR REPLACE INTO meta (key, value) VALUES ('state', ?)",
-                (json.dumps(state),))  # fmt: skip
-    con.commit()
-    con.close()
-
-
-def test_a_corrupt_lost_state_is_refused_naming_the_file(tmp_path):
+def test_a_corrupt_lost_state_is_refused_naming_the_file(tmp_path, edit_map_state):
     path = tmp_path / "l.map"
     nav, writer = open_or_create_map(path)
     writer.close(nav)
@@ -571,6 +554,6 @@ def test_a_corrupt_lost_state_is_refused_naming_the_file(tmp_path):
         {**good, "doubts": -2},
     ]
     for ls in bad:
-        _put_state(path, {"active": None, "step": 0, "lost": ls})
+        edit_map_state(path, lambda _, ls=ls: {"active": None, "step": 0, "lost": ls})
         with pytest.raises(MapFileError, match=r"l\.map: corrupt map file \(meta state: lost"):
             MapStore.open(path).close()
