@@ -2,6 +2,7 @@
 is relocalised at the place cell it really is in, on a synthetic world of known geometry."""
 
 from dataclasses import replace
+from functools import partial
 
 import numpy as np
 from model_synth import observe, scattered_cues
@@ -406,3 +407,60 @@ def test_a_restored_surprise_streak_goes_on_where_it_was():
                 break
     assert lost_at == {0: 1, 1: 0}
     assert LostState(surprises=1).surprises == 1
+
+
+def _turn_while_lost(renew_quality: float):
+    """Kidnapped to x = -3 facing west, turning on the spot (5 degrees a step) to face east, then
+    walking east, among cues seen up to 20 BU away (the context update adds only those within
+    8 BU, so it cannot keep the first fragment place cell up with the turn). Returns the
+    estimates of the turn, the place cells linked while lost, and (steps after the turn, right
+    place) of Event.RELOCALISED, or None."""
+    rng = np.random.default_rng(11)
+    types, xy = scattered_cues(np.random.default_rng(5), n=500, size=14.0, n_types=3)
+    params = replace(ON, relocalisation=replace(ON.relocalisation, renew_quality=renew_quality))
+    nav = Navigator(params)
+    created: dict[int, float] = {}
+    seen = partial(observe, types, xy, rng=rng, angle_noise_deg=0.5, depth_noise=0.01,
+                   max_range=20.0)  # fmt: skip
+    for x in np.arange(-6.0, 6.0, 0.05):
+        est = nav.step(seen((x, 0.0, 0.0)))
+        if Event.CREATED in est.events and not est.lost:
+            created[est.linked] = x
+    turn = [nav.step(seen((-3.0, 0.0, h))) for h in np.deg2rad(np.arange(180.0, 0.0, -5.0))]
+    linked = {(e.previous_place_cell, e.linked) for e in turn if Event.CREATED in e.events}
+    for k, x in enumerate(np.arange(-3.0, 3.0, 0.05)):
+        est = nav.step(seen((x, 0.0, 0.0)))
+        if Event.RELOCALISED in est.events:
+            right = abs((created[est.linked] + est.position[0]) - x) < 0.5
+            return turn, nav, linked, (k, right)
+    return turn, nav, linked, None
+
+
+def test_a_lost_fragment_is_renewed_as_the_agent_turns_and_keeps_tracking():
+    """Lost and turning on the spot, the view leaves what the fragment's place cell stored:
+    renewed below ``renew_quality``, the fragment lays place cells linked one to the next and
+    its match stays fair through the turn; without renewal the match fades toward nothing
+    (tracked on such a match, the fragment's pose jumps and every followed place is lost). In
+    both, the place seen on the walk after the turn is found where the agent is."""
+    turn, nav, linked, found = _turn_while_lost(0.5)
+    assert Event.LOST in turn[0].events or Event.LOST in turn[1].events
+    after_loss = turn[2:]
+    assert all(e.lost for e in after_loss)
+    renewals = [(a, b) for a, b in linked if a is not None and nav.graph.has_edge(a, b)]
+    assert len(renewals) >= 3  # new fragment place cells, each linked to the one before
+    assert min(e.quality for e in after_loss) >= 0.4
+    assert found is not None and found[1]
+    plain_turn, _, _, plain_found = _turn_while_lost(0.0)
+    qualities = [e.quality for e in plain_turn[2:] if Event.CREATED not in e.events]
+    assert min(qualities) < 0.2  # the match fades as the turn goes on
+    assert plain_found is not None and plain_found[1]
+
+
+def test_renew_quality_is_validated():
+    import pytest
+
+    from predinav.model.params import ParameterError
+
+    for bad in (-0.1, 1.5, float("nan")):
+        with pytest.raises(ParameterError, match="renew_quality"):
+            RelocalisationParams(renew_quality=bad)

@@ -18,10 +18,12 @@ RECORD = Path(__file__).parent / "data" / "paper_step_before_self_motion.npz"
 
 def _all_on() -> NavigatorParams:
     p = NavigatorParams()
+    # the lost fragment's renewal came later, on purpose (it changes where the model, lost,
+    # makes place cells): off, the step is the recorded one
     return replace(
         p,
         relaxation=replace(p.relaxation, enabled=True),
-        relocalisation=replace(p.relocalisation, enabled=True),
+        relocalisation=replace(p.relocalisation, enabled=True, renew_quality=0.0),
         place_cell=replace(p.place_cell, all_round=True),
     )
 

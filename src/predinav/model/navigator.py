@@ -783,9 +783,23 @@ class Navigator:
         hdp = self.params.head_direction
         m0 = hyp.match
         if hyp.fragment_cell != self._active:
-            # the fragment's tracking moved to another of its place cells: follow from here
-            return replace(hyp, fragment_cell=self._active, fragment_position=self._pos.copy(),
-                           fragment_heading=self._heading)  # fmt: skip
+            if not self.graph.has_edge(hyp.fragment_cell, self._active):
+                # the fragment started again, unlinked: followed on from here
+                return replace(hyp, fragment_cell=self._active,
+                               fragment_position=self._pos.copy(),
+                               fragment_heading=self._heading)  # fmt: skip
+            # the fragment's tracking moved on to a place cell linked to the last one: where the
+            # hypothesis was last fitted, taken through the link into the new frame, so that
+            # the movement since is not lost
+            link = self.graph.edge_pose(hyp.fragment_cell, self._active)
+            c, s = math.cos(-link[2]), math.sin(-link[2])
+            d = hyp.fragment_position - link[:2]
+            hyp = replace(
+                hyp,
+                fragment_cell=self._active,
+                fragment_position=np.array([c * d[0] - s * d[1], s * d[0] + c * d[1]]),
+                fragment_heading=float(wrap_angle(hyp.fragment_heading - link[2])),
+            )
         rot = m0.heading - hyp.fragment_heading  # the fragment's frame to the candidate's
         c, s = math.cos(rot), math.sin(rot)
         d = self._pos - hyp.fragment_position
@@ -1057,8 +1071,11 @@ class Navigator:
                 return [Event.RECOGNISED], closed
         events = self._track_neighbours(ctx, quality)
         linked: int | None = None
+        renew_below = self.params.renew_quality
+        if self._lost:  # the fragment's frame is throwaway: kept tracking by fresh views
+            renew_below = max(renew_below, self.params.relocalisation.renew_quality)
         renew = (
-            quality < self.params.renew_quality
+            quality < renew_below
             and Event.SWITCHED not in events
             and previous == self._active
         )

@@ -556,6 +556,17 @@ class RelocalisationParams:
     travel along a straight wall."""
     turn_distance: float = 0.5
     """BU of travel a radian of turning counts for (a turn shows another part of the view)."""
+    renew_quality: float = 0.5
+    """While lost, the fragment's own tracking makes a new place cell (linked to the active one,
+    where the agent is) when its grid match quality falls below this, as
+    ``NavigatorParams.renew_quality`` does for the map (the larger of the two applies). A
+    kidnapped agent put down facing one way and turning on the spot toward its way on soon
+    faces away from what its first fragment place cell stored: tracked on that view alone, the
+    fragment's pose jumps, and each jump throws away every place being followed (they must
+    move as the fragment does). Measured on ``loop`` (50 kidnaps, rejoining ahead), the first
+    fragment place cell's quality fell to 0.2-0.3 in such turns, with jumps of 0.3 BU (the
+    largest movement a prediction repeats) every 10-20 steps. 0: only border cells create
+    place cells in the fragment too."""
     max_hypotheses: int = 8
     """Places followed at once while lost (those held over the most travel are kept)."""
     ambiguity_ratio: float = 0.8
@@ -581,7 +592,7 @@ class RelocalisationParams:
     def __post_init__(self) -> None:
         for name in (
             "surprise_ratio", "surprise_quality", "confirm_quality", "distinct_ratio",
-            "ambiguity_ratio", "doubt_ratio",
+            "ambiguity_ratio", "doubt_ratio", "renew_quality",
         ):  # fmt: skip
             v = getattr(self, name)
             if not (isinstance(v, int | float) and 0.0 <= v <= 1.0):
