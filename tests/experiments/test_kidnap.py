@@ -3,9 +3,11 @@
 import json
 
 import numpy as np
+import pytest
 
 from predinav.cli import main
 from predinav.experiments.kidnap import KidnapConfig, run_kidnap
+from predinav.model.params import ParameterError
 
 
 def test_kidnap_summary_agrees_with_its_kidnaps_and_repeats_exactly():
@@ -72,3 +74,25 @@ def test_kidnap_command_takes_odometry_but_no_dark_stretch(tmp_path, capsys):
     one_line_error(capsys, [*args, "--blind-from", "5", "--blind-steps", "5"], "--blind-from")
     one_line_error(capsys, ["experiment", "kidnap", "--odometry", "imu", "--odometry-noise",
                             "scale=0.1"], "scale", "imu")  # fmt: skip
+
+
+def test_a_kidnapped_agent_rejoins_ahead_along_the_route_or_at_the_nearest_waypoint():
+    from predinav.experiments.kidnap import _rejoin_waypoint
+
+    # a square driven counter-clockwise from (0, 0): waypoints (10, 0), (10, 10), (0, 10), (0, 0)
+    route = np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0], [0.0, 0.0]])
+    # a quarter along the first leg: the start is nearer, but the leg goes on to (10, 0)
+    assert _rejoin_waypoint(route, 2.5, 0.5, "ahead") == 0
+    assert _rejoin_waypoint(route, 2.5, 0.5, "nearest") == 3  # (0, 0), behind it
+    # beside the third leg (y = 10, driven westward), nearer its start (10, 10)
+    assert _rejoin_waypoint(route, 8.0, 9.5, "ahead") == 2  # on to (0, 10)
+    assert _rejoin_waypoint(route, 8.0, 9.5, "nearest") == 1
+    with pytest.raises(ParameterError, match="rejoin"):
+        KidnapConfig(rejoin="behind")
+
+
+def test_kidnap_command_records_how_the_agent_rejoins(tmp_path):
+    args = ["experiment", "kidnap", "--scenario", "corridor", "--runs", "1", "--kidnaps", "1",
+            "--steps-after", "20", "--rejoin", "nearest", "--out", str(tmp_path)]  # fmt: skip
+    assert main(args) == 0
+    assert json.loads((tmp_path / "kidnap.json").read_text())["rejoin"] == "nearest"

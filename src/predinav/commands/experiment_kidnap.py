@@ -39,6 +39,14 @@ def add_kidnap_experiment(sub: argparse._SubParsersAction, common, params) -> No
         metavar="BU",
         help="kidnap poses within this distance of the route (default 1; 0: anywhere free)",
     )
+    p.add_argument(
+        "--rejoin",
+        choices=("ahead", "nearest"),
+        default="ahead",
+        help="where a kidnapped agent joins the route: the end of the nearest leg, driving on "
+        "the way the route goes (ahead, the default), or the nearest waypoint, even one behind "
+        "it (nearest)",
+    )
     _args.add_odometry_args(p, blind=False)
     p.set_defaults(func=partial(run_kidnap_command, params=params))
 
@@ -65,6 +73,7 @@ def run_kidnap_command(args: argparse.Namespace, params) -> int:
         steps_after=args.steps_after,
         route_distance=args.route_distance if args.route_distance > 0 else None,
         odometry=odometry,
+        rejoin=args.rejoin,
     )
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -2,8 +2,9 @@
 
 Run k (seed ``seed + k``) explores the scenario's route once, as the drift experiment does; then,
 ``kidnaps`` times, the agent is carried to a random free pose (seeded; by default within 1 BU of
-the route, ``KidnapConfig.route_distance``) and drives on along the route from the waypoint
-nearest to where it was put down, for ``steps_after`` steps. What is
+the route, ``KidnapConfig.route_distance``) and drives on along the route from there for
+``steps_after`` steps: to the end of the route's leg nearest to where it was put down, and on
+along the route in its own direction (``KidnapConfig.rejoin``). What is
 measured for each kidnap: how many steps until the model declares itself lost
 (``Event.LOST``), how many until it relocalises (``Event.RELOCALISED``), and whether it
 relocalised at the right place (the recognised place cell's frame, taken where the truth put it
@@ -22,7 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 
@@ -48,6 +49,11 @@ class KidnapConfig(ExperimentConfig):
     of the map could be recognised there."""
     odometry: OdometryParams | None = None
     """Simulated odometry given to the model with each view (None: vision alone)."""
+    rejoin: Literal["ahead", "nearest"] = "ahead"
+    """Where a kidnapped agent joins the route: ``"ahead"``, the end of the leg nearest to it,
+    so that it drives on the way the route goes; ``"nearest"``, the waypoint nearest to it,
+    which may lie behind it along the route (driven back to it facing the other way, it sees
+    the route from the side it was never explored from)."""
 
     min_runs: ClassVar[int] = 1
 
@@ -60,6 +66,10 @@ class KidnapConfig(ExperimentConfig):
         d = self.route_distance
         if d is not None and not (isinstance(d, int | float) and math.isfinite(d) and d > 0):
             raise ParameterError(f"KidnapConfig.route_distance must be > 0 or None, got {d!r}")
+        if self.rejoin not in ("ahead", "nearest"):
+            raise ParameterError(
+                f"KidnapConfig.rejoin must be 'ahead' or 'nearest', got {self.rejoin!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -125,6 +135,7 @@ class KidnapResult:
             "kidnaps_per_run": c.kidnaps,
             "steps_after": c.steps_after,
             "odometry": None if c.odometry is None else c.odometry.to_dict(),
+            "rejoin": c.rejoin,
             "summary": self.summary(),
             "kidnaps": [k.to_dict() for k in self.kidnaps],
         }
@@ -134,14 +145,28 @@ def _median(values: list[int]) -> float | None:
     return float(np.median(values)) if values else None
 
 
-def _route_distance(route: np.ndarray, x: float, y: float) -> float:
-    """Distance from (x, y) to the polyline ``route`` (P, 2)."""
+def _leg_distances(route: np.ndarray, x: float, y: float) -> np.ndarray:
+    """Distance from (x, y) to each leg of the polyline ``route`` (P, 2): (P - 1,)."""
     a, b = route[:-1], route[1:]
     ab = b - a
     t = np.clip(np.sum((np.array([x, y]) - a) * ab, axis=1) / np.maximum(np.sum(ab**2, 1), 1e-12),
                 0.0, 1.0)  # fmt: skip
     near = a + t[:, None] * ab
-    return float(np.min(np.hypot(near[:, 0] - x, near[:, 1] - y)))
+    return np.hypot(near[:, 0] - x, near[:, 1] - y)
+
+
+def _route_distance(route: np.ndarray, x: float, y: float) -> float:
+    """Distance from (x, y) to the polyline ``route`` (P, 2)."""
+    return float(np.min(_leg_distances(route, x, y)))
+
+
+def _rejoin_waypoint(route: np.ndarray, x: float, y: float, rejoin: str) -> int:
+    """The waypoint a kidnapped agent at (x, y) drives to first (an index into the waypoints,
+    ``route[1:]``): the end of the nearest leg (``"ahead"``), or the nearest one."""
+    wp = route[1:]
+    if rejoin == "nearest":
+        return int(np.argmin(np.hypot(wp[:, 0] - x, wp[:, 1] - y)))
+    return int(np.argmin(_leg_distances(route, x, y)))
 
 
 def _free_pose(
@@ -190,7 +215,7 @@ def run_kidnap(config: KidnapConfig | None = None, progress=None) -> KidnapResul
         for k in range(config.kidnaps):
             x, y, h = _free_pose(scenario, rng, config.clearance, route, config.route_distance)
             sim.teleport(Pose(x, y, h))
-            j = int(np.argmin(np.hypot(wp[:, 0] - x, wp[:, 1] - y)))
+            j = _rejoin_waypoint(route, x, y, config.rejoin)
             n0 = session.steps
             starts.append(n0 - explored)
             lost0, reloc0 = len(session.log.lost_steps), len(session.log.relocalisations)
