@@ -500,11 +500,13 @@ class RelocalisationParams:
     enabled: bool = False
     """Off (the default): the paper's model, never lost, never relocalised. On the bundled
     ``loop`` (``predinav experiment kidnap --runs 5 --kidnaps 10``: 50 kidnaps to free poses
-    within 1 BU of the route, one after another), 45 were noticed and 44 relocalised, all at
-    the right place, 37 within 200 steps (median 114): a kidnapped agent driving where the
-    route never looked, or along it facing the other way, finds no stored view until it
-    reaches one, and a model still lost from
-    an earlier kidnap beyond ``max_lost_travel`` no longer searches. Off by default: in
+    within 1 BU of the route, one after another, each driving on along the route), 47 were
+    noticed and relocalised, all at the right place and within 200 steps (median 52); the 3
+    others, put down 2-6 BU back along the corridor driven or in the next one round, were
+    never noticed: the view still fitted where the model was (its match quality fell from
+    0.6-0.7 to 0.25-0.4, above the thresholds of a surprise) and it went on, wrong. Driven
+    back to the nearest waypoint instead (``--rejoin nearest``), often along the route the
+    other way, it finds no stored view until it turns: 37 within 200 steps. Off by default: in
     generated worlds (``generate:rooms:0``, ``generate:maze:0``, ``generate:arena:0``, the
     routes of ``predinav experiment generalise``) the model, once its tracking failed, got lost
     and never relocalised; under a real rat's path (``predinav track arena --motion sargolini``)

@@ -18,7 +18,7 @@ def plot_kidnap(result: KidnapResult, world, max_runs: int = 2) -> Figure:
     """Per run (up to ``max_runs``): the explored route (grey), every kidnap's pose, green when
     relocalised at the right place, red at a wrong one, black when never; and the drive after
     the kidnaps (true blue, estimated orange where the model knows it). Right: steps to lost and
-    to relocalised per kidnap."""
+    to relocalised per kidnap (a cross: never relocalised)."""
     import matplotlib.pyplot as plt
 
     runs = sorted({k.run_seed for k in result.kidnaps})[:max_runs]
@@ -38,7 +38,8 @@ def plot_kidnap(result: KidnapResult, world, max_runs: int = 2) -> Figure:
                         arrowprops={"arrowstyle": "->", "color": colour})  # fmt: skip
             ax.text(x + 0.3, y + 0.3, str(k.index), fontsize=7)
         ax.set_title(f"seed {seed}: kidnaps (green right, red wrong, black never)", fontsize=9)
-        ax.legend(loc="lower right", fontsize=7)
+        # below the map: inside it, the legend hides kidnaps in a corridor along the border
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=3, fontsize=7)
     ax = axes[-1]
     idx = np.arange(len(result.kidnaps))
     lost = [np.nan if k.steps_to_lost is None else k.steps_to_lost for k in result.kidnaps]
@@ -48,12 +49,17 @@ def plot_kidnap(result: KidnapResult, world, max_runs: int = 2) -> Figure:
     ]
     ax.bar(idx - 0.2, lost, 0.4, label="steps to lost", color="tab:purple")
     ax.bar(idx + 0.2, found, 0.4, label="steps to relocalised", color="tab:green")
+    never = [i for i, k in enumerate(result.kidnaps) if k.steps_to_relocalised is None]
+    if never:
+        ax.plot(never, np.zeros(len(never)), "x", color="black", ms=6,
+                label="never relocalised")  # fmt: skip
     ax.axhline(200, color="0.4", ls="--", lw=0.8)
     ax.set_xlabel("kidnap (all runs)")
     ax.set_ylabel("steps")
     s = result.summary()
     ax.set_title(
-        f"{s['relocalised']}/{s['kidnaps']} relocalised, {s['wrong_relocalisations']} wrong",
+        f"{s['relocalised_within_200_steps']}/{s['kidnaps']} relocalised within 200 steps "
+        f"({s['relocalised']} in all), {s['wrong_relocalisations']} wrong",
         fontsize=9,
     )
     ax.legend(fontsize=7)
