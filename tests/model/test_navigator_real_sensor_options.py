@@ -135,6 +135,35 @@ def test_a_view_that_leaves_the_place_cell_renews_it_where_the_agent_is() -> Non
     assert Event.CREATED not in est.events and len(nav.graph) == 1
 
 
+def _turn_on_the_spot(renew_turn_deg: float | None) -> list:
+    """Estimates of an agent turning on the spot by 180 degrees, 5 degrees a step, among
+    scattered cues (noise-free), from the view that made the first place cell."""
+    from model_synth import observe, scattered_cues
+
+    types, xy = scattered_cues(np.random.default_rng(3), n=400, size=10.0)
+    nav = Navigator(NavigatorParams(renew_turn_deg=renew_turn_deg))
+    return [nav.step(observe(types, xy, (0.0, 0.0, np.radians(h)))) for h in range(0, 185, 5)]
+
+
+def test_a_turn_beyond_renew_turn_deg_makes_a_place_cell_where_the_agent_is() -> None:
+    """With renew_turn_deg=60 a place cell is made each time the heading has turned by more
+    than 60 degrees since the active one became active (it records the heading at its first
+    step there): 180 degrees in 5 degree steps make two, each 60-70 degrees of true turn after
+    the one before (the first step's heading, estimated, within a step of the truth);
+    standing still, no border cell is ever reached."""
+    ests = _turn_on_the_spot(60.0)
+    made = [k for k, e in enumerate(ests) if Event.CREATED in e.events]
+    assert len(made) == 3 and made[0] == 0  # the first view, then two renewals
+    assert all(60 <= 5 * (b - a) <= 70 for a, b in zip(made, made[1:], strict=False))
+    for k in made[1:]:
+        assert ests[k].previous_place_cell != ests[k].linked  # linked from the one before
+        assert np.hypot(*ests[k].position) < 0.3  # where the agent is, not at a border
+    assert all(e.quality > 0.5 for e in ests[1:])  # every view still fits where it is tracked
+    plain = _turn_on_the_spot(None)
+    assert [k for k, e in enumerate(plain) if Event.CREATED in e.events] == [0]
+    assert min(e.quality for e in plain[1:]) < min(e.quality for e in ests[1:])
+
+
 # -- what is stored and what is matched --------------------------------------------------------
 def test_a_new_place_cell_stores_the_store_context_built_only_when_needed() -> None:
     room = _room()
@@ -212,6 +241,8 @@ def test_eq1_is_maximised_within_the_activity_window() -> None:
     ("cls", "kwargs", "field"),
     [
         (NavigatorParams, {"renew_quality": 1.5}, "renew_quality"),
+        (NavigatorParams, {"renew_turn_deg": 180.0}, "renew_turn_deg"),
+        (NavigatorParams, {"renew_turn_deg": 0.0}, "renew_turn_deg"),
         (NavigatorParams, {"motion_model": "ballistic"}, "motion_model"),
         (NavigatorParams, {"max_match_distance": 0.0}, "max_match_distance"),
         (NavigatorParams, {"max_speed": -1.0}, "max_speed"),

@@ -218,6 +218,8 @@ class Navigator:
         """While lost: the places of the map the view may be in, followed as the agent moves."""
         self._pending: _PendingClosure | None = None
         """A recognised place cell waiting for ``GraphParams.closure_steps`` confirmations."""
+        self._turn_from: tuple[int, float] | None = None
+        """(active place cell, heading there) at its first upkeep: ``renew_turn_deg``'s origin."""
         self._recognizer: PlaceRecognizer | None = None
         self._indexed: dict[int, int] = {}
         self._fused = False
@@ -1075,7 +1077,7 @@ class Navigator:
         if self._lost:  # the fragment's frame is throwaway: kept tracking by fresh views
             renew_below = max(renew_below, self.params.relocalisation.renew_quality)
         renew = (
-            quality < renew_below
+            (quality < renew_below or self._turned())
             and Event.SWITCHED not in events
             and previous == self._active
         )
@@ -1132,7 +1134,19 @@ class Navigator:
             ),
         )
 
+    def _turned(self) -> bool:
+        """Whether the heading has turned by more than ``renew_turn_deg`` since the active place
+        cell became active (its first upkeep there records the heading)."""
+        limit = self.params.renew_turn_deg
+        if limit is None:
+            return False
+        if self._turn_from is None or self._turn_from[0] != self._active:
+            self._turn_from = (self._active, self._heading)
+            return False
+        return abs(float(wrap_angle(self._heading - self._turn_from[1]))) > math.radians(limit)
+
     def _activate(self, cell_id: int) -> None:
+        self._turn_from = None
         self._active = cell_id
         pc = self.graph[cell_id]
         for module in self.modules:

@@ -842,6 +842,19 @@ class NavigatorParams:
     below this (0: never, the paper's model: only border cells create place cells, Sec. 4.5).
     A real robot turns on the spot: with a 180 degree field of view the view then leaves what
     the active place cell stored long before a border cell is reached."""
+    renew_turn_deg: float | None = None
+    """A new place cell is also created, where the agent is, once its heading has turned by
+    more than this (degrees) since the active place cell became active (None: never, the
+    paper's model). With a 180 degree field of view a turn of 60 degrees leaves two thirds of
+    what the place cell saw in view: a place cell is made while the view still fits, rather
+    than once the match has faded (``renew_quality``, whose level depends on the noise).
+    Measured at 60: on ``loop`` (default noise, seeds 0-4) mean / max error 0.206 / 0.858 BU
+    against 0.215 / 1.278 without, every loop closed with closure errors of 0.18-0.45 BU
+    (0.11-1.28 without); at 1 degree / 2 % noise (10 seeds) 1.00 / 4.52 BU, 3 loops closed,
+    1 wrong (0.96 / 3.73, 2 closed, 1 wrong without). In generated worlds (seeds 0-2) the mean
+    error fell in the arenas (0.25-0.62 BU against 1.05-2.28) and in 3 of the 6 others, and
+    rose in ``generate:rooms:0`` to 33.5 BU (7.67 without) and in ``generate:maze:2`` to 9.1
+    (7.5): off by default."""
     max_speed: float | None = None
     """Largest movement per step the prediction repeats (BU; None: the primary module's spacing).
     A larger estimated movement is taken for a jump and scaled down."""
@@ -851,6 +864,13 @@ class NavigatorParams:
             raise ParameterError(
                 "NavigatorParams.motion_model must be 'velocity' or 'forward', "
                 f"got {self.motion_model!r}"
+            )
+        t = self.renew_turn_deg
+        if t is not None and not (
+            isinstance(t, int | float) and not isinstance(t, bool) and 0.0 < t < 180.0
+        ):
+            raise ParameterError(
+                f"NavigatorParams.renew_turn_deg must be in (0, 180) degrees or None, got {t!r}"
             )
         if not 0.0 <= self.renew_quality <= 1.0:
             raise ParameterError(
