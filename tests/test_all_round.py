@@ -65,7 +65,10 @@ def _visit(room, all_round: bool, seed: int) -> Session:
     second place cell becomes active) and looks around on the spot there; then it goes round
     the room's east half and comes back to the centre from the north, facing south."""
     sim = Simulation(room, vision_params(), seed)
-    session = Session(sim, params=NavigatorParams(place_cell=PlaceCellParams(all_round=all_round)))
+    # place cells at border cells only: the look around on the spot would otherwise make new
+    # place cells (renew_turn_deg) instead of teaching the one there its other sides
+    params = NavigatorParams(renew_turn_deg=None, place_cell=PlaceCellParams(all_round=all_round))
+    session = Session(sim, params=params)
     back = [("forward", -room.speed)] * round(1.6 / room.speed)
     spin = [("turn", room.turn_rate)] * round(2 * np.pi / room.turn_rate)
     session.run(_Script(back + spin))

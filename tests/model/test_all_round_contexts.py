@@ -17,7 +17,9 @@ WORLD = scattered_cues(np.random.default_rng(11), n=260, size=10.0, n_types=3)
 
 
 def _params(**place_cell) -> NavigatorParams:
-    return NavigatorParams(place_cell=PlaceCellParams(**place_cell))
+    # place cells at border cells only: the views here turn on the spot, which would otherwise
+    # make new place cells (renew_turn_deg) where these tests teach the ones already there
+    return NavigatorParams(renew_turn_deg=None, place_cell=PlaceCellParams(**place_cell))
 
 
 def _passes(n_passes: int) -> list[tuple[float, float, float]]:

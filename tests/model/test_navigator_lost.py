@@ -417,7 +417,8 @@ def _turn_while_lost(renew_quality: float):
     place) of Event.RELOCALISED, or None."""
     rng = np.random.default_rng(11)
     types, xy = scattered_cues(np.random.default_rng(5), n=500, size=14.0, n_types=3)
-    params = replace(ON, relocalisation=replace(ON.relocalisation, renew_quality=renew_quality))
+    params = replace(ON, relocalisation=replace(ON.relocalisation, renew_quality=renew_quality),
+                     renew_turn_deg=None)  # fmt: skip  # the fragment's renewal on the match alone
     nav = Navigator(params)
     created: dict[int, float] = {}
     seen = partial(observe, types, xy, rng=rng, angle_noise_deg=0.5, depth_noise=0.01,

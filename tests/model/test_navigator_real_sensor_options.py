@@ -106,6 +106,7 @@ def _params(ratio: float, renew: float = 0.0) -> NavigatorParams:
         grid_modules=(GridModuleParams(pairing="nearest"),),
         graph=GraphParams(recognition=False),
         renew_quality=renew,
+        renew_turn_deg=None,  # the renewal on the match alone
     )
 
 

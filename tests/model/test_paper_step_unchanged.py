@@ -16,8 +16,13 @@ from predinav.sim import Simulation
 RECORD = Path(__file__).parent / "data" / "paper_step_before_self_motion.npz"
 
 
+def _before() -> NavigatorParams:
+    """The defaults of the time: no place cell made after a turn (it came later, on purpose)."""
+    return NavigatorParams(renew_turn_deg=None)
+
+
 def _all_on() -> NavigatorParams:
-    p = NavigatorParams()
+    p = _before()
     # the lost fragment's renewal came later, on purpose (it changes where the model, lost,
     # makes place cells): off, the step is the recorded one
     return replace(
@@ -43,7 +48,7 @@ def _run(name: str, params: NavigatorParams, steps: int) -> tuple[np.ndarray, np
 
 @pytest.mark.parametrize(
     ("key", "scenario", "params"),
-    [("loop_paper", "loop", NavigatorParams()), ("rooms_all_on", "generate:rooms:7", _all_on())],
+    [("loop_paper", "loop", _before()), ("rooms_all_on", "generate:rooms:7", _all_on())],
 )
 def test_the_step_without_self_motion_is_the_one_recorded_before_it(key, scenario, params):
     record = np.load(RECORD)

@@ -91,6 +91,7 @@ def test_paper_parameters_are_the_published_model_field_for_field():
     paper = NavigatorParams.paper()
     # written out independently: every safeguard and extension the paper does not have is off
     expected = NavigatorParams(
+        renew_turn_deg=None,
         place_cell=PlaceCellParams(all_round=False),
         graph=GraphParams(distinct_shifts=(), closure_steps=0, min_support=0),
         relocalisation=RelocalisationParams(enabled=False),
@@ -101,3 +102,4 @@ def test_paper_parameters_are_the_published_model_field_for_field():
     assert Navigator(paper).relaxation is False
     assert Navigator(paper).all_round is False
     assert Navigator(paper).relocalisation is False
+    assert NavigatorParams().renew_turn_deg == 60.0  # the one default beyond the paper

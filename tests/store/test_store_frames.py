@@ -95,3 +95,38 @@ def test_an_older_map_without_the_tables_loads_with_the_defaults(tmp_path) -> No
         # every edge but 2-3 (aligned, unmeasured, linked from 2 to 3: nothing to add)
         assert set(store.edge_frames()) == {(0, 1), (1, 2), (0, 3), (2, 4)}
         assert len(store.cell_poses()) == 4
+
+
+def test_the_headings_place_cells_were_recorded_at_round_trip_and_are_checked(tmp_path) -> None:
+    import pytest
+
+    from predinav.store.mapfile import MapFileError
+
+    path = tmp_path / "m.db"
+    g = NavigationGraph()
+    for k, heading in enumerate((0.25, None, -3.0)):
+        g.add_place_cell(np.array([1], np.int8), np.array([[k, 1.0]]), heading=heading)
+    with MapStore.create(path, _params(False)) as store:
+        store.append_graph(g)
+    with MapStore.open(path, readonly=True) as store:
+        assert store.cell_headings() == {0: 0.25, 2: -3.0}  # the one not known is not kept
+        h = store.load_graph()
+    assert [h[k].heading for k in range(3)] == [0.25, None, -3.0]
+    # an older map: no table, headings not known
+    con = sqlite3.connect(path)
+    con.execute("DROP TABLE cell_headings")
+    con.commit()
+    con.close()
+    with MapStore.open(path, readonly=True) as store:
+        assert [store.load_graph()[k].heading for k in range(3)] == [None, None, None]
+    # a heading that is not finite, or of a place cell the map lacks, is refused
+    for k, row in enumerate(((0, 1e309), (7, 0.5))):
+        bad = tmp_path / f"bad{k}.db"
+        with MapStore.create(bad, _params(False)) as store:
+            store.append_graph(g)
+        con = sqlite3.connect(bad)
+        con.execute("INSERT OR REPLACE INTO cell_headings (place_cell, heading) VALUES (?, ?)", row)
+        con.commit()
+        con.close()
+        with pytest.raises(MapFileError, match=rf"bad{k}\.db: corrupt map file .*cell {row[0]}"):
+            MapStore.open(bad, readonly=True)

@@ -99,6 +99,17 @@ non_negative = float_range(0.0, 1e6, what="a non-negative number")
 coordinate = float_range(-1e6, 1e6, what="a finite number")
 
 
+def renew_turn(text: str) -> float:
+    """``--renew-turn``: degrees in [0, 180) (0: off)."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and 0.0 <= value < 180.0):
+        raise _fail(f"must be a turn in degrees in [0, 180), got {_short(text)}")
+    return value
+
+
 def spacing_list(text: str) -> tuple[float, ...]:
     """``--spacings``: comma-separated grid spacings in BU, each in (0, 10]."""
     one = float_range(0.0, 10.0, low_open=True, what="a spacing in BU")
@@ -190,10 +201,11 @@ def add_model_args(p: argparse.ArgumentParser) -> None:
         choices=("default", "paper"),
         default="default",
         help="default: one set of defaults for every world (NavigatorParams()); paper: the model "
-        "as published, Gay et al. 2021 (NavigatorParams.paper(): no relaxation, no "
-        "relocalisation, one-sided contexts, recognition at the border event; in this release "
-        "the two are the same); the flags below then switch single capabilities; on a map "
-        "loaded with --map, paper switches its three capabilities off (default: default)",
+        "as published, Gay et al. 2021 (NavigatorParams.paper(): place cells at border cells "
+        "only, no relaxation, no relocalisation, one-sided contexts, recognition at the border "
+        "event; in this release the two differ in the place cell made after a turn, "
+        "--renew-turn); the flags below then switch single capabilities; on a map loaded with "
+        "--map, paper switches its three capabilities off (default: default)",
     )
     for name, text in MODEL_FEATURES.items():
         g.add_argument(
@@ -202,6 +214,16 @@ def add_model_args(p: argparse.ArgumentParser) -> None:
             default=None,
             help=f"{text} (default: as --model says)",
         )
+    g.add_argument(
+        "--renew-turn",
+        type=renew_turn,
+        default=None,
+        metavar="DEG",
+        help="also make a new place cell once the agent has turned more than DEG degrees from "
+        "the heading the active one was recorded at (NavigatorParams.renew_turn_deg; 0: never, "
+        "the paper's model; default: as --model says, 60 or 0). A new map only: a map keeps "
+        "the parameters it was made with",
+    )
 
 
 def model_params(args: argparse.Namespace, base: Any = None) -> Any:
@@ -221,6 +243,11 @@ def model_params(args: argparse.Namespace, base: Any = None) -> Any:
         choice = getattr(args, name, None)
         if choice is not None:
             params = _with_feature(params, name, choice == "on")
+    turn = getattr(args, "renew_turn", None)
+    if turn is not None:
+        from dataclasses import replace
+
+        params = replace(params, renew_turn_deg=turn or None)
     return params
 
 
@@ -228,6 +255,14 @@ def switch_model(navigator: Any, args: argparse.Namespace) -> None:
     """The flags of :func:`add_model_args` applied to a navigator made elsewhere (a saved map
     keeps its parameters): ``--model paper`` switches its capabilities off, each flag sets one."""
     paper = getattr(args, "model", "default") == "paper"
+    turn = getattr(args, "renew_turn", None)
+    if turn is not None and (turn or None) != navigator.params.renew_turn_deg:
+        from predinav.errors import PredinavError
+
+        raise PredinavError(
+            f"--renew-turn {turn:g}: a map keeps the parameters it was made with (renew_turn_deg "
+            f"{navigator.params.renew_turn_deg}); give it when the map is created"
+        )
     for name in MODEL_FEATURES:
         choice = getattr(args, name, None)
         if choice is not None:

@@ -73,7 +73,8 @@ def building_params(spacing: float = 0.3) -> NavigatorParams:
       undetermined, and the estimate then follows the prediction;
     - no context update, but a new place cell whenever the match quality falls below 0.8: the
       robot turns on the spot and its 180 degree view leaves the place cell's context long before
-      a border cell is reached; cues are matched up to 25 m but stored up to 40 m
+      a border cell is reached (this renewal on the match, measured on the log, in place of the
+      renewal after a turn, ``renew_turn_deg``); cues are matched up to 25 m but stored up to 40 m
       (:class:`KillianConfig`), so that the far ends of walls do not favour "no movement";
     - strict recognition (a wrong loop closure is worse than a missed one): the candidate must
       match within 1 m of its centre, as well as the active place cell (95 %), on 85 % of the
@@ -99,8 +100,8 @@ def building_params(spacing: float = 0.3) -> NavigatorParams:
     )
     return NavigatorParams(
         head_direction=hd, place_cell=pc, grid_modules=(grid,), graph=graph,
-        max_match_distance=25.0, max_speed=1.0, renew_quality=0.8, smoothing=(1.0, 0.3),
-        motion_model="forward",
+        max_match_distance=25.0, max_speed=1.0, renew_quality=0.8, renew_turn_deg=None,
+        smoothing=(1.0, 0.3), motion_model="forward",
     )
 
 

@@ -224,10 +224,14 @@ class NavigationGraph:
         xy: np.ndarray,
         grid_cells: tuple[tuple[int, int], ...] = (),
         counts: np.ndarray | None = None,
+        heading: float | None = None,
     ) -> PlaceCell:
-        """A new place cell with the given stored context (already in its own frame) and,
-        when restoring a saved one, its per-cue observation counts."""
-        pc = PlaceCell(self._next_id, types, xy, self.place_cell_params, grid_cells, counts)
+        """A new place cell with the given stored context (already in its own frame), the
+        agent's heading in that frame when it was recorded and, when restoring a saved one,
+        its per-cue observation counts."""
+        pc = PlaceCell(
+            self._next_id, types, xy, self.place_cell_params, grid_cells, counts, heading
+        )
         self._cells[pc.id] = pc
         self._adj[pc.id] = {}
         self._next_id += 1

@@ -1135,15 +1135,21 @@ class Navigator:
         )
 
     def _turned(self) -> bool:
-        """Whether the heading has turned by more than ``renew_turn_deg`` since the active place
-        cell became active (its first upkeep there records the heading)."""
+        """Whether the heading has turned by more than ``renew_turn_deg`` from the one the
+        active place cell recorded its context at (not known: the heading at its first upkeep
+        since it became active)."""
         limit = self.params.renew_turn_deg
         if limit is None:
             return False
-        if self._turn_from is None or self._turn_from[0] != self._active:
+        recorded = self.graph[self._active].heading
+        if recorded is not None:
+            origin = recorded
+        elif self._turn_from is None or self._turn_from[0] != self._active:
             self._turn_from = (self._active, self._heading)
             return False
-        return abs(float(wrap_angle(self._heading - self._turn_from[1]))) > math.radians(limit)
+        else:
+            origin = self._turn_from[1]
+        return abs(float(wrap_angle(self._heading - origin))) > math.radians(limit)
 
     def _activate(self, cell_id: int) -> None:
         self._turn_from = None
@@ -1161,7 +1167,7 @@ class Navigator:
     ) -> PlaceCell:
         """A place cell storing the observed context in its own allocentric-aligned frame."""
         stored = ctx.transformed(heading, agent_in_new_frame) if len(ctx) else ctx
-        return self.graph.add_place_cell(stored.types, stored.xy, grid_cells)
+        return self.graph.add_place_cell(stored.types, stored.xy, grid_cells, heading=heading)
 
     def _create_at_border(self, ctx: Context) -> int:
         """Sec. 4.5: a new place cell at the border cell reached, which becomes the centre (or,

@@ -11,7 +11,7 @@ import functools
 import math
 import warnings
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 from predinav.errors import PredinavError
 
@@ -497,17 +497,21 @@ class RelocalisationParams:
     first steps after a kidnap in ``loop`` fell to 0.03-0.2 of it.
     """
 
+    __absent_defaults__: ClassVar[dict[str, Any]] = {"renew_quality": 0.0}
+    """What a field is when saved parameters lack it (see ``NavigatorParams``)."""
+
     enabled: bool = False
     """Off (the default): the paper's model, never lost, never relocalised. On the bundled
     ``loop`` (``predinav experiment kidnap --runs 5 --kidnaps 10``: 50 kidnaps to free poses
-    within 1 BU of the route, one after another, each driving on along the route), 47 were
-    noticed and relocalised, all at the right place and within 200 steps (median 52); the 3
-    others, put down 2-6 BU back along the corridor driven or in the next one round, were
-    never noticed: the view still fitted where the model was (its match quality fell from
+    within 1 BU of the route, one after another, each driving on along the route), 45 were
+    noticed and relocalised, all at the right place and within 200 steps (median 63); the 5
+    others were never noticed: the view still fitted where the model was (put down a few BU
+    back along the corridor driven or in the next one round, the match quality fell from
     0.6-0.7 to 0.25-0.4, above the thresholds of a surprise) and it went on, wrong. Driven
     back to the nearest waypoint instead (``--rejoin nearest``), often along the route the
-    other way, it finds no stored view until it turns: 37 within 200 steps. Off by default: in
-    generated worlds (``generate:rooms:0``, ``generate:maze:0``, ``generate:arena:0``, the
+    other way, it finds no stored view until it turns (37 within 200 steps, measured without
+    ``NavigatorParams.renew_turn_deg``). Off by default: measured without ``renew_turn_deg``,
+    in generated worlds (``generate:rooms:0``, ``generate:maze:0``, ``generate:arena:0``, the
     routes of ``predinav experiment generalise``) the model, once its tracking failed, got lost
     and never relocalised; under a real rat's path (``predinav track arena --motion sargolini``)
     and RatInABox's foraging (seeds 0-3) it declared itself lost within the first 250 steps in
@@ -807,6 +811,10 @@ class NavigatorParams:
     """Everything the Navigator needs; ``grid_modules`` is a tuple so several modules can exist
     (Sec. 6's future work); the one with the smallest spacing drives border events (Sec. 4.5)."""
 
+    __absent_defaults__: ClassVar[dict[str, Any]] = {"renew_turn_deg": None}
+    """What a field is when saved parameters lack it (``store.params_json``): they were saved
+    before it existed, by a model that did not have it."""
+
     head_direction: HeadDirectionParams = field(default_factory=HeadDirectionParams)
     place_cell: PlaceCellParams = field(default_factory=PlaceCellParams)
     grid_modules: tuple[GridModuleParams, ...] = (GridModuleParams(),)
@@ -842,19 +850,27 @@ class NavigatorParams:
     below this (0: never, the paper's model: only border cells create place cells, Sec. 4.5).
     A real robot turns on the spot: with a 180 degree field of view the view then leaves what
     the active place cell stored long before a border cell is reached."""
-    renew_turn_deg: float | None = None
+    renew_turn_deg: float | None = 60.0
     """A new place cell is also created, where the agent is, once its heading has turned by
-    more than this (degrees) since the active place cell became active (None: never, the
-    paper's model). With a 180 degree field of view a turn of 60 degrees leaves two thirds of
-    what the place cell saw in view: a place cell is made while the view still fits, rather
-    than once the match has faded (``renew_quality``, whose level depends on the noise).
-    Measured at 60: on ``loop`` (default noise, seeds 0-4) mean / max error 0.206 / 0.858 BU
-    against 0.215 / 1.278 without, every loop closed with closure errors of 0.18-0.45 BU
-    (0.11-1.28 without); at 1 degree / 2 % noise (10 seeds) 1.00 / 4.52 BU, 3 loops closed,
-    1 wrong (0.96 / 3.73, 2 closed, 1 wrong without). In generated worlds (seeds 0-2) the mean
-    error fell in the arenas (0.25-0.62 BU against 1.05-2.28) and in 3 of the 6 others, and
-    rose in ``generate:rooms:0`` to 33.5 BU (7.67 without) and in ``generate:maze:2`` to 9.1
-    (7.5): off by default."""
+    more than this (degrees) from the heading the active place cell recorded its context at
+    (``PlaceCell.heading``; not known, as in a map of an older predinav: from the heading at
+    its first step since it became active). None: never, the paper's model, where only border
+    cells create place cells (Sec. 4.5). With a 180 degree field of view a turn of 60 degrees
+    leaves two thirds of what the place cell saw in view: the new place cell is made while the
+    view still fits, where the agent is, and linked as at a border. A rat or a robot turning
+    on the spot otherwise faces, long before a border cell, a view its place cell never saw,
+    and tracking it there fails (``renew_quality`` waits for the match to fade, at a level
+    that depends on the noise).
+
+    Measured with the default noise, against None: on ``loop`` (seeds 0-4) mean / max error
+    0.175 / 0.541 BU against 0.215 / 1.278, every loop closed, closure errors 0.08-0.51 BU
+    (0.11-1.28); in 60 generated worlds (``predinav experiment generalise --kind all``, seeds
+    0-19) median mean errors 2.08 / 2.27 / 0.30 BU in rooms / mazes / arenas against 7.72 /
+    6.13 / 1.13 (lower in 54 of the 60), worst max 19.6 BU against 56.4, 34 wrong closures
+    against 32; under the real rat's path (``predinav track arena --motion sargolini``) mean /
+    max 0.871 / 7.83 BU, 7 wrong recognitions of 214, against 9.1 / 16.4 BU, 11 of 24. At 1
+    degree / 2 % noise on ``loop`` (10 seeds) 1.08 / 4.22 BU, 3 loops closed, none wrong,
+    against 0.96 / 3.73 BU, 2 closed, 1 wrong."""
     max_speed: float | None = None
     """Largest movement per step the prediction repeats (BU; None: the primary module's spacing).
     A larger estimated movement is taken for a jump and scaled down."""
@@ -902,10 +918,12 @@ class NavigatorParams:
 
     @classmethod
     def paper(cls) -> NavigatorParams:
-        """The model as published (Gay et al. 2021): no relaxed map, no all-round contexts, no
-        relocalisation, and recognition confirmed at the border event by the grid match alone
-        (no distinctness test, no waiting closure), whatever the defaults are."""
+        """The model as published (Gay et al. 2021): place cells made at border cells only (no
+        renewal after a turn), no relaxed map, no all-round contexts, no relocalisation, and
+        recognition confirmed at the border event by the grid match alone (no distinctness
+        test, no waiting closure), whatever the defaults are."""
         return cls(
+            renew_turn_deg=None,
             place_cell=PlaceCellParams(all_round=False),
             graph=GraphParams(distinct_shifts=(), closure_steps=0, min_support=0),
             relocalisation=RelocalisationParams(enabled=False),

@@ -8,6 +8,7 @@ cells share the orientation frame kept by the head direction cells (``docs/inter
 
 from __future__ import annotations
 
+import math
 import warnings
 
 import numpy as np
@@ -31,8 +32,14 @@ class PlaceCell:
         params: PlaceCellParams | None = None,
         grid_cells: tuple[tuple[int, int], ...] = (),
         counts: np.ndarray | None = None,
+        heading: float | None = None,
     ) -> None:
         self.id = int(cell_id)
+        self.heading = None if heading is None else float(heading)
+        """The agent's heading in the place cell's frame when it recorded its context (rad;
+        None: not known, a place cell restored from a map that did not keep it)."""
+        if self.heading is not None and not math.isfinite(self.heading):
+            raise ValueError(f"place cell {self.id}: heading must be finite, got {heading!r}")
         self.params = params or PlaceCellParams()
         self._types = np.asarray(types, np.int8).copy()
         self._xy = np.asarray(xy, float).reshape(-1, 2).copy()

@@ -10,9 +10,10 @@ context as little-endian blobs: types int8 (M,), xy float64 (M, 2), in the place
 frames, ``edge_frames`` (per edge: whether it was linked from a to b, the rotation of the far
 end's frame, its information matrix as 9 float64, whether a loop closure made it) and
 ``cell_poses`` (the relaxed pose of each place cell, x, y, heading in the first place cell's
-frame). These two tables are optional: a map without them (an older one) loads with rotations 0,
-no information, no closures and no poses. ``PRAGMA application_id`` is ``APPLICATION_ID`` and
-``PRAGMA user_version`` the schema number.
+frame), and ``cell_headings`` (the agent's heading in each place cell's own frame when it
+recorded its context). These tables are optional: a map without them (an older one) loads with
+rotations 0, no information, no closures, no poses and recording headings unknown.
+``PRAGMA application_id`` is ``APPLICATION_ID`` and ``PRAGMA user_version`` the schema number.
 
 Durability: the file is in WAL mode and every ``MapWriter.sync`` is one transaction, so a process
 killed at any moment loses nothing that was committed and leaves a file that opens (the WAL is
@@ -141,6 +142,15 @@ CREATE TABLE IF NOT EXISTS cell_poses (
 """
 """The optional tables of SE(2) links and relaxed poses (created by the first write that needs
 them; absent from older maps)."""
+
+HEADINGS_SQL = """
+CREATE TABLE IF NOT EXISTS cell_headings (
+    place_cell INTEGER PRIMARY KEY REFERENCES place_cells(id),
+    heading    REAL NOT NULL
+)
+"""
+"""The optional table of the headings place cells were recorded at (``PlaceCell.heading``;
+created by the first write of a place cell that knows it)."""
 
 _TABLES = ("meta", "grid_modules", "place_cells", "grid_cells", "edges")
 _REQUIRED_META = ("magic", "schema", "predinav_version", "created", "updated", "params")
@@ -436,6 +446,10 @@ _COLUMN_TYPES: dict[str, dict[str, tuple[str, ...]]] = {
         "y": ("real", "integer"),
         "heading": ("real", "integer"),
     },
+    "cell_headings": {
+        "place_cell": ("integer",),
+        "heading": ("real", "integer"),
+    },
 }
 """The SQLite storage class each column must hold (SQLite itself accepts any value anywhere)."""
 
@@ -475,6 +489,15 @@ def _check_column_types(con: sqlite3.Connection, path: Path) -> None:
         ).fetchone()
         if bad is not None:
             raise MapFileError(f"{path}: corrupt map file (pose of place cell {bad[0]})")
+    if "cell_headings" in tables:
+        bad = con.execute(
+            "SELECT place_cell FROM cell_headings WHERE NOT abs(heading) < 1e300 "
+            "OR place_cell NOT IN (SELECT id FROM place_cells) LIMIT 1"
+        ).fetchone()
+        if bad is not None:
+            raise MapFileError(
+                f"{path}: corrupt map file (recording heading of place cell {bad[0]})"
+            )
     bad = con.execute(
         "SELECT idx FROM grid_modules WHERE size < 1 OR NOT abs(spacing) < 1e300 "
         "OR NOT abs(orientation_deg) < 1e300 LIMIT 1"
@@ -977,6 +1000,16 @@ class MapStore:
         return out
 
     @_sqlite_errors
+    def cell_headings(self) -> dict[int, float]:
+        """The headings the place cells were recorded at; empty for a map without them."""
+        if not self._has_table("cell_headings"):
+            return {}
+        return {
+            int(c): float(h)
+            for c, h in self.con.execute("SELECT place_cell, heading FROM cell_headings")
+        }
+
+    @_sqlite_errors
     def cell_poses(self) -> dict[int, np.ndarray]:
         """The place cells' relaxed poses (x, y, heading); empty for a map without them."""
         if not self._has_table("cell_poses"):
@@ -1031,6 +1064,7 @@ class MapStore:
 
     def _rebuild(self, graph: NavigationGraph) -> NavigationGraph:
         cap = graph.place_cell_params.max_cues
+        headings = self.cell_headings()
         for cell in self.cells():
             if cell.counts is not None and len(cell.counts) != len(cell.types):
                 raise MapFileError(
@@ -1041,7 +1075,9 @@ class MapStore:
                     f"{self.path}: place cell {cell.id} stores {len(cell.types)} cues, more than "
                     f"the map's PlaceCellParams.max_cues {cap}: loading it would drop cues"
                 )
-            pc = graph.add_place_cell(cell.types, cell.xy, cell.grid_cells, cell.counts)
+            pc = graph.add_place_cell(
+                cell.types, cell.xy, cell.grid_cells, cell.counts, headings.get(cell.id)
+            )
             if pc.id != cell.id:
                 raise MapFileError(
                     f"{self.path}: place cell ids are not 0..N-1 in order (stored {cell.id}, "
@@ -1422,6 +1458,13 @@ class MapWriter:
                 con.executemany(
                     "INSERT INTO grid_cells (place_cell, module, i, j) VALUES (?, ?, ?, ?)",
                     [(cid, m, int(i), int(j)) for m, (i, j) in enumerate(pc.grid_cells)],
+                )
+            heads = [(cid, graph[cid].heading) for cid in new if graph[cid].heading is not None]
+            if heads:
+                con.execute(HEADINGS_SQL)
+                con.executemany(
+                    "INSERT OR REPLACE INTO cell_headings (place_cell, heading) VALUES (?, ?)",
+                    heads,
                 )
             for cid in upd:
                 pc = graph[cid]

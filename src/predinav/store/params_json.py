@@ -59,6 +59,9 @@ def _build(tp: Any, data: Any, where: str) -> Any:
         renamed = getattr(tp, "__renamed_fields__", {})
         if renamed:  # parameters saved under a field's former name
             data = {renamed.get(k, k): v for k, v in data.items()}
+        absent = getattr(tp, "__absent_defaults__", {})
+        if absent:  # saved before a field existed: the model they were saved by had it off
+            data = {**absent, **data}
         hints = typing.get_type_hints(tp)
         names = {f.name for f in dataclasses.fields(tp) if f.init}
         unknown = sorted(set(data) - names)
