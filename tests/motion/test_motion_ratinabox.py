@@ -118,6 +118,20 @@ def test_track_with_a_map_file_keeps_the_graph(tmp_path, capsys):
     assert again <= info.place_cells + 1 and len(first) == info.place_cells
 
 
+def test_track_makes_a_new_map_with_the_turn_it_is_given_and_keeps_an_old_maps(tmp_path, capsys):
+    pytest.importorskip("ratinabox")
+    from predinav.store import MapStore
+
+    path = tmp_path / "rat.map"
+    args = ["track", "arena", "--motion", "sargolini", "--steps", "40", "--map", str(path)]
+    assert main([*args, "--renew-turn", "0"]) == 0
+    with MapStore.open(path, readonly=True) as store:
+        assert store.params.renew_turn_deg is None  # 0: the paper's place cells
+    assert main([*args, "--renew-turn", "0"]) == 0  # the same again is fine
+    assert main([*args, "--renew-turn", "45"]) == 1
+    assert "--renew-turn 45: a map keeps the parameters it was made with" in capsys.readouterr().err
+
+
 def test_track_with_odometry_scores_the_dead_reckoning_beside_the_estimate(tmp_path, capsys):
     pytest.importorskip("ratinabox")
     out = tmp_path / "out"

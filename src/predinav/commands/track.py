@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -96,7 +97,11 @@ def run(args: argparse.Namespace) -> int:
 
         # the run must start where the map was begun (same --motion and --start, and for
         # ratinabox the same --seed): the navigator resumes at the first place cell
-        navigator, writer = open_or_create_map(args.map, resume="origin")
+        # a new map is made with the model the flags ask for; an existing one keeps its own
+        new = not os.path.lexists(args.map)
+        navigator, writer = open_or_create_map(
+            args.map, _args.model_params(args) if new else None, resume="origin"
+        )
         _args.switch_model(navigator, args)
     progress = _progress(args.steps)
 

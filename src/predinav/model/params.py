@@ -505,12 +505,12 @@ class RelocalisationParams:
     ``loop`` (``predinav experiment kidnap --runs 5 --kidnaps 10``: 50 kidnaps to free poses
     within 1 BU of the route, one after another, each driving on along the route), 45 were
     noticed and relocalised, all at the right place and within 200 steps (median 63); the 5
-    others were never noticed: the view still fitted where the model was (put down a few BU
-    back along the corridor driven or in the next one round, the match quality fell from
-    0.6-0.7 to 0.25-0.4, above the thresholds of a surprise) and it went on, wrong. Driven
-    back to the nearest waypoint instead (``--rejoin nearest``), often along the route the
-    other way, it finds no stored view until it turns (37 within 200 steps, measured without
-    ``NavigatorParams.renew_turn_deg``). Off by default: measured without ``renew_turn_deg``,
+    others were never noticed: the view still fitted where the model was (in the three
+    traced, put down a few BU back along the corridor driven or in the next one round, the
+    quality fell from 0.6-0.7 to 0.25-0.4, above the thresholds of a surprise) and it went on,
+    wrong. Driven back to the nearest waypoint instead (``--rejoin nearest``), often along the
+    route the other way, it finds no stored view until it turns (37 within 200 steps, measured
+    without ``NavigatorParams.renew_turn_deg``). Off by default: measured without it,
     in generated worlds (``generate:rooms:0``, ``generate:maze:0``, ``generate:arena:0``, the
     routes of ``predinav experiment generalise``) the model, once its tracking failed, got lost
     and never relocalised; under a real rat's path (``predinav track arena --motion sargolini``)
@@ -571,8 +571,9 @@ class RelocalisationParams:
     fragment's pose jumps, and each jump throws away every place being followed (they must
     move as the fragment does). Measured on ``loop`` (50 kidnaps, rejoining ahead), the first
     fragment place cell's quality fell to 0.2-0.3 in such turns, with jumps of 0.3 BU (the
-    largest movement a prediction repeats) every 10-20 steps. 0: only border cells create
-    place cells in the fragment too."""
+    largest movement a prediction repeats) every 10-20 steps; renewed, 47 kidnaps of the 50
+    relocalised within 200 steps instead of 38 (without ``NavigatorParams.renew_turn_deg``).
+    0: only border cells create place cells in the fragment too."""
     max_hypotheses: int = 8
     """Places followed at once while lost (those held over the most travel are kept)."""
     ambiguity_ratio: float = 0.8
@@ -866,11 +867,14 @@ class NavigatorParams:
     0.175 / 0.541 BU against 0.215 / 1.278, every loop closed, closure errors 0.08-0.51 BU
     (0.11-1.28); in 60 generated worlds (``predinav experiment generalise --kind all``, seeds
     0-19) median mean errors 2.08 / 2.27 / 0.30 BU in rooms / mazes / arenas against 7.72 /
-    6.13 / 1.13 (lower in 54 of the 60), worst max 19.6 BU against 56.4, 34 wrong closures
-    against 32; under the real rat's path (``predinav track arena --motion sargolini``) mean /
-    max 0.871 / 7.83 BU, 7 wrong recognitions of 214, against 9.1 / 16.4 BU, 11 of 24. At 1
+    6.13 / 1.13 (lower in 54 of the 60), worst max 19.6 BU against 56.4, 34 wrong closures of
+    613 against 32 of 200; under the real rat's path (``predinav track arena --motion
+    sargolini``) mean / max 0.871 / 7.83 BU, 7 wrong recognitions of 214, against 9.1 / 16.4
+    BU, 11 of 24; under RatInABox's foraging (seeds 0-4) 0.19-2.82 BU against 2.7-16.2. At 1
     degree / 2 % noise on ``loop`` (10 seeds) 1.08 / 4.22 BU, 3 loops closed, none wrong,
-    against 0.96 / 3.73 BU, 2 closed, 1 wrong."""
+    against 0.96 / 3.73 BU, 2 closed, 1 wrong. With all-round contexts on, a place cell taught
+    its other sides is still renewed when faced more than this far from where it was
+    recorded."""
     max_speed: float | None = None
     """Largest movement per step the prediction repeats (BU; None: the primary module's spacing).
     A larger estimated movement is taken for a jump and scaled down."""
