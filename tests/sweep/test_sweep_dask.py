@@ -114,9 +114,11 @@ def test_an_interrupted_sweep_resumes_with_the_missing_points_only(
 
 def test_ctrl_c_on_the_command_leaves_whole_rows(executor, tmp_path) -> None:
     spec = tmp_path / "longer.toml"
-    # 16 runs: the interrupt, sent once the first row is written, lands before the last one
-    # even on a loaded machine, where the polling below may wake late (8 once finished first)
-    spec.write_text(SMOKE.read_text().replace("seeds = [0, 1]", 'seeds = "0-7"'))
+    # runs long enough (2,000 steps, about a second each) that the interrupt, sent once the
+    # first row is written, lands before the last one: 8 runs of 300 steps could all finish
+    # between two polls
+    text = SMOKE.read_text().replace("seeds = [0, 1]", 'seeds = "0-3"')
+    spec.write_text(text.replace("max_steps = 300", "max_steps = 2000"))
     out = tmp_path / "ctrl-c.csv"
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
     # one worker: the cheapest cluster the command can be interrupted on
@@ -139,8 +141,8 @@ def test_ctrl_c_on_the_command_leaves_whole_rows(executor, tmp_path) -> None:
     assert out.read_bytes().endswith(b"\n")
     assert all(len(line) == len(lines[0]) for line in lines)
     done = len(lines) - 1
-    assert 1 <= done < 16
+    assert 1 <= done < 8
     report = run_sweep(load_spec(spec), out, executor)
-    assert (report.skipped, report.ran) == (done, 16 - done)
+    assert (report.skipped, report.ran) == (done, 8 - done)
     rows = read_results(out).rows
-    assert len(rows) == 16 == len({r["point"] for r in rows})
+    assert len(rows) == 8 == len({r["point"] for r in rows})
