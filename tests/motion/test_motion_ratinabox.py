@@ -130,6 +130,8 @@ def test_track_makes_a_new_map_with_the_turn_it_is_given_and_keeps_an_old_maps(t
     assert main([*args, "--renew-turn", "0"]) == 0  # the same again is fine
     assert main([*args, "--renew-turn", "45"]) == 1
     assert "--renew-turn 45: a map keeps the parameters it was made with" in capsys.readouterr().err
+    with MapStore.open(path) as store:  # the refused run left the map closed, unchanged
+        assert store.params.renew_turn_deg is None
 
 
 def test_track_with_odometry_scores_the_dead_reckoning_beside_the_estimate(tmp_path, capsys):

@@ -102,7 +102,11 @@ def run(args: argparse.Namespace) -> int:
         navigator, writer = open_or_create_map(
             args.map, _args.model_params(args) if new else None, resume="origin"
         )
-        _args.switch_model(navigator, args)
+        try:
+            _args.switch_model(navigator, args)
+        except BaseException:
+            writer.close()  # a flag the map cannot take: the map is left as it was
+            raise
     progress = _progress(args.steps)
 
     def on_step(nav, est):
