@@ -53,6 +53,7 @@ import struct
 import sys
 import tempfile
 import urllib.parse
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
@@ -454,6 +455,30 @@ _COLUMN_TYPES: dict[str, dict[str, tuple[str, ...]]] = {
 """The SQLite storage class each column must hold (SQLite itself accepts any value anywhere)."""
 
 
+_OPTIONAL_ROW_CHECKS: tuple[tuple[str, str, Callable[[tuple], str]], ...] = (
+    (
+        "edge_frames",
+        "SELECT a, b FROM edge_frames WHERE NOT abs(rotation) < 1e300 "
+        "OR (information IS NOT NULL AND length(information) != 72) LIMIT 1",
+        lambda r: f"edge frame {r[0]}-{r[1]}",
+    ),
+    (
+        "cell_poses",
+        "SELECT place_cell FROM cell_poses WHERE NOT abs(x) < 1e300 OR NOT abs(y) < 1e300 "
+        "OR NOT abs(heading) < 1e300 LIMIT 1",
+        lambda r: f"pose of place cell {r[0]}",
+    ),
+    (
+        "cell_headings",
+        "SELECT place_cell FROM cell_headings WHERE NOT abs(heading) < 1e300 "
+        "OR place_cell NOT IN (SELECT id FROM place_cells) LIMIT 1",
+        lambda r: f"recording heading of place cell {r[0]}",
+    ),
+)
+"""Per optional table (absent from older maps): the first row out of range, and how the error
+names it."""
+
+
 def _check_column_types(con: sqlite3.Connection, path: Path) -> None:
     tables = {r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
     for table, columns in _COLUMN_TYPES.items():
@@ -475,29 +500,12 @@ def _check_column_types(con: sqlite3.Connection, path: Path) -> None:
     ).fetchone()
     if bad is not None:
         raise MapFileError(f"{path}: corrupt map file (edge {bad[0]}-{bad[1]} is not finite)")
-    if "edge_frames" in tables:
-        bad = con.execute(
-            "SELECT a, b FROM edge_frames WHERE NOT abs(rotation) < 1e300 "
-            "OR (information IS NOT NULL AND length(information) != 72) LIMIT 1"
-        ).fetchone()
+    for table, query, what in _OPTIONAL_ROW_CHECKS:
+        if table not in tables:
+            continue
+        bad = con.execute(query).fetchone()
         if bad is not None:
-            raise MapFileError(f"{path}: corrupt map file (edge frame {bad[0]}-{bad[1]})")
-    if "cell_poses" in tables:
-        bad = con.execute(
-            "SELECT place_cell FROM cell_poses WHERE NOT abs(x) < 1e300 OR NOT abs(y) < 1e300 "
-            "OR NOT abs(heading) < 1e300 LIMIT 1"
-        ).fetchone()
-        if bad is not None:
-            raise MapFileError(f"{path}: corrupt map file (pose of place cell {bad[0]})")
-    if "cell_headings" in tables:
-        bad = con.execute(
-            "SELECT place_cell FROM cell_headings WHERE NOT abs(heading) < 1e300 "
-            "OR place_cell NOT IN (SELECT id FROM place_cells) LIMIT 1"
-        ).fetchone()
-        if bad is not None:
-            raise MapFileError(
-                f"{path}: corrupt map file (recording heading of place cell {bad[0]})"
-            )
+            raise MapFileError(f"{path}: corrupt map file ({what(bad)})")
     bad = con.execute(
         "SELECT idx FROM grid_modules WHERE size < 1 OR NOT abs(spacing) < 1e300 "
         "OR NOT abs(orientation_deg) < 1e300 LIMIT 1"
