@@ -121,9 +121,16 @@ def test_ctrl_c_on_the_command_leaves_whole_rows(executor, tmp_path) -> None:
     spec.write_text(text.replace("max_steps = 300", "max_steps = 2000"))
     out = tmp_path / "ctrl-c.csv"
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    # A test runner started in the background by a shell without job control (`cmd &` in a
+    # script) ignores SIGINT, and so would the command it starts: as a terminal's Ctrl-C
+    # reaches a command in the foreground, the command here starts with Python's own handler.
+    interactive = (
+        "import runpy, signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
+        "sys.argv[0] = 'predinav'; runpy.run_module('predinav', run_name='__main__')"
+    )
     # one worker: the cheapest cluster the command can be interrupted on
     proc = subprocess.Popen(
-        [sys.executable, "-m", "predinav", "sweep", str(spec), "--out", str(out),
+        [sys.executable, "-c", interactive, "sweep", str(spec), "--out", str(out),
          "--workers", "1"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True,
     )  # fmt: skip
