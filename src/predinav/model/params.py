@@ -750,17 +750,28 @@ class FusionParams:
     drifts less than the raw odometry. The match's uncertainty follows the rule of
     ``MapRelaxationParams``: independent errors of ``sigma_xy * spacing / q`` on x and y and
     ``sigma_heading_cells * (360 / n_cells) / q`` degrees on the heading, q the match quality
-    floored at ``min_quality``. The defaults are two to three times the step-to-step jitter of
-    the matches measured against the simulator's truth (0.014 BU and 0.23 degrees at q = 0.66
-    on ``loop``, the same in two generated worlds): a place cell's context has errors of its
-    own, shared by every match in it, which the jitter does not show. Without a motion
-    (``motion=None``) none of this is used: the paper's prediction and filter.
+    floored at ``min_quality``. They come from the step-to-step jitter of the matches measured
+    against the simulator's truth (0.014 BU and 0.23 degrees at q = 0.66 on ``loop``, the same
+    in two generated worlds): x and y three times it, since a place cell's context has errors
+    of its own, shared by every match in it, which the jitter does not show; the heading the
+    jitter itself (see ``sigma_heading_cells``). Without a motion (``motion=None``) none of
+    this is used: the paper's prediction and filter.
     """
 
     sigma_xy: float = 0.1
     """Standard deviation of the match's x and y at quality 1, in grid spacings."""
-    sigma_heading_cells: float = 0.5
-    """Standard deviation of the match's heading at quality 1, in head direction cells."""
+    sigma_heading_cells: float = 0.15
+    """Standard deviation of the match's heading at quality 1, in head direction cells: the
+    measured jitter (0.23 degrees at q = 0.66). A heading error a place cell's context shares
+    with all its matches lies in the place cell's frame, which no match can correct; a larger
+    deviation only slows the view's correction of the gyro's error on a turn, and a place cell
+    made during the turn keeps that error (on ``loop`` seed 0 with the wheels: 0.8 degrees,
+    for the rest of the lap). Measured with the simulated wheels against 0.5: on ``loop``
+    (seeds 0-4) fused mean / max 0.153 / 0.484 BU against 0.214 / 0.624 (vision alone 0.175 /
+    0.541), in eight generated ``rooms`` worlds a median mean error of 0.71 BU against 0.99
+    (vision alone 2.13); 0.2 and 0.3 lay between. At 1 degree / 2 % vision noise (``loop``,
+    seeds 0-9), where the jitter is larger, the two were alike: 0.274 / 1.085 against 0.271 /
+    1.184 (vision alone 1.081 / 4.223)."""
     min_quality: float = 0.1
     """Match qualities below this count as this."""
     sigma_velocity: float = 0.02
