@@ -766,7 +766,7 @@ class FusionParams:
     with all its matches lies in the place cell's frame, which no match can correct; a larger
     deviation only slows the view's correction of the gyro's error on a turn, and a place cell
     made during the turn keeps that error (on ``loop`` seed 0 with the wheels: 0.8 degrees,
-    for the rest of the lap). Measured with the simulated wheels against 0.5: on ``loop``
+    passed on to the place cells after it for some 900 steps). Measured with the simulated wheels against 0.5: on ``loop``
     (seeds 0-4) fused mean / max 0.153 / 0.484 BU against 0.214 / 0.624 (vision alone 0.175 /
     0.541), in eight generated ``rooms`` worlds a median mean error of 0.71 BU against 0.99
     (vision alone 2.13); 0.2 and 0.3 lay between. At 1 degree / 2 % vision noise (``loop``,
