@@ -766,12 +766,12 @@ class FusionParams:
     with all its matches lies in the place cell's frame, which no match can correct; a larger
     deviation only slows the view's correction of the gyro's error on a turn, and a place cell
     made during the turn keeps that error (on ``loop`` seed 0 with the wheels: 0.8 degrees,
-    passed on to the place cells after it for some 900 steps). Measured with the simulated wheels against 0.5: on ``loop``
-    (seeds 0-4) fused mean / max 0.153 / 0.484 BU against 0.214 / 0.624 (vision alone 0.175 /
-    0.541), in eight generated ``rooms`` worlds a median mean error of 0.71 BU against 0.99
-    (vision alone 2.13); 0.2 and 0.3 lay between. At 1 degree / 2 % vision noise (``loop``,
-    seeds 0-9), where the jitter is larger, the two were alike: 0.274 / 1.085 against 0.271 /
-    1.184 (vision alone 1.081 / 4.223)."""
+    passed on to the place cells after it for some 900 steps). Measured with the simulated
+    wheels against 0.5: on ``loop`` (seeds 0-4) fused mean / max 0.153 / 0.484 BU against
+    0.214 / 0.624 (vision alone 0.175 / 0.541), in eight generated ``rooms`` worlds a median
+    mean error of 0.71 BU against 0.99 (vision alone 2.13); 0.2 and 0.3 lay between. At 1
+    degree / 2 % vision noise (``loop``, seeds 0-9), where the jitter is larger, the two were
+    alike: 0.274 / 1.085 against 0.271 / 1.184 (vision alone 1.081 / 4.223)."""
     min_quality: float = 0.1
     """Match qualities below this count as this."""
     sigma_velocity: float = 0.02
