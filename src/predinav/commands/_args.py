@@ -63,9 +63,14 @@ def int_range(low: int, high: int | None = None, what: str = "an integer") -> Ca
 
 
 def float_range(
-    low: float, high: float, low_open: bool = False, what: str = "a number"
+    low: float,
+    high: float,
+    low_open: bool = False,
+    what: str = "a number",
+    high_open: bool = False,
 ) -> Callable[[str], float]:
-    """A ``type=`` for finite numbers in [low, high] (or (low, high] with ``low_open``)."""
+    """A ``type=`` for finite numbers in [low, high] (an end left out with ``low_open`` or
+    ``high_open``)."""
 
     def parse(text: str) -> float:
         try:
@@ -73,8 +78,9 @@ def float_range(
         except ValueError:
             raise _fail(f"must be {what}, got {_short(text)}") from None
         too_low = value <= low if low_open else value < low
-        if not math.isfinite(value) or too_low or value > high:
-            bound = f"{'(' if low_open else '['}{low:g}, {high:g}]"
+        too_high = value >= high if high_open else value > high
+        if not math.isfinite(value) or too_low or too_high:
+            bound = f"{'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"
             raise _fail(f"must be {what} in {bound}, got {_short(text)}")
         return value
 
@@ -99,15 +105,8 @@ non_negative = float_range(0.0, 1e6, what="a non-negative number")
 coordinate = float_range(-1e6, 1e6, what="a finite number")
 
 
-def renew_turn(text: str) -> float:
-    """``--renew-turn``: degrees in [0, 180) (0: off)."""
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not (math.isfinite(value) and 0.0 <= value < 180.0):
-        raise _fail(f"must be a turn in degrees in [0, 180), got {_short(text)}")
-    return value
+renew_turn = float_range(0.0, 180.0, what="a turn in degrees", high_open=True)
+"""``--renew-turn``: degrees in [0, 180) (0: off)."""
 
 
 def spacing_list(text: str) -> tuple[float, ...]:
