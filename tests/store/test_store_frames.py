@@ -6,6 +6,7 @@ import sqlite3
 from dataclasses import replace
 
 import numpy as np
+import pytest
 
 from predinav.model.graph import NavigationGraph
 from predinav.model.params import NavigatorParams
@@ -98,8 +99,6 @@ def test_an_older_map_without_the_tables_loads_with_the_defaults(tmp_path) -> No
 
 
 def test_the_headings_place_cells_were_recorded_at_round_trip_and_are_checked(tmp_path) -> None:
-    import pytest
-
     from predinav.store.mapfile import MapFileError
 
     path = tmp_path / "m.db"

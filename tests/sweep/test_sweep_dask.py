@@ -115,8 +115,7 @@ def test_an_interrupted_sweep_resumes_with_the_missing_points_only(
 def test_ctrl_c_on_the_command_leaves_whole_rows(executor, tmp_path) -> None:
     spec = tmp_path / "longer.toml"
     # runs long enough (2,000 steps, about a second each) that the interrupt, sent once the
-    # first row is written, lands before the last one: 8 runs of 300 steps could all finish
-    # between two polls
+    # first row is written, lands well before the last one, on a loaded machine too
     text = SMOKE.read_text().replace("seeds = [0, 1]", 'seeds = "0-3"')
     spec.write_text(text.replace("max_steps = 300", "max_steps = 2000"))
     out = tmp_path / "ctrl-c.csv"
