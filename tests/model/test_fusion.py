@@ -14,7 +14,12 @@ from model_synth import observe, scattered_cues
 from predinav.context import Context
 from predinav.evaluation.global_estimate import GlobalEstimator
 from predinav.model.navigator import Event, Navigator
-from predinav.model.params import FusionParams, NavigatorParams, ParameterError
+from predinav.model.params import (
+    FusionParams,
+    MapRelaxationParams,
+    NavigatorParams,
+    ParameterError,
+)
 from predinav.self_motion import SelfMotion, SelfMotionError
 
 TYPES, XY = scattered_cues(np.random.default_rng(5), n=500, size=14.0, n_types=3)
@@ -257,6 +262,62 @@ def test_a_new_place_cell_is_where_the_fused_pose_is_exact():
             after.append(np.trace(est.covariance))
     assert created >= 2
     assert all(t > 0.0 for t in after)
+
+
+def test_a_creation_link_adds_the_dead_reckoned_pose_s_covariance_to_the_match_s():
+    """With the view weighed out of the filter, the pose a new place cell's frame is placed at
+    carries the covariance of straight-line dead reckoning over the N steps since the last
+    frame: x N sf^2, heading N st^2, y N sl^2 + d^2 st^2 sum_{m<N} m^2 (each turn error swings
+    every later step sideways), y and heading d st^2 N (N - 1) / 2. The link's covariance is
+    that plus the grid match's rule at the step's quality (MapRelaxationParams)."""
+    fp = FusionParams(sigma_xy=1e3, sigma_heading_cells=1e3, scale_prior=0.0, scale_walk=0.0)
+    rp = MapRelaxationParams(sigma_xy=0.01, sigma_heading_cells=0.05)
+    params = replace(NavigatorParams(), fusion=fp, relaxation=rp)
+    nav = Navigator(params)
+    d, sf, sl, st = 0.05, 2e-3, 1e-3, 1e-3
+    x, last_frame, checked = -6.0, None, 0
+    for k in range(140):
+        motion = SelfMotion(d, 0.0, 0.0, sf, sl, st) if k else None
+        est = nav.step(observe(TYPES, XY, (x, 0.0, 0.0)), motion=motion)
+        x += d
+        if Event.CREATED not in est.events:
+            continue
+        if last_frame is not None:
+            n = k - last_frame
+            expected = np.zeros((3, 3))
+            expected[0, 0] = n * sf**2
+            expected[1, 1] = n * sl**2 + d * d * st**2 * sum(m * m for m in range(1, n))
+            expected[2, 2] = n * st**2
+            expected[1, 2] = expected[2, 1] = d * st**2 * n * (n - 1) / 2
+            q = est.quality
+            sxy = rp.sigma_xy * nav.primary.params.spacing / q
+            sh = math.radians(rp.sigma_heading_cells * 360.0 / nav.head_direction.params.n_cells)
+            expected += np.diag([sxy**2, sxy**2, (sh / q) ** 2])
+            info = nav.graph.edge(est.previous_place_cell, est.linked).information
+            np.testing.assert_allclose(np.linalg.inv(info), expected, rtol=1e-3, atol=1e-12)
+            checked += 1
+        last_frame = k
+    assert checked >= 2
+
+
+def test_without_self_motion_a_creation_link_keeps_the_grid_matchs_information():
+    nav = Navigator()
+    x = -6.0
+    infos = []
+    for _ in range(140):
+        est = nav.step(observe(TYPES, XY, (x, 0.0, 0.0)))
+        x += 0.05
+        if Event.CREATED in est.events and est.previous_place_cell is not None:
+            infos.append((nav.graph.edge(est.previous_place_cell, est.linked).information, est))
+    assert len(infos) >= 2
+    rp = nav.params.relaxation
+    sxy = rp.sigma_xy * nav.primary.params.spacing
+    sh = math.radians(rp.sigma_heading_cells * 360.0 / nav.head_direction.params.n_cells)
+    for info, _est in infos:
+        # diagonal, x and y alike, heading and position in the rule's ratio at some quality
+        assert np.count_nonzero(info - np.diag(np.diag(info))) == 0
+        assert info[0, 0] == pytest.approx(info[1, 1])
+        assert info[0, 0] / info[2, 2] == pytest.approx(sh**2 / sxy**2)
 
 
 def test_a_view_the_gate_refuses_is_not_taken_for_being_lost():

@@ -1179,7 +1179,8 @@ class Navigator:
         mp = self.map_relaxation  # made (from the graph as it is) before the graph changes
         pc = self._create(ctx, self._heading, residual, grid_cells)
         quality = 1.0 if self._match is None else self._match.quality
-        self.graph.link(self._active, pc.id, centre, information=self._link_information(quality))
+        info = self._with_pose_covariance(self._link_information(quality))
+        self.graph.link(self._active, pc.id, centre, information=info)
         if mp is not None:
             mp.add_created(self._active, pc.id)
         self._pos = residual
@@ -1426,7 +1427,7 @@ class Navigator:
     def _close_loop(self, cid: int, m: ModuleMatch) -> int | None:
         """Link the active place cell to ``cid``, where the match ``m`` in it puts the agent, and
         make ``cid`` active; None when the relaxed map's gate rejects the closure."""
-        info = self._link_information(m.quality)
+        info = self._with_pose_covariance(self._link_information(m.quality))
         mp = self.map_relaxation
         if mp is None:
             offset = self._pos - m.position
@@ -1577,6 +1578,18 @@ class Navigator:
             self.head_direction.params.n_cells,
             quality,
         )
+
+    def _with_pose_covariance(self, info: np.ndarray) -> np.ndarray:
+        """A link's information ``info`` (the grid match's rule) with the fused pose's covariance
+        in the active place cell's frame added to its covariance: a new place cell's frame is
+        placed at that pose, and a loop closure is measured from it (``info`` as it is without
+        self-motion). The rule stays in the sum for the errors a place cell's context shares
+        with all its matches, which the filter does not see."""
+        if not self._fused or self._ekf.cov is None:
+            return info
+        cov = self._ekf.cov[:3, :3]
+        out = np.linalg.inv(0.5 * (cov + cov.T) + np.linalg.inv(info))
+        return 0.5 * (out + out.T)
 
     def _distinct(
         self, module: GridModule, ctx: Context, m: ModuleMatch, place_cell: PlaceCell
