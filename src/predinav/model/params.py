@@ -704,13 +704,14 @@ class MapRelaxationParams:
     but the pose the agent reached there was tracked through the place cell, so the same rule
     weighs it by the match at creation. With self-motion (``FusionParams``) the filter knows
     how uncertain the pose is that the link is measured from, and its covariance is added to
-    the rule's: a link measured from a pose the odometry carried through refused views is
-    weighed as that uncertain, not as one match. Only the ratios matter for where the poses
-    relax to; the absolute values set how far a closure may disagree with the map before the
-    gate (whose probability is ``relax.gate_probability``) rejects it. The defaults follow the
-    creation links' errors measured against the simulator's truth on ``loop`` (0.02-0.05 BU per
-    link at qualities around 0.6, seeds 0-2) and the rotations recognitions measured there
-    (0.6-4 degrees after 54 links).
+    the rule's: a link measured from a pose the view has corrected little (after views the
+    gate refused) is weighed by the uncertainty that pose still has, not as one match. Only
+    the ratios matter for where the poses relax to; the absolute values set how far a closure
+    may disagree with the map before the gate (whose probability is
+    ``relax.gate_probability``) rejects it. The defaults follow the creation links' errors
+    measured against the simulator's truth on ``loop`` (0.02-0.05 BU per link at qualities
+    around 0.6, seeds 0-2) and the rotations recognitions measured there (0.6-4 degrees after
+    54 links).
     """
 
     enabled: bool = False
