@@ -301,23 +301,23 @@ def test_a_creation_link_adds_the_dead_reckoned_pose_s_covariance_to_the_match_s
 
 
 def test_without_self_motion_a_creation_link_keeps_the_grid_matchs_information():
+    """The paper's step keeps no uncertainty: a creation link is weighed by the rule of
+    MapRelaxationParams at the quality of the match it was made with, as before fusion."""
     nav = Navigator()
-    x = -6.0
-    infos = []
+    rp = nav.params.relaxation
+    x, checked = -6.0, 0
     for _ in range(140):
         est = nav.step(observe(TYPES, XY, (x, 0.0, 0.0)))
         x += 0.05
-        if Event.CREATED in est.events and est.previous_place_cell is not None:
-            infos.append((nav.graph.edge(est.previous_place_cell, est.linked).information, est))
-    assert len(infos) >= 2
-    rp = nav.params.relaxation
-    sxy = rp.sigma_xy * nav.primary.params.spacing
-    sh = math.radians(rp.sigma_heading_cells * 360.0 / nav.head_direction.params.n_cells)
-    for info, _est in infos:
-        # diagonal, x and y alike, heading and position in the rule's ratio at some quality
-        assert np.count_nonzero(info - np.diag(np.diag(info))) == 0
-        assert info[0, 0] == pytest.approx(info[1, 1])
-        assert info[0, 0] / info[2, 2] == pytest.approx(sh**2 / sxy**2)
+        if Event.CREATED not in est.events or est.previous_place_cell is None:
+            continue
+        q = max(est.quality, rp.min_quality)
+        sxy = rp.sigma_xy * nav.primary.params.spacing / q
+        sh = math.radians(rp.sigma_heading_cells * 360.0 / nav.head_direction.params.n_cells) / q
+        info = nav.graph.edge(est.previous_place_cell, est.linked).information
+        np.testing.assert_allclose(info, np.diag([sxy**-2, sxy**-2, sh**-2]), rtol=1e-12)
+        checked += 1
+    assert checked >= 2
 
 
 def test_a_view_the_gate_refuses_is_not_taken_for_being_lost():
