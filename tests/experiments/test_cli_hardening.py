@@ -72,7 +72,8 @@ def test_a_negative_seed_is_refused_by_every_command(capsys, command):
      ("--steps", "-1"), ("--speed", "65"), ("--start-cell", "-1"), ("--goal-cell", "-3"),
      ("--spacings", "0.3,-1"), ("--scans", "1"), ("--spacing", "0"), ("--inset", "-1"),
      ("--margin", "nan"), ("--start", "-2"), ("--pose", "1 nan 0"), ("--renew-turn", "180"),
-     ("--renew-turn", "-1")],
+     ("--renew-turn", "-1"), ("--refine-steps", "-1"), ("--refine-steps", "1001"),
+     ("--refine-steps", "2.5")],
 )  # fmt: skip
 def test_out_of_range_values_are_refused_by_every_command_that_takes_them(capsys, flag, value):
     users = [c for c in COMMANDS if flag in _flags(c)]

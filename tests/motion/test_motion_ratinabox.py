@@ -156,3 +156,21 @@ def test_track_with_odometry_scores_the_dead_reckoning_beside_the_estimate(tmp_p
 def test_track_refuses_odometry_noise_without_odometry(capsys):
     assert main(["track", "arena", "--odometry-noise", "scale=0.1"]) != 0
     assert "--odometry-noise needs --odometry" in capsys.readouterr().err
+
+
+def test_track_makes_a_new_map_with_the_refinement_it_is_given_and_keeps_an_old_maps(
+    tmp_path, capsys
+):
+    pytest.importorskip("ratinabox")
+    from predinav.store import MapStore
+
+    path = tmp_path / "rat.map"
+    args = ["track", "arena", "--motion", "sargolini", "--steps", "40", "--map", str(path)]
+    assert main([*args, "--refine-steps", "8"]) == 0
+    with MapStore.open(path, readonly=True) as store:
+        assert store.params.graph.refine_steps == 8  # saved with the map's parameters
+    assert main([*args, "--refine-steps", "8"]) == 0  # the same again is fine
+    assert main([*args, "--refine-steps", "0"]) == 1
+    assert "--refine-steps 0: a map keeps the parameters it was made with" in (
+        capsys.readouterr().err
+    )

@@ -107,6 +107,8 @@ coordinate = float_range(-1e6, 1e6, what="a finite number")
 
 renew_turn = float_range(0.0, 180.0, what="a turn in degrees", high_open=True)
 """``--renew-turn``: degrees in [0, 180) (0: off)."""
+refine_steps = int_range(0, 1000, what="a number of steps")
+"""``--refine-steps``: views of a new place cell and its parent, 0..1000 (0: off)."""
 
 
 def spacing_list(text: str) -> tuple[float, ...]:
@@ -223,6 +225,16 @@ def add_model_args(p: argparse.ArgumentParser) -> None:
         "the paper's model; default: as --model says, 60 or 0). A new map only: a map keeps "
         "the parameters it was made with",
     )
+    g.add_argument(
+        "--refine-steps",
+        type=refine_steps,
+        default=None,
+        metavar="N",
+        help="match the view in a new place cell's parent as well for N steps and re-anchor the "
+        "new frame by the median disagreement (GraphParams.refine_steps; 0: off, the default "
+        "and the paper's model; 8 halves the drift at 1 degree / 2 %% noise on loop, not under "
+        "a rat's motion). A new map only: a map keeps the parameters it was made with",
+    )
 
 
 def model_params(args: argparse.Namespace, base: Any = None) -> Any:
@@ -242,11 +254,14 @@ def model_params(args: argparse.Namespace, base: Any = None) -> Any:
         choice = getattr(args, name, None)
         if choice is not None:
             params = _with_feature(params, name, choice == "on")
+    from dataclasses import replace
+
     turn = getattr(args, "renew_turn", None)
     if turn is not None:
-        from dataclasses import replace
-
         params = replace(params, renew_turn_deg=turn or None)
+    steps = getattr(args, "refine_steps", None)
+    if steps is not None:
+        params = replace(params, graph=replace(params.graph, refine_steps=steps))
     return params
 
 
@@ -261,6 +276,14 @@ def switch_model(navigator: Any, args: argparse.Namespace) -> None:
         raise PredinavError(
             f"--renew-turn {turn:g}: a map keeps the parameters it was made with (renew_turn_deg "
             f"{navigator.params.renew_turn_deg}); give it when the map is created"
+        )
+    steps = getattr(args, "refine_steps", None)
+    if steps is not None and steps != navigator.params.graph.refine_steps:
+        from predinav.errors import PredinavError
+
+        raise PredinavError(
+            f"--refine-steps {steps}: a map keeps the parameters it was made with (refine_steps "
+            f"{navigator.params.graph.refine_steps}); give it when the map is created"
         )
     for name in MODEL_FEATURES:
         choice = getattr(args, name, None)

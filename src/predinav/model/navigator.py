@@ -20,7 +20,10 @@ A step reads as four stages, each a method of its own:
    (Sec. 4.5) a known place cell is recognised (Sec. 4.6: gated by the estimated position,
    confirmed by the grid match; the runtime switch ``recognition``) or a new one is created,
    linked to the active one; with ``NavigatorParams.renew_quality``, also where the view has
-   left the active place cell's context (a real robot turning on the spot).
+   left the active place cell's context (a real robot turning on the spot). With
+   ``GraphParams.refine_steps``, the steps after a creation also match the view in the new
+   place cell's parent (``_refine_frame``, between the filter and the upkeep) and then
+   re-anchor the new frame where those views put it.
 
 The defaults are the paper's model; the options for real range sensors are off by default
 (``predinav.experiments.killian.building_params`` turns them on for a laser in a building).
@@ -31,7 +34,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from enum import StrEnum
 
 import numpy as np
@@ -218,6 +221,9 @@ class Navigator:
         """While lost: the places of the map the view may be in, followed as the agent moves."""
         self._pending: _PendingClosure | None = None
         """A recognised place cell waiting for ``GraphParams.closure_steps`` confirmations."""
+        self._refining: _FrameRefinement | None = None
+        """A new place cell whose frame is being measured from its parent's
+        (``GraphParams.refine_steps``)."""
         self._turn_from: tuple[int, float] | None = None
         """(active place cell, heading there) at its first upkeep: ``renew_turn_deg``'s origin."""
         self._recognizer: PlaceRecognizer | None = None
@@ -536,6 +542,8 @@ class Navigator:
         else:
             self._fuse(match, pred_pos, pred_head, view_cov, innovation)
         self._secondary_modules(ctx)
+        if self._refining is not None:
+            self._refine_frame(ctx, match)
         if self._relocalise:
             found = self._lost_and_found(ctx, match.quality, stored_ctx, previous)
             if found is not None:
@@ -1183,10 +1191,62 @@ class Navigator:
         self.graph.link(self._active, pc.id, centre, information=info)
         if mp is not None:
             mp.add_created(self._active, pc.id)
+        parent = self._active
         self._pos = residual
         self._activate(pc.id)
         self._ekf.frame_defined()
+        steps = self.params.graph.refine_steps
+        self._refining = (
+            _FrameRefinement(parent, pc.id, centre.copy(), steps)
+            if steps > 0 and not self._fused and parent is not None
+            else None
+        )
         return pc.id
+
+    def _refine_frame(self, ctx: Context, match: ModuleMatch) -> None:
+        """One view of a new place cell and its parent (``GraphParams.refine_steps``): the view
+        matched in the parent, around where the link puts the agent, is one measurement of the
+        new frame in the parent's; after the last one the median correction re-anchors the new
+        place cell (its context, recorded heading and the agent's pose in it)."""
+        r = self._refining
+        if (
+            self._fused
+            or self._lost
+            or self._pending is not None
+            or self._active != r.child
+            or r.parent not in self.graph
+            or len(self.graph.neighbours(r.child)) != 1
+        ):
+            self._refining = None
+            return
+        module = self.primary
+        hd = self.head_direction
+        idx, angles = hd.window(self._heading, hd.params.tracking_window_deg)
+        m = module.localise(
+            ctx.types, ctx.xy, angles, idx, r.link + self._pos, module.params.tracking_radius,
+            place_cell=self.graph[r.parent],
+        )  # fmt: skip
+        if m is not None and m.quality >= 0.5 * match.quality:
+            r.samples.append((m.position, float(wrap_angle(m.heading - self._heading)),
+                              self._pos.copy()))  # fmt: skip
+        r.steps_left -= 1
+        if r.steps_left > 0:
+            return
+        self._refining = None
+        if len(r.samples) < 3:
+            return
+        rot = float(np.median([dh for _, dh, _ in r.samples]))
+        c, s = math.cos(rot), math.sin(rot)
+        turn = np.array([[c, -s], [s, c]])
+        offset = np.median(
+            np.array([in_parent - (r.link + turn @ pos) for in_parent, _, pos in r.samples]),
+            axis=0,
+        )
+        self.graph[r.child].reanchor(rot, offset)
+        self._pos = turn @ self._pos + offset
+        self._heading = float(wrap_angle(self._heading + rot))
+        self._vel = turn @ self._vel
+        self._activate(r.child)  # the modules reload the moved context
 
     def _secondary_modules(self, ctx: Context) -> None:
         matches: list[ModuleMatch | None] = []
@@ -1644,6 +1704,19 @@ class _PendingClosure:
     position: np.ndarray
     heading: float
     count: int
+
+
+@dataclass
+class _FrameRefinement:
+    """A new place cell ``child`` made from ``parent`` at ``link`` (its origin in the parent's
+    frame): the views left to take, and per view (pose in the parent, heading in the parent
+    minus heading in the child, position in the child)."""
+
+    parent: int
+    child: int
+    link: np.ndarray
+    steps_left: int
+    samples: list[tuple[np.ndarray, float, np.ndarray]] = field(default_factory=list)
 
 
 _EIGHT_DIRECTIONS = np.array(

@@ -398,6 +398,24 @@ class GraphParams:
     """A candidate is linked only if the match puts the agent within this distance (BU) of the
     candidate's centre (None: anywhere inside its module, not at a border cell). A place is
     recognised best where it was recorded; farther away, less of the view is shared."""
+    refine_steps: int = 0
+    """After a place cell is made, the view is matched in the place cell it was made from as
+    well for this many steps; the median disagreement of the two (the pose in the parent
+    against the link and the pose in the new one) re-anchors the new place cell's frame once:
+    its stored cues, its recorded heading and the agent's pose turned and shifted. A new frame
+    is the estimate of one moment, whose error every later place cell inherits (at 1 degree /
+    2 % noise on ``loop`` the heading drifts about 0.5 degrees per place cell); several views
+    of the same two places measure the link several times. Matches in the parent below half
+    the new place cell's quality are not counted, and the refinement is dropped when the new
+    place cell stops being active or gains a second link first; a refinement under way is not
+    saved with a map. Not with self-motion (the fused pose holds the frame; not measured
+    there). 0 (the default): the paper's model.
+    Measured with 8, vision only: on ``loop`` at 1 degree / 2 % (seeds 0-9) mean / max 0.54 /
+    1.84 BU and 9 of 10 loops closed, none wrong (0: 1.08 / 4.22, 3 of 10); at the default
+    noise (seeds 0-4) 0.21 / 0.54 (0: 0.18 / 0.54); in generated worlds (4 of each kind) median
+    mean errors 1.56 / 0.88 / 0.23 BU in rooms / mazes / arenas (0: 2.12 / 1.36 / 0.30); but
+    under the rat's path in ``arena`` (``track --motion sargolini``) 1.83 BU against 0.87, so
+    it stays off."""
     min_hops: int = 3
     """Candidates nearer than this many edges are already tracked by switching (Sec. 4.7)."""
     switch_hysteresis: float = 0.1
@@ -457,6 +475,11 @@ class GraphParams:
         if isinstance(steps, bool) or not isinstance(steps, int) or steps < 0:
             raise ParameterError(
                 f"GraphParams.closure_steps must be an int >= 0, got {self.closure_steps!r}"
+            )
+        steps = self.refine_steps
+        if isinstance(steps, bool) or not isinstance(steps, int) or steps < 0:
+            raise ParameterError(
+                f"GraphParams.refine_steps must be an int >= 0, got {self.refine_steps!r}"
             )
         _positive("GraphParams", "closure_radius", self.closure_radius)
         _non_negative("GraphParams", "closure_heading_deg", self.closure_heading_deg)
@@ -944,7 +967,7 @@ class NavigatorParams:
         return cls(
             renew_turn_deg=None,
             place_cell=PlaceCellParams(all_round=False),
-            graph=GraphParams(distinct_shifts=(), closure_steps=0, min_support=0),
+            graph=GraphParams(distinct_shifts=(), closure_steps=0, min_support=0, refine_steps=0),
             relocalisation=RelocalisationParams(enabled=False),
             relaxation=MapRelaxationParams(enabled=False),
         )

@@ -104,6 +104,21 @@ class PlaceCell:
     def __len__(self) -> int:
         return int(self._types.shape[0])
 
+    def reanchor(self, rotation: float, offset: np.ndarray) -> None:
+        """Move the place cell's frame: every stored cue (and the recorded heading) turned by
+        ``rotation`` (rad) about the origin, then shifted by ``offset`` (2,); what was at p in
+        the old frame is at R p + offset in the new one. The context's version changes."""
+        rot, off = float(rotation), np.asarray(offset, float).reshape(2)
+        if not (math.isfinite(rot) and np.all(np.isfinite(off))):
+            raise ValueError(f"place cell {self.id}: reanchor needs a finite rotation and offset")
+        c, s = math.cos(rot), math.sin(rot)
+        x, y = self._xy[:, 0], self._xy[:, 1]
+        self._xy = np.stack([c * x - s * y + off[0], s * x + c * y + off[1]], axis=1)
+        if self.heading is not None:
+            self.heading = math.remainder(self.heading + rot, 2.0 * math.pi)
+        self._self_sim = None
+        self.version += 1
+
     @property
     def self_similarity(self) -> float:
         """Eq. 4 of the stored context against itself."""

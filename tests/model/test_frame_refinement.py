@@ -1,0 +1,115 @@
+"""A new place cell's frame measured from its parent's over several views
+(``GraphParams.refine_steps``): a heading error made at a creation is taken out again, and a
+place cell's frame moves as a rigid whole. On the synthetic world of ``model_synth``, whose
+geometry is exact."""
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from model_synth import observe, scattered_cues
+
+from predinav.evaluation.global_estimate import GlobalEstimator
+from predinav.model.navigator import Navigator
+from predinav.model.params import GraphParams, NavigatorParams, ParameterError
+from predinav.model.place_cell import PlaceCell
+
+TYPES, XY = scattered_cues(np.random.default_rng(5), n=500, size=14.0, n_types=3)
+ERROR = math.radians(3.0)
+
+
+def _walk_with_a_wrong_creation(refine_steps: int, steps: int = 120):
+    """Walk east along y = 0 (noise-free views); the first place cell made after the start is
+    made with the heading estimate 3 degrees off. Returns (the Navigator, per step the error of
+    the global estimate's heading (rad) and position (BU) against the truth)."""
+    params = replace(NavigatorParams(), graph=replace(GraphParams(), refine_steps=refine_steps))
+    nav = Navigator(params)
+    original = nav._create_at_border
+    injected = []
+
+    def create_wrong(ctx):
+        if not injected:
+            injected.append(True)
+            nav._heading += ERROR  # the estimate of the moment is off: so is the new frame
+        return original(ctx)
+
+    nav._create_at_border = create_wrong
+    x0 = -6.0
+    ge = GlobalEstimator(np.array([x0, 0.0, 0.0]))
+    head, pos = [], []
+    for k in range(steps):
+        x = x0 + 0.05 * k
+        est = nav.step(observe(TYPES, XY, (x, 0.0, 0.0)))
+        g = ge(nav.graph, est.place_cell, est.position, est.heading)
+        head.append(float(math.remainder(g[2], 2 * math.pi)))
+        pos.append(float(np.hypot(g[0] - x, g[1])))
+    assert injected, "the walk made no place cell after the first"
+    return nav, np.array(head), np.array(pos)
+
+
+def test_a_heading_error_made_at_a_creation_stays_without_refinement():
+    """Every place cell after the wrong one inherits its frame: the error is never taken out."""
+    _, head, _ = _walk_with_a_wrong_creation(0)
+    assert abs(head[-1]) >= 0.8 * ERROR
+
+
+def test_the_refinement_takes_a_creation_s_heading_error_out_again():
+    _, head, pos = _walk_with_a_wrong_creation(8)
+    assert abs(head[-1]) < 0.2 * ERROR
+    _, head0, pos0 = _walk_with_a_wrong_creation(0)
+    # the sideways error the wrong heading builds up over the walk is gone as well
+    assert pos[-1] < 0.5 * pos0[-1]
+
+
+def test_without_refinement_a_walk_is_the_same_as_before_bit_for_bit():
+    """refine_steps = 0 (the default) never matches the view in a parent."""
+    a = Navigator()
+    b = Navigator(replace(NavigatorParams(), graph=replace(GraphParams(), refine_steps=0)))
+    for k in range(120):
+        view = observe(TYPES, XY, (-6.0 + 0.05 * k, 0.0, 0.0))
+        ea, eb = a.step(view), b.step(view)
+        assert ea.events == eb.events and ea.place_cell == eb.place_cell
+        np.testing.assert_array_equal(ea.position, eb.position)
+        assert ea.heading == eb.heading
+
+
+@given(
+    rot=st.floats(-math.pi, math.pi),
+    dx=st.floats(-5.0, 5.0),
+    dy=st.floats(-5.0, 5.0),
+)
+def test_reanchoring_is_a_rigid_motion_and_undone_by_its_inverse(rot, dx, dy):
+    rng = np.random.default_rng(1)
+    xy = rng.uniform(-4.0, 4.0, (30, 2))
+    pc = PlaceCell(0, rng.integers(0, 3, 30), xy, heading=0.5)
+    before = pc.xy.copy()
+    pc.reanchor(rot, np.array([dx, dy]))
+    assert pc.version == 1
+    # distances between cues are kept (rigid), and each cue went where R p + t says
+    np.testing.assert_allclose(
+        np.linalg.norm(pc.xy[1:] - pc.xy[:-1], axis=1),
+        np.linalg.norm(before[1:] - before[:-1], axis=1),
+        atol=1e-9,
+    )
+    c, s = math.cos(rot), math.sin(rot)
+    np.testing.assert_allclose(pc.xy, before @ np.array([[c, s], [-s, c]]) + [dx, dy], atol=1e-9)
+    assert -math.pi <= pc.heading <= math.pi
+    assert math.remainder(pc.heading - 0.5 - rot, 2 * math.pi) == pytest.approx(0.0, abs=1e-9)
+    # the inverse motion: turn back by -rot about the origin after taking the shift off
+    back = -np.array([[c, s], [-s, c]]) @ np.array([dx, dy])
+    pc.reanchor(-rot, back)
+    np.testing.assert_allclose(pc.xy, before, atol=1e-9)
+
+
+@pytest.mark.parametrize("value", [-1, 1.5, True, "8"])
+def test_refine_steps_is_validated(value):
+    with pytest.raises(ParameterError, match="refine_steps"):
+        GraphParams(refine_steps=value)
+
+
+def test_the_paper_s_model_does_not_refine():
+    assert NavigatorParams.paper().graph.refine_steps == 0
+    assert NavigatorParams().graph.refine_steps == 0
