@@ -412,10 +412,12 @@ class GraphParams:
     there). 0 (the default): the paper's model.
     Measured with 8, vision only: on ``loop`` at 1 degree / 2 % (seeds 0-9) mean / max 0.54 /
     1.84 BU and 9 of 10 loops closed, none wrong (0: 1.08 / 4.22, 3 of 10); at the default
-    noise (seeds 0-4) 0.21 / 0.54 (0: 0.18 / 0.54); in generated worlds (4 of each kind) median
-    mean errors 1.56 / 0.88 / 0.23 BU in rooms / mazes / arenas (0: 2.12 / 1.36 / 0.30); but
-    under the rat's path in ``arena`` (``track --motion sargolini``) 1.83 BU against 0.87, so
-    it stays off."""
+    noise (seeds 0-4) 0.21 / 0.54 (0: 0.18 / 0.54); in generated worlds (20 of each kind)
+    median mean errors 1.40 / 1.25 / 0.26 BU in rooms / mazes / arenas (0: 2.08 / 2.27 /
+    0.30), 18 runs of 60 lost (0: 25); Killian from scans ATE 10.1 m (0: 14.5); kidnaps as
+    without. But under the rat's path in ``arena`` (``track --motion sargolini``) 1.83 BU
+    against 0.87: two re-anchors of 10 degrees, from matches in the parent that far off at
+    more than half the quality; so it stays off."""
     min_hops: int = 3
     """Candidates nearer than this many edges are already tracked by switching (Sec. 4.7)."""
     switch_hysteresis: float = 0.1
