@@ -416,8 +416,8 @@ class GraphParams:
     median mean errors 1.40 / 1.25 / 0.26 BU in rooms / mazes / arenas (0: 2.08 / 2.27 /
     0.30), 18 runs of 60 lost (0: 25); Killian from scans ATE 10.1 m (0: 14.5); kidnaps as
     without. But under the rat's path in ``arena`` (``track --motion sargolini``) 1.83 BU
-    against 0.87: two re-anchors of 10 degrees, from matches in the parent that far off at
-    more than half the quality; so it stays off."""
+    against 0.87 (the heading error jumps from 0 to about 28 degrees between steps 21,470 and
+    21,670, in place cells made and re-anchored there, and stays); so it stays off."""
     min_hops: int = 3
     """Candidates nearer than this many edges are already tracked by switching (Sec. 4.7)."""
     switch_hysteresis: float = 0.1
