@@ -64,16 +64,32 @@ def test_the_refinement_takes_a_creation_s_heading_error_out_again():
     assert pos[-1] < 0.5 * pos0[-1]
 
 
-def test_without_refinement_a_walk_is_the_same_as_before_bit_for_bit():
-    """refine_steps = 0 (the default) never matches the view in a parent."""
-    a = Navigator()
-    b = Navigator(replace(NavigatorParams(), graph=replace(GraphParams(), refine_steps=0)))
+@pytest.mark.parametrize("refine_steps", [0, 8])
+def test_only_a_refinement_matches_the_view_in_a_place_cell_that_is_not_active(
+    monkeypatch, refine_steps
+):
+    """Off (the default), every grid match of the walk is in the active place cell (the paper's
+    step); on, the steps after each creation also match in the new place cell's parent."""
+    from predinav.model.grid_module import GridModule
+
+    params = replace(NavigatorParams(), graph=replace(GraphParams(), refine_steps=refine_steps))
+    nav = Navigator(params)
+    elsewhere = []
+    original = GridModule.localise
+
+    def spy(self, *args, place_cell=None, **kwargs):
+        if place_cell is not None and place_cell.id != nav._active:
+            elsewhere.append(place_cell.id)
+        return original(self, *args, place_cell=place_cell, **kwargs)
+
+    monkeypatch.setattr(GridModule, "localise", spy)
     for k in range(120):
-        view = observe(TYPES, XY, (-6.0 + 0.05 * k, 0.0, 0.0))
-        ea, eb = a.step(view), b.step(view)
-        assert ea.events == eb.events and ea.place_cell == eb.place_cell
-        np.testing.assert_array_equal(ea.position, eb.position)
-        assert ea.heading == eb.heading
+        nav.step(observe(TYPES, XY, (-6.0 + 0.05 * k, 0.0, 0.0)))
+    assert len(nav.graph) >= 3
+    if refine_steps:
+        assert len(elsewhere) >= refine_steps
+    else:
+        assert elsewhere == []
 
 
 @given(
