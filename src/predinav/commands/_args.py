@@ -265,26 +265,26 @@ def model_params(args: argparse.Namespace, base: Any = None) -> Any:
     return params
 
 
+def _map_keeps(flag: str, name: str, value: object) -> None:
+    """Refuse ``flag`` (as given) on a loaded map, whose parameter ``name`` is ``value``."""
+    from predinav.errors import PredinavError
+
+    raise PredinavError(
+        f"{flag}: a map keeps the parameters it was made with ({name} {value}); give it when "
+        "the map is created"
+    )
+
+
 def switch_model(navigator: Any, args: argparse.Namespace) -> None:
     """The flags of :func:`add_model_args` applied to a navigator made elsewhere (a saved map
     keeps its parameters): ``--model paper`` switches its capabilities off, each flag sets one."""
     paper = getattr(args, "model", "default") == "paper"
     turn = getattr(args, "renew_turn", None)
     if turn is not None and (turn or None) != navigator.params.renew_turn_deg:
-        from predinav.errors import PredinavError
-
-        raise PredinavError(
-            f"--renew-turn {turn:g}: a map keeps the parameters it was made with (renew_turn_deg "
-            f"{navigator.params.renew_turn_deg}); give it when the map is created"
-        )
+        _map_keeps(f"--renew-turn {turn:g}", "renew_turn_deg", navigator.params.renew_turn_deg)
     steps = getattr(args, "refine_steps", None)
     if steps is not None and steps != navigator.params.graph.refine_steps:
-        from predinav.errors import PredinavError
-
-        raise PredinavError(
-            f"--refine-steps {steps}: a map keeps the parameters it was made with (refine_steps "
-            f"{navigator.params.graph.refine_steps}); give it when the map is created"
-        )
+        _map_keeps(f"--refine-steps {steps}", "refine_steps", navigator.params.graph.refine_steps)
     for name in MODEL_FEATURES:
         choice = getattr(args, name, None)
         if choice is not None:
