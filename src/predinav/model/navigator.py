@@ -1243,9 +1243,9 @@ class Navigator:
             axis=0,
         )
         self.graph[r.child].reanchor(rot, offset)
-        self._pos = turn @ self._pos + offset
-        self._heading = float(wrap_angle(self._heading + rot))
-        self._vel = turn @ self._vel
+        # the old frame's pose in the new one is (offset, rot): the new frame's in the old one
+        # is its inverse, through which the estimate moves as into a neighbour's frame
+        self._into_frame(np.array([*(-(turn.T @ offset)), -rot]))
         self._activate(r.child)  # the modules reload the moved context
 
     def _secondary_modules(self, ctx: Context) -> None:

@@ -111,9 +111,7 @@ class PlaceCell:
         rot, off = float(rotation), np.asarray(offset, float).reshape(2)
         if not (math.isfinite(rot) and np.all(np.isfinite(off))):
             raise ValueError(f"place cell {self.id}: reanchor needs a finite rotation and offset")
-        c, s = math.cos(rot), math.sin(rot)
-        x, y = self._xy[:, 0], self._xy[:, 1]
-        self._xy = np.stack([c * x - s * y + off[0], s * x + c * y + off[1]], axis=1)
+        self._xy = np.array(self.context.transformed(rot, off).xy, dtype=float)
         if self.heading is not None:
             self.heading = math.remainder(self.heading + rot, 2.0 * math.pi)
         self._self_sim = None
