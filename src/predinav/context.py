@@ -132,7 +132,19 @@ class Context:
 
     def subset(self, mask_or_index: np.ndarray) -> Context:
         """The cues selected by a boolean mask or an index array."""
-        return Context(self.types[mask_or_index], self.xy[mask_or_index])
+        types = np.ascontiguousarray(self.types[mask_or_index])
+        xy = np.ascontiguousarray(self.xy[mask_or_index])
+        if types.ndim != 1 or xy.shape != (types.shape[0], 2):
+            raise ContextError(
+                f"a subset needs a 1-D mask or index, got one selecting shape {types.shape}"
+            )
+        # cues of a valid context are valid: only the read-only flags are left to set
+        types.flags.writeable = False
+        xy.flags.writeable = False
+        sub = object.__new__(Context)
+        object.__setattr__(sub, "types", types)
+        object.__setattr__(sub, "xy", xy)
+        return sub
 
     # transforms (Sec. 4.1: p + m -> p') ---------------------------------------------------------
     def rotated(self, angle: float) -> Context:

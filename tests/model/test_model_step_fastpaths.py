@@ -64,3 +64,33 @@ def test_transformed_xy_is_the_context_transform() -> None:
         expected = ctx.subset(near).transformed(angle, offset).xy
         got = _transformed_xy(ctx.xy[near], angle, np.asarray(offset))
         assert got.tobytes() == expected.tobytes()
+
+
+@pytest.mark.parametrize(
+    "select",
+    [
+        lambda n: np.arange(n) % 3 == 0,
+        lambda n: np.array([4, 0, 4, n - 1]),
+        lambda n: slice(2, n, 5),
+        lambda n: np.zeros(n, bool),
+    ],
+    ids=["mask", "index", "slice", "none"],
+)
+def test_a_subset_is_the_validated_context_of_the_same_cues(select) -> None:
+    rng = np.random.default_rng(8)
+    ctx = Context(rng.integers(0, 7, 30), rng.uniform(-5, 5, (30, 2)))
+    sel = select(30)
+    sub = ctx.subset(sel)
+    built = Context(ctx.types[sel], ctx.xy[sel])
+    for got, expected in ((sub.types, built.types), (sub.xy, built.xy)):
+        assert got.dtype == expected.dtype and got.shape == expected.shape
+        assert got.tobytes() == expected.tobytes()
+        assert got.flags.c_contiguous and not got.flags.writeable
+
+
+def test_a_subset_by_one_index_is_refused() -> None:
+    from predinav.errors import ContextError
+
+    ctx = Context(np.array([0, 1]), np.zeros((2, 2)))
+    with pytest.raises(ContextError, match="1-D mask or index"):
+        ctx.subset(np.int64(1))

@@ -269,3 +269,72 @@ def test_pruning_scorer_is_the_fast_scorer_where_it_does_not_prune():
         PruningGridScorer(pt, pxy, ALPHA_P, block=1)
     with pytest.raises(KernelError, match="sub_block"):
         PruningGridScorer(pt, pxy, ALPHA_P, block=4, sub_block=5)
+
+
+# --- the context update's merge test ----------------------------------------------------------
+
+
+def _merge_case(rng, n, m, n_types=3):
+    """Cues (some exactly on stored ones, some equidistant from two) and stored cues."""
+    st, sxy = _random_context(rng, m, n_types, 2.0)
+    ot, oxy = _random_context(rng, n, n_types, 2.0)
+    if m and n >= 4:
+        oxy[0], ot[0] = sxy[0], st[0]  # on a stored cue: distance 0
+        oxy[1] = sxy[0] + (0.3, 0.0)
+        ot[1] = st[0]
+        sxy = np.concatenate([sxy, [sxy[0] + (0.6, 0.0)]])  # a tie for cue 1: the first wins
+        st = np.concatenate([st, [st[0]]])
+    return ot, oxy, st, sxy
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_nearest_same_type_is_the_reference_bit_for_bit(seed):
+    from predinav.model.fast_kernels import nearest_same_type
+
+    rng = np.random.default_rng(40 + seed)
+    n, m = int(rng.integers(0, 40)), [0, 1, 5, 30, 60, 200][seed]
+    ot, oxy, st, sxy = _merge_case(rng, n, m)
+    ref_d2, ref_arg = kernels.nearest_same_type_reference(ot, oxy, st, sxy)
+    d2, arg = nearest_same_type(ot, oxy, st, sxy)
+    assert d2.tobytes() == ref_d2.tobytes()
+    assert np.array_equal(arg, ref_arg)
+
+
+def test_nearest_same_type_of_a_type_never_stored_is_infinite():
+    from predinav.model.fast_kernels import nearest_same_type
+
+    d2, arg = nearest_same_type(np.array([0, 2]), np.array([[0.0, 0.0], [1.0, 1.0]]),
+                                np.array([0, 0]), np.array([[3.0, 4.0], [0.0, 1.0]]))  # fmt: skip
+    assert d2.tolist() == [1.0, math.inf]
+    assert arg.tolist() == [1, 0]
+
+
+@pytest.mark.parametrize("room", [-3, 0, 1, 4, 1000])
+@pytest.mark.parametrize("seed", range(3))
+def test_distinct_cues_is_the_reference(seed, room):
+    from predinav.model.fast_kernels import distinct_cues
+
+    rng = np.random.default_rng(60 + seed)
+    # clustered cues, so that many are within the merge radius of an earlier one
+    types = rng.integers(0, 2, 80)
+    xy = rng.integers(0, 6, (80, 2)) * 0.25 + rng.normal(0.0, 0.05, (80, 2))
+    candidates = np.flatnonzero(rng.random(80) < 0.7)
+    ref = kernels.distinct_cues_reference(types, xy, candidates, room, 0.3**2)
+    got = distinct_cues(types, xy, candidates, room, 0.3**2)
+    assert got.tolist() == ref.tolist()
+    assert len(got) <= max(room, 0)
+
+
+def test_close_offsets_are_centred_as_numpy_would():
+    from predinav.model.fast_kernels import _centred
+
+    rng = np.random.default_rng(7)
+    for offsets in (rng.uniform(-3, 3, (25, 2)), rng.normal(0, 1e-3, (121, 2)) + 1e5,
+                    np.array([[0.1, -0.2]])):  # fmt: skip
+        lo, hi = offsets.min(axis=0), offsets.max(axis=0)
+        centre = 0.5 * (lo + hi)
+        gx, gy, cx, cy, spread = _centred(offsets)
+        assert (cx, cy) == (centre[0], centre[1])
+        assert gx.tobytes() == (offsets[:, 0] - centre[0]).tobytes()
+        assert gy.tobytes() == (offsets[:, 1] - centre[1]).tobytes()
+        assert spread == pytest.approx(0.5 * float(np.hypot(*(hi - lo))), rel=1e-15)

@@ -224,6 +224,66 @@ def place_cell_activity_gathered(
     return out
 
 
+@nb.njit(cache=True)
+def _nearest_same_type(types, x, y, st, sx, sy):  # pragma: no cover
+    n = types.shape[0]
+    best = np.full(n, np.inf)
+    arg = np.zeros(n, np.int64)
+    for i in range(n):
+        for j in range(st.shape[0]):
+            if st[j] == types[i]:
+                dx = x[i] - sx[j]
+                dy = y[i] - sy[j]
+                d2 = dx * dx + dy * dy
+                if d2 < best[i]:
+                    best[i] = d2
+                    arg[i] = j
+    return best, arg
+
+
+def nearest_same_type(
+    types: np.ndarray, xy: np.ndarray, stored_types: np.ndarray, stored_xy: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """``kernels.nearest_same_type_reference`` (the same bits) in one compiled pass, without the
+    (N, M) distance matrix: the context update runs it every step."""
+    t = np.asarray(types, np.int64).reshape(-1)
+    x, y = _split(xy)
+    sx, sy = _split(stored_xy)
+    return _nearest_same_type(t, x, y, np.asarray(stored_types, np.int64).reshape(-1), sx, sy)
+
+
+@nb.njit(cache=True)
+def _distinct_cues(types, x, y, candidates, room, radius2):  # pragma: no cover
+    chosen = np.empty(min(room, candidates.shape[0]), np.int64)
+    n = 0
+    for i in candidates:
+        if n >= room:
+            break
+        close = False
+        for k in range(n):
+            c = chosen[k]
+            dx = x[c] - x[i]
+            dy = y[c] - y[i]
+            if types[c] == types[i] and dx * dx + dy * dy < radius2:
+                close = True
+                break
+        if not close:
+            chosen[n] = i
+            n += 1
+    return chosen[:n].copy()
+
+
+def distinct_cues(
+    types: np.ndarray, xy: np.ndarray, candidates: np.ndarray, room: int, radius2: float
+) -> np.ndarray:
+    """``kernels.distinct_cues_reference`` (the same indices), compiled."""
+    x, y = _split(xy)
+    return _distinct_cues(
+        np.asarray(types, np.int64).reshape(-1), x, y,
+        np.asarray(candidates, np.int64).reshape(-1), max(int(room), 0), float(radius2),
+    )  # fmt: skip
+
+
 def self_similarity_gathered(types: np.ndarray, xy: np.ndarray, alpha: float) -> float:
     """``kernels.self_similarity`` (the same bits), through :func:`place_cell_activity_gathered`."""
     return float(place_cell_activity_gathered(types, xy, types, xy, np.zeros(1), alpha)[0])
@@ -300,6 +360,28 @@ def _grid_pairs_bucketed(
 
 
 @nb.njit(cache=True)
+def _centred(offsets):  # pragma: no cover
+    # the offsets (G, 2) about the centre of their bounding box, the centre, and half the box's
+    # diagonal: one compiled pass instead of a handful of small NumPy calls per search
+    n = offsets.shape[0]
+    lo_x = hi_x = offsets[0, 0]
+    lo_y = hi_y = offsets[0, 1]
+    for g in range(1, n):
+        lo_x = min(lo_x, offsets[g, 0])
+        hi_x = max(hi_x, offsets[g, 0])
+        lo_y = min(lo_y, offsets[g, 1])
+        hi_y = max(hi_y, offsets[g, 1])
+    cx = 0.5 * (lo_x + hi_x)
+    cy = 0.5 * (lo_y + hi_y)
+    gx = np.empty(n)
+    gy = np.empty(n)
+    for g in range(n):
+        gx[g] = offsets[g, 0] - cx
+        gy[g] = offsets[g, 1] - cy
+    return gx, gy, cx, cy, 0.5 * math.hypot(hi_x - lo_x, hi_y - lo_y)
+
+
+@nb.njit(cache=True)
 def _grid_full_grouped(
     ot,
     ox,
@@ -335,6 +417,7 @@ def _grid_full_grouped(
     ring = int(math.ceil(reach * inv_c))
     cand_x = np.empty(sx.shape[0])
     cand_y = np.empty(sx.shape[0])
+    acc = np.empty(n_g)
     for h in range(n_h):
         c = cos_h[h]
         s = sin_h[h]
@@ -366,23 +449,32 @@ def _grid_full_grouped(
                             n_c += 1
             if n_c == 0:
                 continue
-            for g in range(n_g):
-                mx = gx[g]
-                my = gy[g]
-                acc = 0.0
-                best = a2
+            # candidates outer, offsets inner and branch-free, so that the compiler runs the
+            # offsets in SIMD lanes; each offset still sums its candidates in the same order
+            if nearest:
+                acc[:] = a2
                 for j in range(n_c):
-                    dx = mx - cand_x[j]
-                    dy = my - cand_y[j]
-                    d2 = dx * dx + dy * dy
-                    if d2 < a2:
-                        if nearest:
-                            best = min(best, d2)
-                        else:
-                            acc += 1.0 - math.sqrt(d2) * inv_a
-                if nearest and best < a2:
-                    acc += 1.0 - math.sqrt(best) * inv_a
-                out[h, g] += acc
+                    cx_j = cand_x[j]
+                    cy_j = cand_y[j]
+                    for g in range(n_g):
+                        dx = gx[g] - cx_j
+                        dy = gy[g] - cy_j
+                        acc[g] = min(acc[g], dx * dx + dy * dy)
+                for g in range(n_g):
+                    if acc[g] < a2:
+                        out[h, g] += 1.0 - math.sqrt(acc[g]) * inv_a
+            else:
+                acc[:] = 0.0
+                for j in range(n_c):
+                    cx_j = cand_x[j]
+                    cy_j = cand_y[j]
+                    for g in range(n_g):
+                        dx = gx[g] - cx_j
+                        dy = gy[g] - cy_j
+                        d2 = dx * dx + dy * dy
+                        acc[g] += (1.0 - math.sqrt(d2) * inv_a) if d2 < a2 else 0.0
+                for g in range(n_g):
+                    out[h, g] += acc[g]
     return out
 
 
@@ -1152,24 +1244,22 @@ class FastGridScorer:
         cues = self._cues
         if n_h == 0 or n_g == 0 or cues.present.shape[0] == 0:
             return np.zeros((n_h, n_g))
-        lo, hi = offsets.min(axis=0), offsets.max(axis=0)
-        centre = 0.5 * (lo + hi)
-        spread = 0.5 * float(np.hypot(*(hi - lo)))
+        b = cues.buckets(self.alpha_prime)
+        ot, ox, oy = cues.prepare(obs_types, obs_xy)
+        gx, gy, cx, cy, spread = _centred(offsets)
         if n_g >= 4 and spread <= self.group_spread:
             # offsets close together (a refinement): gather each cue's neighbours once
-            b = cues.buckets(self.alpha_prime)
-            ot, ox, oy = cues.prepare(obs_types, obs_xy)
             return _grid_full_grouped(
-                ot, ox, oy, np.cos(headings), np.sin(headings),
-                np.ascontiguousarray(offsets[:, 0] - centre[0]),
-                np.ascontiguousarray(offsets[:, 1] - centre[1]), float(centre[0]),
-                float(centre[1]), self.alpha_prime + spread + 1e-9, self.alpha_prime, b.bx0,
-                b.by0, b.bnx, b.bny, b.boff, b.cstart, b.sx, b.sy, b.inv_c, self.nearest,
+                ot, ox, oy, np.cos(headings), np.sin(headings), gx, gy, cx, cy,
+                self.alpha_prime + spread + 1e-9, self.alpha_prime, b.bx0, b.by0, b.bnx, b.bny,
+                b.boff, b.cstart, b.sx, b.sy, b.inv_c, self.nearest,
             )  # fmt: skip
         hh, gg = np.divmod(np.arange(n_h * n_g), n_g)
-        out = _exact_pairs(
-            cues, obs_types, obs_xy, headings, offsets, hh, gg, self.alpha_prime, self.nearest
-        )
+        out = _grid_pairs_bucketed(
+            ot, ox, oy, np.cos(headings), np.sin(headings), np.ascontiguousarray(offsets[:, 0]),
+            np.ascontiguousarray(offsets[:, 1]), hh, gg, self.alpha_prime, b.bx0, b.by0, b.bnx,
+            b.bny, b.boff, b.cstart, b.sx, b.sy, b.inv_c, self.nearest,
+        )  # fmt: skip
         return out.reshape(n_h, n_g)
 
     def field_scores(
@@ -1227,7 +1317,7 @@ class FastGridScorer:
         offsets = np.asarray(offsets, np.float64).reshape(-1, 2)
         n_h, n_g = headings.shape[0], offsets.shape[0]
         ot = self._cues.prepare(obs_types, obs_xy)[0]
-        if n_h == 0 or n_g == 0 or not np.any(ot >= 0):
+        if n_h == 0 or n_g == 0 or not (ot.size and ot.max() >= 0):
             self.last_bound = np.zeros((n_h, n_g))
             return np.zeros((n_h, n_g))
         # small searches (tracking windows, refinements) are cheaper exactly: an observed cue

@@ -186,6 +186,39 @@ def self_similarity(types: np.ndarray, xy: np.ndarray, alpha: float) -> float:
     return float(place_cell_activity_numpy(types, xy, types, xy, np.zeros(1), alpha)[0])
 
 
+def nearest_same_type_reference(
+    types: np.ndarray, xy: np.ndarray, stored_types: np.ndarray, stored_xy: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The merge test of the context update (end of Sec. 4.4): for each cue (N,), the squared
+    distance to the nearest stored cue of its type (inf when there is none) and that stored
+    cue's index (the first of equals; 0 when there is none)."""
+    n = types.shape[0]
+    if stored_types.shape[0] == 0:
+        return np.full(n, np.inf), np.zeros(n, np.int64)
+    d2 = np.sum((xy[:, None, :] - stored_xy[None, :, :]) ** 2, axis=-1)  # (N, M)
+    d2 = np.where(types[:, None] == stored_types[None, :], d2, np.inf)
+    return d2.min(axis=1), d2.argmin(axis=1)
+
+
+def distinct_cues_reference(
+    types: np.ndarray, xy: np.ndarray, candidates: np.ndarray, room: int, radius2: float
+) -> np.ndarray:
+    """The candidates (indices, in order) that the context update adds: each unless an earlier
+    chosen cue of its type lies within the merge radius (squared ``radius2``), at most ``room``
+    of them (one observation's cues too close to each other are added once)."""
+    chosen: list[int] = []
+    for i in candidates:
+        if len(chosen) >= room:
+            break
+        if chosen:
+            prev = np.asarray(chosen)
+            close = (types[prev] == types[i]) & (np.sum((xy[prev] - xy[i]) ** 2, axis=1) < radius2)
+            if np.any(close):
+                continue
+        chosen.append(int(i))
+    return np.asarray(chosen, np.int64)
+
+
 def grid_activity_numpy(
     obs_types: np.ndarray,
     obs_xy: np.ndarray,

@@ -16,7 +16,12 @@ import numpy as np
 from predinav.context import Context
 from predinav.errors import ContextTruncatedWarning
 from predinav.model import kernels
-from predinav.model.fast_kernels import place_cell_activity_gathered, self_similarity_gathered
+from predinav.model.fast_kernels import (
+    distinct_cues,
+    nearest_same_type,
+    place_cell_activity_gathered,
+    self_similarity_gathered,
+)
 from predinav.model.params import PlaceCellParams
 
 
@@ -202,34 +207,23 @@ class PlaceCell:
         keep = np.ones(types.shape[0], bool)
         changed = False
         if len(self):
-            d2 = self._same_type_d2(types, xy)  # (n, M)
-            seen_again = np.min(d2, axis=1) < r2
+            d2, nearest_cue = nearest_same_type(types, xy, self._types, self._xy)
+            seen_again = d2 < r2
             keep &= ~seen_again
             if self.params.average_cues and np.any(seen_again):
                 rows = np.flatnonzero(seen_again)
-                nearest = np.argmin(d2[rows], axis=1)
+                nearest = nearest_cue[rows]
                 # one observation per stored cue: the nearest of those matched to it
-                order = np.argsort(d2[rows, nearest], kind="stable")
+                order = np.argsort(d2[rows], kind="stable")
                 cues, first = np.unique(nearest[order], return_index=True)
                 obs = rows[order[first]]
                 n = np.minimum(self._counts[cues], self.params.average_cap - 1)
                 self._xy[cues] += (xy[obs] - self._xy[cues]) / (n + 1.0)[:, None]
                 self._counts[cues] = n + 1.0
                 changed = True
-        room = self.params.max_cues - len(self)
         # cues of one observation that are too close to each other are added once
-        chosen: list[int] = []
-        for i in np.flatnonzero(keep):
-            if len(chosen) >= room:
-                break
-            if chosen:
-                prev = np.asarray(chosen)
-                close = (types[prev] == types[i]) & (np.sum((xy[prev] - xy[i]) ** 2, axis=1) < r2)
-                if np.any(close):
-                    continue
-            chosen.append(int(i))
-        if chosen:
-            sel = np.asarray(chosen)
+        sel = distinct_cues(types, xy, np.flatnonzero(keep), self.params.max_cues - len(self), r2)
+        if sel.size:
             self._types = np.concatenate([self._types, types[sel]])
             self._xy = np.concatenate([self._xy, xy[sel]])
             self._counts = np.concatenate([self._counts, np.ones(sel.size)])
@@ -237,7 +231,7 @@ class PlaceCell:
         if changed:
             self._self_sim = None
             self.version += 1
-        return len(chosen)
+        return int(sel.size)
 
     def new_cues(self, types: np.ndarray, xy: np.ndarray) -> np.ndarray:
         """Which cues (already in this place cell's frame) ``add_cues`` would take for new ones:
@@ -246,13 +240,8 @@ class PlaceCell:
         xy = np.asarray(xy, float).reshape(-1, 2)
         if not len(self) or types.size == 0:
             return np.ones(types.shape[0], bool)
-        return np.min(self._same_type_d2(types, xy), axis=1) >= self.params.merge_radius**2
-
-    def _same_type_d2(self, types: np.ndarray, xy: np.ndarray) -> np.ndarray:
-        """Squared distances (n, M) from each cue to each stored cue of its type (inf across
-        types)."""
-        d2 = np.sum((xy[:, None, :] - self._xy[None, :, :]) ** 2, axis=-1)  # (n, M)
-        return np.where(types[:, None] == self._types[None, :], d2, np.inf)
+        d2, _ = nearest_same_type(types, xy, self._types, self._xy)
+        return d2 >= self.params.merge_radius**2
 
     def __repr__(self) -> str:
         return f"PlaceCell(id={self.id}, cues={len(self)})"
