@@ -270,7 +270,10 @@ def test_a_creation_link_adds_the_dead_reckoned_pose_s_covariance_to_the_match_s
     frame: x N sf^2, heading N st^2, y N sl^2 + d^2 st^2 sum_{m<N} m^2 (each turn error swings
     every later step sideways), y and heading d st^2 N (N - 1) / 2. The link's covariance is
     that plus the grid match's rule at the step's quality (MapRelaxationParams)."""
-    fp = FusionParams(sigma_xy=1e3, sigma_heading_cells=1e3, scale_prior=0.0, scale_walk=0.0)
+    # the declared deviations throughout: the motion here is exact, and measured it would be
+    # found far better than declared (noise_evidence)
+    fp = FusionParams(sigma_xy=1e3, sigma_heading_cells=1e3, scale_prior=0.0, scale_walk=0.0,
+                      noise_evidence=None)  # fmt: skip
     rp = MapRelaxationParams(sigma_xy=0.01, sigma_heading_cells=0.05)
     params = replace(NavigatorParams(), fusion=fp, relaxation=rp)
     nav = Navigator(params)
@@ -394,3 +397,138 @@ def test_the_filter_alone_weighs_by_the_two_covariances_and_gates_at_the_chi_squ
     assert not f.gate(unit * np.sqrt(limit) * 1.001, np.diag(r))
     f.forget()
     assert f.gate(unit * 1e6, np.diag(r))  # no covariance kept: nothing to gate against
+
+
+# --- the sensor noise measured from the data (FusionParams.noise_evidence) ---------------------
+
+
+def _filter_run(seed, n, view_sd, motion_sd, motion_declared, quality=0.5, params=None):
+    """SelfMotionFilter alone along a gently turning path: each step a measured motion with
+    white errors ``motion_sd`` (forward, lateral BU, turn rad) declared as ``motion_declared``,
+    then a view of the true pose with white errors ``view_sd`` (x and y BU, heading rad),
+    declared by the rule at ``quality``. Returns the filter."""
+    from predinav.model.fusion import SelfMotionFilter
+
+    rng = np.random.default_rng(seed)
+    f = SelfMotionFilter(params or FusionParams(), spacing=0.3, n_heading_cells=360)
+    truth, est = np.zeros(3), np.zeros(3)
+    f.reset(quality)
+    for k in range(n):
+        fwd, turn = 0.05, 0.02 * math.sin(k / 30.0)
+        truth = truth + [fwd * math.cos(truth[2]), fwd * math.sin(truth[2]), turn]
+        noise = rng.normal(0.0, motion_sd)
+        motion = SelfMotion(fwd + noise[0], noise[1], turn + noise[2], *motion_declared)
+        pos, head = f.predict(est[:2], est[2], np.zeros(2), motion, quality)
+        view = truth + rng.normal(0.0, [view_sd[0], view_sd[0], view_sd[1]])
+        innovation = np.array([*(view[:2] - pos), math.remainder(view[2] - head, 2 * math.pi)])
+        correction = f.update(innovation, f.match_covariance(quality))
+        est = np.array([*(pos + correction[:2]), head + correction[2]])
+    return f
+
+
+_Q = 0.5
+_RULE = (0.1 * 0.3 / _Q, math.radians(0.15) / _Q)  # the rule's deviations at quality 0.5
+_MOTION = (0.02, 0.02, math.radians(0.5))
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_declared_deviations_that_are_right_are_kept(seed):
+    f = _filter_run(seed, 3000, _RULE, _MOTION, _MOTION)
+    view, motion = f.noise_scales()
+    assert view.tolist() == [1.0, 1.0, 1.0] and motion.tolist() == [1.0, 1.0, 1.0]
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_a_view_noisier_and_an_odometer_better_than_declared_are_measured(seed):
+    # the view's errors twice the rule's (variance x 4), the odometry's a quarter of what it
+    # declares (variance / 16)
+    f = _filter_run(seed, 4000, (2 * _RULE[0], 2 * _RULE[1]), _MOTION,
+                    tuple(4 * s for s in _MOTION))  # fmt: skip
+    view, motion = f.noise_scales()
+    np.testing.assert_allclose(view, 4.0, rtol=0.15)
+    np.testing.assert_allclose(motion[2], 1 / 16, rtol=0.25)  # the turn's: well measured
+    # the translation's is small beside the view's, so only known to be well below 1
+    assert 0.01 <= motion[0] < 0.25 and motion[0] == motion[1], motion
+    # the filter then declares the view as measured
+    np.testing.assert_allclose(
+        np.diag(f.match_covariance(_Q)), view * np.array([_RULE[0] ** 2] * 2 + [_RULE[1] ** 2])
+    )
+
+
+def test_a_view_better_than_its_rule_leaves_the_rule():
+    # the rule also covers errors a place cell's context shares with its matches, which the
+    # differences cannot see: it is only ever raised
+    f = _filter_run(0, 3000, (_RULE[0] / 3, _RULE[1] / 3), _MOTION, _MOTION)
+    assert f.noise_scales()[0].tolist() == [1.0, 1.0, 1.0]
+
+
+def test_without_noise_evidence_the_declared_deviations_stay():
+    params = FusionParams(noise_evidence=None)
+    f = _filter_run(0, 2000, (2 * _RULE[0], 2 * _RULE[1]), _MOTION,
+                    tuple(4 * s for s in _MOTION), params=params)  # fmt: skip
+    assert f.noise[-1] == 1998  # measured all the same
+    assert f.noise_scales()[0].tolist() == [1.0, 1.0, 1.0]
+    assert f.noise_scales()[1].tolist() == [1.0, 1.0, 1.0]
+
+
+def test_differences_are_taken_only_between_consecutive_views_in_one_frame():
+    from predinav.model.fusion import SelfMotionFilter
+
+    f = SelfMotionFilter(FusionParams(), spacing=0.3, n_heading_cells=360)
+    f.reset(0.5)
+    motion = SelfMotion(0.05, 0.0, 0.0, 0.01, 0.01, 0.01)
+    r = f.match_covariance(0.5)
+
+    def fused():
+        f.predict(np.zeros(2), 0.0, np.zeros(2), motion, 0.5)
+        f.update(np.array([0.001, 0.0, 0.0]), r)
+
+    for _ in range(5):
+        fused()
+    assert f.noise[-1] == 3  # five views: four differences, three consecutive pairs of them
+    f.frame_defined()  # a new place cell: a new chain
+    fused(), fused()
+    assert f.noise[-1] == 3
+    fused()
+    assert f.noise[-1] == 4
+    f.predict(np.zeros(2), 0.0, np.zeros(2), motion, 0.5)  # dead-reckoned: no view
+    fused(), fused()
+    assert f.noise[-1] == 4
+    f.rotate(np.eye(2))  # into a neighbour's frame
+    fused(), fused()
+    assert f.noise[-1] == 4
+
+
+def test_the_measured_noise_goes_on_from_a_saved_state_as_if_never_interrupted():
+    from predinav.model.fusion import FilterState, SelfMotionFilter
+
+    def steps(f, seed, n):
+        rng = np.random.default_rng(seed)
+        for _ in range(n):
+            m = SelfMotion(0.05 + rng.normal(0, 0.01), rng.normal(0, 0.01), rng.normal(0, 0.01),
+                           0.01, 0.01, 0.01)  # fmt: skip
+            f.predict(np.zeros(2), 0.0, np.zeros(2), m, 0.5)
+            f.update(rng.normal(0, 0.01, 3), f.match_covariance(0.5))
+
+    one = SelfMotionFilter(FusionParams(), 0.3, 360)
+    one.reset(0.5)
+    steps(one, 1, 40)
+    state = one.state
+    assert len(state.noise) == 11 and len(state.chain) == 9 and state.calibrated
+    two = SelfMotionFilter(FusionParams(), 0.3, 360)
+    two.set_state(FilterState(state.covariance, state.sensor, state.sensor_covariance,
+                              tuple(state.noise), tuple(state.chain)))  # fmt: skip
+    steps(one, 2, 60)
+    steps(two, 2, 60)
+    assert one.noise.tobytes() == two.noise.tobytes()
+    assert one.cov.tobytes() == two.cov.tobytes()
+    with pytest.raises(Exception, match="chain must be 0 or 6 or 9 finite numbers"):
+        FilterState(None, (0.0, 0.0), np.zeros((2, 2)), (), (1.0, 2.0))
+
+
+@pytest.mark.parametrize("value", [0, -1.0, float("nan"), "3"])
+def test_noise_evidence_is_validated(value):
+    with pytest.raises(ParameterError, match="noise_evidence"):
+        FusionParams(noise_evidence=value)
+    with pytest.raises(ParameterError, match="noise_min_steps"):
+        FusionParams(noise_min_steps=1)

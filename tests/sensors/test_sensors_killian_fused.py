@@ -69,6 +69,12 @@ def test_the_fused_section_has_the_model_keys_and_is_scored_alike(both, log) -> 
     assert s["fused_run"]["estimated_scans"] == len(fused.estimate)
     assert s["fused_run"]["realtime_factor"] == pytest.approx(log.duration / fused.seconds)
     assert s["config"]["odometry"]["source"].startswith("the log's sequential edges")
+    # the noise the filter measured, as the fused Navigator reports it (scales of 3 axes)
+    noise = s["fused_run"]["measured_noise"]
+    assert set(noise) == {"view", "motion"} and all(len(v) == 3 for v in noise.values())
+    assert all(0.01 <= x <= 100.0 for v in noise.values() for x in v)
+    assert noise["view"][0] == noise["view"][1] and noise["motion"][0] == noise["motion"][1]
+    assert both.measured_noise is None  # the scans-only run has no self-motion to measure
     # the first estimate is anchored at the reference start pose, like the model's
     assert np.allclose(fused.estimate.poses[0], log.reference.poses[0], atol=1e-9)
 

@@ -528,6 +528,9 @@ def test_a_corrupt_filter_state_is_refused_naming_the_file(tmp_path, edit_map_st
         {**good, "sensor_covariance": [[0, 1], [0, 1e-4]]},  # not symmetric
         {**good, "covariance": [[0.0] * 5] * 4},
         {**good, "sensor": [float("nan"), 0.0]},
+        {**good, "noise": [0.0] * 10},  # the measured noise's sums are 11
+        {**good, "chain": [0.0, 1.0, float("nan"), 0.0, 0.0, 0.0]},
+        {**good, "chain": "none"},
     ]
     for fs in bad:
         edit_map_state(path, lambda _, fs=fs: {"active": None, "step": 0, "filter": fs})

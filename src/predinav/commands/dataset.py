@@ -91,6 +91,12 @@ def run(args: argparse.Namespace) -> int:
         f = s["fused_run"]
         print(f"fused: {f['place_cells']} place cells, {f['seconds']:.1f} s (real time x "
               f"{f['realtime_factor']:.0f}), {f['dead_reckoned_scans']} scans dead-reckoned")
+        mn = f.get("measured_noise")
+        if mn is not None:
+            view, odo = mn["view"], mn["motion"]
+            print(f"fused: measured over declared variance: the scans' match x {view[0]:.3g} "
+                  f"(position), x {view[2]:.3g} (heading); the odometry x {odo[0]:.3g}, "
+                  f"x {odo[2]:.3g} (1: kept as declared)")
     rows = [("model", s["model"])]
     if "fused" in s:
         rows.append(("fused", s["fused"]))

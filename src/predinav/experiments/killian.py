@@ -195,6 +195,9 @@ class KillianResult:
     """Scans the model placed by the self-motion alone (nothing matched): 0 from scans alone."""
     fused: KillianResult | None = None
     """The run fed with the log's odometry as well (``KillianConfig.odometry``), scored alike."""
+    measured_noise: tuple[np.ndarray, np.ndarray] | None = None
+    """With the odometry, the variance scales of the view and of the odometry that the filter
+    measured (``FusionParams.noise_evidence``)."""
 
     @property
     def realtime_factor(self) -> float:
@@ -227,6 +230,16 @@ class KillianResult:
             "no_estimate_scans": self.no_estimate,
             "dead_reckoned_scans": self.dead_reckoned,
             "estimated_scans": len(self.estimate),
+            **(
+                {}
+                if self.measured_noise is None
+                else {
+                    "measured_noise": {
+                        "view": [float(v) for v in self.measured_noise[0]],
+                        "motion": [float(v) for v in self.measured_noise[1]],
+                    }
+                }
+            ),
             "model_online": _errors(
                 self.log.reference, self.estimate_online, self.config.rpe_delta
             ),
@@ -317,6 +330,8 @@ class Tracking:
     edges: list[tuple[int, int]]
     dead_reckoned: int = 0
     """Scans placed by the self-motion alone (nothing matched)."""
+    measured_noise: tuple[np.ndarray, np.ndarray] | None = None
+    """With self-motion, the variance scales the filter measured (``Navigator.measured_noise``)."""
 
     def world(self, start_pose: np.ndarray, online: bool = False) -> np.ndarray:
         """The global poses (T, 3) anchored at ``start_pose`` (x, y, heading of the first scan)."""
@@ -460,6 +475,7 @@ def track_scans(
         {c: np.asarray(p, float) for c, p in positions.items()},
         edges,
         dead_reckoned,
+        nav.measured_noise if fused else None,
     )
 
 
@@ -538,7 +554,8 @@ def _result(
         tracking.seconds,
         tracking.cpu_seconds,
         tracking.dead_reckoned,
-        fused,
+        fused=fused,
+        measured_noise=tracking.measured_noise,
     )
 
 

@@ -33,6 +33,12 @@ class FilterState:
     """The estimated gyro bias (rad per step) and odometer scale error."""
     sensor_covariance: np.ndarray
     """Their covariance (2, 2)."""
+    noise: tuple[float, ...] = ()
+    """The sums of the measured sensor noise (``FusionParams.noise_evidence``; empty: none
+    measured)."""
+    chain: tuple[float, ...] = ()
+    """The last fused match's residual and declared variances, and its difference when it had
+    one (6 or 9 numbers; empty: the next match starts a new chain)."""
 
     def __post_init__(self) -> None:
         def square(name: str, value: object, n: int) -> None:
@@ -47,11 +53,22 @@ class FilterState:
         square("sensor_covariance", self.sensor_covariance, 2)
         if len(self.sensor) != 2 or not all(np.isfinite(v) for v in self.sensor):
             raise ContextError("FilterState.sensor must be two finite numbers")
+        for name, sizes in (("noise", (0, _N_SUMS)), ("chain", (0, 6, 9))):
+            v = getattr(self, name)
+            if len(v) not in sizes or not all(math.isfinite(x) for x in v):
+                raise ContextError(
+                    f"FilterState.{name} must be {' or '.join(map(str, sizes))} finite numbers"
+                )
 
     @property
     def calibrated(self) -> bool:
         """Whether anything here differs from a fresh Navigator's (fusion has run)."""
-        return self.covariance is not None or any(v != 0.0 for v in self.sensor)
+        return (
+            self.covariance is not None
+            or any(v != 0.0 for v in self.sensor)
+            or any(v != 0.0 for v in self.noise)
+            or bool(self.chain)
+        )
 
 
 class SelfMotionFilter:
@@ -73,15 +90,29 @@ class SelfMotionFilter:
         self.sensor_cov = np.diag(
             [math.radians(params.bias_prior_deg) ** 2, params.scale_prior**2]
         )
+        self.noise = np.zeros(_N_SUMS)
+        """Sums of the measured noise: per group (position, heading) the lag-one products of
+        the differences, the declared view variances they pair with, the squared differences,
+        the declared view variances and motion variances they pair with; then the count."""
+        self._chain: np.ndarray | None = None  # (3, 3): residual, declared view variances, d
+        self._open: np.ndarray | None = None  # the chain while a predicted step awaits its view
+        self._motion_var = np.zeros(2)  # the declared motion variances of the predicted step
+        self._scales: tuple[float, np.ndarray, np.ndarray] | None = None
 
     # the state -----------------------------------------------------------------------------------
     @property
     def state(self) -> FilterState:
         """A copy of the state, for saving with a map."""
+        chain: tuple[float, ...] = ()
+        if self._chain is not None:
+            rows = self._chain if np.all(np.isfinite(self._chain[2])) else self._chain[:2]
+            chain = tuple(float(v) for v in rows.ravel())
         return FilterState(
             None if self.cov is None else self.cov.copy(),
             (float(self.sensor[0]), float(self.sensor[1])),
             self.sensor_cov.copy(),
+            tuple(float(v) for v in self.noise) if np.any(self.noise) else (),
+            chain,
         )
 
     def set_state(self, state: FilterState) -> None:
@@ -90,15 +121,34 @@ class SelfMotionFilter:
         self.cov = None if state.covariance is None else np.array(state.covariance, float)
         self.sensor = np.array(state.sensor, dtype=float)
         self.sensor_cov = np.array(state.sensor_covariance, dtype=float)
+        self.noise = np.array(state.noise, float) if state.noise else np.zeros(_N_SUMS)
+        self._scales = None
+        self._open = None
+        self._chain = None
+        if state.chain:
+            chain = np.full((3, 3), np.nan)
+            chain.ravel()[: len(state.chain)] = state.chain
+            self._chain = chain
 
     def forget(self) -> None:
         """The pose's uncertainty is unknown from here (a step without self-motion)."""
         self.cov = None
+        self._chain = None
+
+    def noise_scales(self) -> tuple[np.ndarray, np.ndarray]:
+        """The measured over the declared variance (``FusionParams.noise_evidence``) of the view
+        and of the motion, each (3,) for (x, y, heading): 1 where the measurement is too short
+        or too uncertain to say otherwise."""
+        n = self.noise
+        if self._scales is None or self._scales[0] != n[-1]:
+            self._scales = (n[-1], *_noise_scales(n, self.params))
+        return self._scales[1].copy(), self._scales[2].copy()
 
     def reset(self, pose: np.ndarray | float) -> None:
         """The pose has just been set: ``pose`` is its covariance (3, 3), or the quality of the
         match that set it; the sensor's part is kept."""
         self.cov = self.fresh(pose)
+        self._chain = None
 
     def fresh(self, pose: np.ndarray | float) -> np.ndarray:
         """The covariance of a pose just set (see ``reset``), the sensor's part kept."""
@@ -110,12 +160,14 @@ class SelfMotionFilter:
     def frame_defined(self) -> None:
         """A new place cell's frame was just defined by the pose: the pose is exact in it and
         correlated with nothing (the sensor's calibration is kept)."""
+        self._chain = None
         if self.cov is not None:
             self.cov[:3, :] = 0.0
             self.cov[:, :3] = 0.0
 
     def rotate(self, r: np.ndarray) -> None:
         """The pose's frame turned by the rotation matrix ``r`` (2, 2): so does its covariance."""
+        self._chain = None  # differences are taken within one frame
         if self.cov is not None:
             t = np.eye(5)
             t[:2, :2] = r
@@ -129,7 +181,7 @@ class SelfMotionFilter:
         q = max(float(quality), fp.min_quality)
         sxy = fp.sigma_xy * self._spacing / q
         sh = math.radians(fp.sigma_heading_cells * 360.0 / self._n_heading_cells) / q
-        return np.diag([sxy * sxy, sxy * sxy, sh * sh])
+        return np.diag(self.noise_scales()[0] * np.array([sxy * sxy, sxy * sxy, sh * sh]))
 
     def predict(
         self,
@@ -174,6 +226,12 @@ class SelfMotionFilter:
             jac[0, 3], jac[1, 3] = step[1], -step[0]  # d step / d bias
             noise[0, 0] = noise[1, 1] = fp.sigma_velocity**2
         noise[2, 2] = motion.sigma_turn**2
+        self._motion_var = np.array([noise[0, 0] + noise[1, 1], noise[2, 2]])
+        scale = self.noise_scales()[1]
+        noise[:2, :2] *= scale[0]
+        noise[2, 2] *= scale[2]
+        # a step whose view is not fused ends the chain of differences
+        self._open, self._chain = self._chain, None
         noise[3, 3] = math.radians(fp.bias_walk_deg) ** 2
         noise[4, 4] = fp.scale_walk**2
         self.cov = jac @ cov @ jac.T + noise
@@ -198,12 +256,75 @@ class SelfMotionFilter:
         cov = self.cov if self.cov is not None else self.fresh(view_cov)
         gain = cov[:, :3] @ np.linalg.inv(cov[:3, :3] + view_cov)  # (5, 3)
         update = gain @ innovation
+        self._measure_noise(innovation, update[:3], np.diag(view_cov) / self.noise_scales()[0])
         self.sensor = self.sensor + update[3:]
         keep = np.eye(5)
         keep[:, :3] -= gain
         self.cov = keep @ cov @ keep.T + gain @ view_cov @ gain.T
         self.sensor_cov = self.cov[3:, 3:].copy()
         return update[:3]
+
+
+    def _measure_noise(
+        self, innovation: np.ndarray, correction: np.ndarray, view_var: np.ndarray
+    ) -> None:
+        """One fused match in the chain of differences (``FusionParams.noise_evidence``): the
+        innovation less the last match's residual is the difference d of the two matches less
+        the measured movement, whatever the filter's weights."""
+        last, self._open = self._open, None
+        d = np.full(3, np.nan)
+        if last is not None:
+            d = innovation - last[0]
+            d[2] = math.remainder(d[2], 2.0 * math.pi)
+            if np.all(np.isfinite(last[2])):
+                n, d_prev, v_prev = self.noise, last[2], last[1]
+                for g, (dim, cur, prev) in enumerate(
+                    (
+                        (slice(0, 2), view_var[0] + view_var[1], v_prev[0] + v_prev[1]),
+                        (slice(2, 3), view_var[2], v_prev[2]),
+                    )
+                ):
+                    n[5 * g] += float(d[dim] @ d_prev[dim])
+                    n[5 * g + 1] += prev
+                    n[5 * g + 2] += float(d[dim] @ d[dim])
+                    n[5 * g + 3] += cur + prev
+                    n[5 * g + 4] += self._motion_var[g]
+                n[-1] += 1.0
+        self._chain = np.stack([innovation - correction, view_var, d])
+
+
+_N_SUMS = 11
+"""Five sums per group (position, heading) and the count (``SelfMotionFilter.noise``)."""
+
+
+def _noise_scales(n: np.ndarray, fp: FusionParams) -> tuple[np.ndarray, np.ndarray]:
+    """The view's and the motion's variance scales (3,) from the sums ``n``: per group the
+    method of moments on the differences' lag-one covariance (-var v) and variance (2 var v +
+    var w), each ratio used when it lies ``noise_evidence`` standard errors from 1 (errors of
+    Gaussian, serially independent v and w; the view's only upwards)."""
+    view, motion = np.ones(3), np.ones(3)
+    k = float(n[-1])
+    z = fp.noise_evidence
+    if z is None or k < fp.noise_min_steps:
+        return view, motion
+    for g, dims in enumerate((slice(0, 2), slice(2, 3))):
+        cross, v_prev, sq, v_sum, m_sum = n[5 * g : 5 * g + 5]
+        if v_prev <= 0.0 or m_sum <= 0.0:
+            continue
+        g0, g1 = sq / k, cross / k
+        a = -cross / v_prev
+        se_a = math.sqrt(k * (g0 * g0 + 3.0 * g1 * g1)) / v_prev
+        if a - 1.0 > z * se_a:
+            view[dims] = min(a, _MAX_SCALE)
+        b = (sq - max(a, 0.0) * v_sum) / m_sum
+        se_b = math.sqrt(2.0 * k * (g0 * g0 + 2.0 * g1 * g1) + (v_sum * se_a) ** 2) / m_sum
+        if abs(b - 1.0) > z * se_b:
+            motion[dims] = min(max(b, 1.0 / _MAX_SCALE), _MAX_SCALE)
+    return view, motion
+
+
+_MAX_SCALE = 100.0
+"""The measured variances are kept within this factor of the declared ones."""
 
 
 def _chi2_3(probability: float) -> float:

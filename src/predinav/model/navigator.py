@@ -939,6 +939,13 @@ class Navigator:
         return float(self._ekf.sensor[0]), float(self._ekf.sensor[1])
 
     @property
+    def measured_noise(self) -> tuple[np.ndarray, np.ndarray]:
+        """The view's and the self-motion's variances as measured from the data over their
+        declared ones (``FusionParams.noise_evidence``), each (3,) for (x, y, heading): 1 where
+        nothing says otherwise."""
+        return self._ekf.noise_scales()
+
+    @property
     def filter_state(self) -> FilterState:
         """The self-motion filter's state now (a copy), for saving with a map."""
         return self._ekf.state

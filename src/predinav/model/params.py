@@ -827,6 +827,25 @@ class FusionParams:
     translation gates the view: with a gyro alone, the translation repeated from the model's
     own movement drifts faster than its deviation grows, and the gate would never let the view
     back in."""
+    noise_evidence: float | None = 3.0
+    """Sensor noise measured from the data (covariance matching: Mehra, IEEE Trans. Autom.
+    Control 17, 1972; Myers and Tapley, ibid. 21, 1976). Within one place cell, the difference d
+    of two consecutive matches less the measured movement between them is v_k - v_(k-1) - w_k
+    (v the view's error, w the motion's), so the lag-one covariance of d is -var(v) and its
+    variance 2 var(v) + var(w): from them, for the position and for the heading, the ratio of
+    the true to the declared variance of the view and of the motion. A ratio is used, scaling
+    the declared covariance, once it lies more than this many (approximate) standard errors from
+    1; None: the declared deviations throughout. The view's rule is only ever raised: it also
+    covers the error a place cell's context shares with all its matches, which differences do
+    not see. Measured: with the simulator's wheels, whose deviations are declared as drawn, no
+    ratio passed the test on ``loop`` (seeds 0-4: figures unchanged) nor in 17 of 20 generated
+    ``rooms`` worlds (medians unchanged); with a gyro alone the repeated movement's
+    ``sigma_velocity`` was found 3 to 7 times too large (in variance) and lowered. On the
+    Killian log, whose odometry is declared at 0.81 degrees per scan (its edges are off by 0.12
+    against the reference), the scans' heading variance was raised 6.8-fold and the odometry's
+    lowered to 0.05 of the declared (the README gives the figures)."""
+    noise_min_steps: int = 50
+    """Pairs of consecutive differences measured before any ratio is tested."""
 
     def __post_init__(self) -> None:
         for name in ("sigma_xy", "sigma_heading_cells", "sigma_velocity"):
@@ -844,6 +863,14 @@ class FusionParams:
             raise ParameterError(
                 f"FusionParams.gate_probability must be in (0, 1) or None, got {p!r}"
             )
+        z = self.noise_evidence
+        if z is not None and not (isinstance(z, int | float) and math.isfinite(z) and z > 0):
+            raise ParameterError(
+                f"FusionParams.noise_evidence must be a finite number > 0 or None, got {z!r}"
+            )
+        m = self.noise_min_steps
+        if not isinstance(m, int) or isinstance(m, bool) or m < 2:
+            raise ParameterError(f"FusionParams.noise_min_steps must be an int >= 2, got {m!r}")
 
 
 @renamed_fields(match_max_distance="max_match_distance")

@@ -611,6 +611,12 @@ def _check_filter_state(fs: Any, fail: Any) -> None:
         raise fail("filter sensor must be two finite numbers")
     matrix("covariance", 5, nullable=True)
     matrix("sensor_covariance", 2)
+    # the measured sensor noise, kept since this release (absent: none measured)
+    for key, sizes in (("noise", (11,)), ("chain", (6, 9))):
+        v = fs.get(key, [])
+        if not (isinstance(v, list) and len(v) in (0, *sizes) and all(map(_finite_number, v))):
+            sizes_text = " or ".join(map(str, sizes))
+            raise fail(f"filter {key} must be a list of {sizes_text} finite numbers")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1220,6 +1226,10 @@ def navigator_state(nav: Navigator) -> dict[str, Any]:
             "sensor": [float(v) for v in fs.sensor],
             "sensor_covariance": fs.sensor_covariance.tolist(),
         }
+        if fs.noise:
+            state["filter"]["noise"] = list(fs.noise)
+        if fs.chain:
+            state["filter"]["chain"] = list(fs.chain)
     ls = nav.lost_state
     if not ls.fresh:
         state["lost"] = {
@@ -1266,6 +1276,8 @@ def restore_navigator_state(nav: Navigator, state: dict[str, Any]) -> None:
                 None if cov is None else np.asarray(cov, float),
                 (float(fs["sensor"][0]), float(fs["sensor"][1])),
                 np.asarray(fs["sensor_covariance"], float),
+                tuple(float(v) for v in fs.get("noise", ())),
+                tuple(float(v) for v in fs.get("chain", ())),
             )
         )
     lost = _stored_lost_state(state)
