@@ -264,7 +264,6 @@ class SelfMotionFilter:
         self.sensor_cov = self.cov[3:, 3:].copy()
         return update[:3]
 
-
     def _measure_noise(
         self, innovation: np.ndarray, correction: np.ndarray, view_var: np.ndarray
     ) -> None:
