@@ -495,8 +495,12 @@ def test_a_fused_run_saved_reopened_and_continued_goes_on_as_if_never_interrupte
     assert np.array_equal(np.array(stored["covariance"]), saved.covariance)
     assert stored["sensor"] == list(saved.sensor)
     assert main(["map", "info", str(path)]) == 0
-    shown = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("self-motion")]
+    out = capsys.readouterr().out.splitlines()
+    shown = [ln for ln in out if ln.startswith("self-motion")]
     assert len(shown) == 1 and f"{100 * saved.sensor[1]:+.2f} %" in shown[0]
+    # and what the filter measured of the sensors' noise, from the saved sums
+    noise = [ln for ln in out if ln.startswith("sensor noise")]
+    assert saved.noise and len(noise) == 1 and f"({int(saved.noise[-1])} pairs" in noise[0]
 
     # resumed with the filter state: the same run
     bare = tmp_path / "bare.map"

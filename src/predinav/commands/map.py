@@ -24,6 +24,27 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
 
+def _measured_noise(sums: list[float], params: dict) -> str:
+    """What the self-motion filter measured of its sensors' noise (FusionParams.noise_evidence),
+    as variance over the declared one."""
+    import numpy as np
+
+    from predinav.model.fusion import noise_scales
+    from predinav.model.params import FusionParams
+    from predinav.store import params_json
+
+    fp = params_json.from_jsonable(FusionParams, params.get("fusion", {}), "fusion")
+    view, motion = noise_scales(np.asarray(sums, float), fp)
+    pairs = int(sums[-1])
+    if fp.noise_evidence is None:
+        return f"{pairs} pairs of views measured, not used (noise_evidence None)"
+    return (
+        f"over the declared variance: the view x {view[0]:.3g} (position), x {view[2]:.3g} "
+        f"(heading); the self-motion x {motion[0]:.3g}, x {motion[2]:.3g} ({pairs} pairs of "
+        "views; 1: kept as declared)"
+    )
+
+
 def run_info(args: argparse.Namespace) -> int:
     from predinav.store import MapStore
 
@@ -64,6 +85,8 @@ def run_info(args: argparse.Namespace) -> int:
                 f"self-motion   odometer scale error {100 * scale:+.2f} %, gyro bias "
                 f"{math.degrees(bias):+.4f} deg per step; pose deviation {sd}"
             )
+            if fs.get("noise"):
+                print(f"sensor noise  {_measured_noise(fs['noise'], info.params)}")
         ls = s.get("lost")
         if ls is not None:
             def cells(n: int) -> str:

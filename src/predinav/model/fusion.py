@@ -141,7 +141,7 @@ class SelfMotionFilter:
         or too uncertain to say otherwise."""
         n = self.noise
         if self._scales is None or self._scales[0] != n[-1]:
-            self._scales = (n[-1], *_noise_scales(n, self.params))
+            self._scales = (n[-1], *noise_scales(n, self.params))
         return self._scales[1].copy(), self._scales[2].copy()
 
     def reset(self, pose: np.ndarray | float) -> None:
@@ -296,7 +296,7 @@ _N_SUMS = 11
 """Five sums per group (position, heading) and the count (``SelfMotionFilter.noise``)."""
 
 
-def _noise_scales(n: np.ndarray, fp: FusionParams) -> tuple[np.ndarray, np.ndarray]:
+def noise_scales(n: np.ndarray, fp: FusionParams) -> tuple[np.ndarray, np.ndarray]:
     """The view's and the motion's variance scales (3,) from the sums ``n``: per group the
     method of moments on the differences' lag-one covariance (-var v) and variance (2 var v +
     var w), each ratio used when it lies ``noise_evidence`` standard errors from 1 (errors of
