@@ -267,6 +267,10 @@ def test_a_tiny_fusion_run_writes_fusion_json_with_the_keys(tmp_path, capsys):
     run = data["runs"][0]
     assert {"vision", "odometry", "fused", "blind"} <= set(run)
     assert run["odometry"]["place_cells"] == 0 and run["fused"]["place_cells"] > 0
+    # the fused run's filter reports the noise it measured; the other modes have none
+    noise = run["fused"]["measured_noise"]
+    assert set(noise) == {"view", "motion"} and all(len(v) == 3 for v in noise.values())
+    assert "measured_noise" not in run["vision"] and "measured_noise" not in run["odometry"]
     assert run["blind"]["start"] == 150 and run["blind"]["odometry_drift_bu"] > 0
     for mode in ("vision", "odometry", "fused"):
         keys = {"error_at_start_bu", "error_at_end_bu", "steps_to_recover", "steps_to_relock"}

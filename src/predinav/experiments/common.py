@@ -127,6 +127,9 @@ class ExplorationRecord:
     dead_reckoning: np.ndarray | None = None
     """World poses (T, 3) of the odometry alone: its measurements chained from the true start
     (None: the run had no odometry)."""
+    measured_noise: tuple[np.ndarray, np.ndarray] | None = None
+    """With an odometry, the view's and the odometry's variance over their declared ones as the
+    self-motion filter measured them by the end (``Navigator.measured_noise``)."""
 
     @property
     def steps(self) -> int:
@@ -246,6 +249,7 @@ def explore(
     record = exploration_record(session, scenario.label, seed, time.perf_counter() - t0)
     if dead_reckoning is not None:
         record.dead_reckoning = dead_reckoning.poses
+        record.measured_noise = session.navigator.measured_noise
     return record
 
 

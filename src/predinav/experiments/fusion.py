@@ -161,6 +161,9 @@ class FusionRun:
         for mode in MODES:
             run = self.modes[mode].to_json()
             run.pop("seed")
+            noise = self.modes[mode].record.measured_noise if mode == "fused" else None
+            if noise is not None:
+                run["measured_noise"] = {"view": noise[0].tolist(), "motion": noise[1].tolist()}
             out[mode] = run
         if self.blind is not None:
             out["blind"] = self.blind
