@@ -85,6 +85,12 @@ def test_bad_parameters_are_reported_with_their_key(tmp_path, table, message) ->
         ('experiment = "repeat"\nscenarios = ["loop"]\nseeds = [0]\nmax_steps = 9\n',
          "set task.max_steps in [params]"),
         ('experiment = "killian"\nscenarios = ["loop"]\n', "runs on its log alone"),
+        ('experiment = "drift"\nscenarios = ["loop"]\nseeds = [0]\nmotion = "ratinabox"\n',
+         "motion: applies to track only, not drift"),
+        ('experiment = "track"\nscenarios = ["arena"]\nseeds = [0]\nmotion = "walk"\n',
+         "motion: must be one of ratinabox, sargolini, got 'walk'"),
+        ('experiment = "homing"\nscenarios = ["loop"]\nseeds = [0]\nmax_steps = 9\n',
+         "max_steps: applies to drift and track only, not homing"),
         ('experiment = "killian"\n[grid]\n"vision.depth_noise" = [0.0]\n', "reads a laser log"),
     ],
 )  # fmt: skip
@@ -195,6 +201,44 @@ def test_a_task_experiment_point_runs_the_experiment_with_its_overrides(tmp_path
     }
 
 
+def test_a_track_point_runs_track_with_its_overrides(tmp_path) -> None:
+    from predinav.model.params import GraphParams
+    from predinav.motion import TrackConfig, track_motion
+    from predinav.sweep import run_point
+    from predinav.sweep.experiments import TRACK_FIGURES
+
+    text = ('experiment = "track"\nmotion = "ratinabox"\nscenarios = ["arena"]\nseeds = [2]\n'
+            'max_steps = 120\n[params]\n"vision.angle_noise_deg" = 1.0\n'
+            '"graph.recognition_threshold" = 0.2\n')  # fmt: skip
+    (point,) = load_spec(_spec(tmp_path, text)).points()
+    assert (point.motion, point.max_steps, point.seed) == ("ratinabox", 120, 2)
+    row = run_point(point)
+    assert row["status"] == "ok", row["error"]
+    want = track_motion(
+        "arena", "ratinabox", 120, 2, config=TrackConfig(angle_noise_deg=1.0),
+        params=NavigatorParams(graph=GraphParams(recognition_threshold=0.2)),
+    ).summary()  # fmt: skip
+    assert {k: row[k] for k in TRACK_FIGURES} == {k: want[k] for k in TRACK_FIGURES}
+    assert row["steps"] == 120
+
+
+def test_track_takes_the_real_rat_by_default_and_its_motion_names_the_point(tmp_path) -> None:
+    base = 'experiment = "track"\nscenarios = ["arena"]\nseeds = [0]\n'
+    (rat,) = load_spec(_spec(tmp_path, base)).points()
+    (forager,) = load_spec(_spec(tmp_path, base + 'motion = "ratinabox"\n')).points()
+    assert rat.motion == "sargolini" and forager.motion == "ratinabox"
+    assert rat.id != forager.id
+
+
+def test_the_ids_of_points_without_a_motion_are_those_of_earlier_releases() -> None:
+    # a table written before track could be swept must resume: its points keep their names
+    from predinav.sweep.spec import Point
+
+    drift = Point("drift", "loop", 3, (("grid_modules.0.spacing", 0.3),), 2000, None)
+    assert drift.id == "921ccdba239c04cb"
+    assert Point("killian", "killian", None, (), None, 500).id == "37d1ec8751574e25"
+
+
 def test_dask_is_loaded_only_when_a_dask_executor_is_made() -> None:
     import subprocess
     import sys
@@ -211,5 +255,7 @@ def test_check_prints_the_runs_and_runs_nothing(capsys) -> None:
     assert main(["sweep", str(EXAMPLES / "spacing.toml"), "--check"]) == 0
     out = capsys.readouterr().out
     assert "35 runs of drift (1 scenarios x 7 grid points x 5 seeds)" in out
+    assert main(["sweep", str(EXAMPLES / "track.toml"), "--check"]) == 0
+    assert "20 runs of track --motion ratinabox (1 scenarios x 2 grid" in capsys.readouterr().out
     assert main(["sweep", str(EXAMPLES / "spacing.toml")]) == 1  # running needs --out
     assert "--out" in capsys.readouterr().err

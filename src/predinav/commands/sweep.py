@@ -143,10 +143,11 @@ def run_command(args: argparse.Namespace) -> int:
 
     spec = load_spec(args.spec)
     points = spec.points()
+    what = spec.experiment + (f" --motion {spec.motion}" if spec.motion else "")
     if args.check:
         grid = len(points) // (len(spec.scenarios) * len(spec.seeds))
         print(
-            f"{args.spec}: {len(points)} runs of {spec.experiment} ({len(spec.scenarios)} "
+            f"{args.spec}: {len(points)} runs of {what} ({len(spec.scenarios)} "
             f"scenarios x {grid} grid points x {len(spec.seeds)} seeds); parameters: "
             + (", ".join(spec.parameters) or "the defaults")
         )
@@ -157,7 +158,7 @@ def run_command(args: argparse.Namespace) -> int:
         raise PredinavError(f"--workers must be >= 1, got {args.workers}")
     workers = args.workers or os.cpu_count() or 1
     where = args.scheduler or f"a local cluster of {workers} workers"
-    print(f"sweep: {len(points)} runs of {spec.experiment} on {where}", file=sys.stderr)
+    print(f"sweep: {len(points)} runs of {what} on {where}", file=sys.stderr)
     with DaskExecutor(
         workers=None if args.scheduler else workers, scheduler=args.scheduler,
         retries=spec.retries,

@@ -36,8 +36,8 @@ SARGOLINI_CITATION = (
 )
 
 
-def _ratinabox():
-    """Import RatInABox lazily, with the install hint when it is missing."""
+def import_ratinabox():
+    """Import RatInABox lazily, with the install hint when it is missing (DependencyMissing)."""
     try:
         return importlib.import_module("ratinabox")
     except ImportError as exc:
@@ -58,7 +58,7 @@ class RatTrajectory:
 
 def load_sargolini() -> RatTrajectory:
     """The Sargolini et al. (2006) trajectory shipped in RatInABox's package data."""
-    _ratinabox()
+    import_ratinabox()
     try:
         ref = resources.files("ratinabox.data").joinpath("sargolini.npz")
         with resources.as_file(ref) as path, np.load(path) as data:
@@ -164,7 +164,7 @@ def foraging_path(
     avoids the pillars itself. RatInABox draws from NumPy's global generator, so it is seeded
     from ``seed`` and restored afterwards.
     """
-    rib = _ratinabox()
+    rib = import_ratinabox()
     params = params or ForagingParams()
     mapping = box_mapping(world, radius, 1.0, inset)
     holes = _holes(world, radius, mapping)

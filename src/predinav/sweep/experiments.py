@@ -194,6 +194,40 @@ def _task_run(name: str) -> Callable[[Any, Point], dict]:
     return run
 
 
+# track -------------------------------------------------------------------------------------------
+TRACK_FIGURES = (
+    "mean_error_bu",
+    "max_error_bu",
+    "final_error_bu",
+    "mean_heading_error_deg",
+    "place_cells",
+    "recognitions",
+    "wrong_recognitions",
+    "global_estimate_pct",
+    "path_length_bu",
+    "steps",
+)
+
+
+def _track_build(point: Point):
+    from predinav.motion import TrackConfig
+    from predinav.motion.sources import import_ratinabox
+
+    import_ratinabox()  # both motions come from RatInABox: say so before any run
+    model, vision, _ = _split(point)
+    return TrackConfig(**_noise(vision)), _apply(_navigator_params(), model)
+
+
+def _track_run(config, point: Point) -> dict:
+    from predinav.motion import track_motion
+
+    track, params = config
+    figures = track_motion(
+        point.scenario, point.motion, point.max_steps, point.seed, config=track, params=params
+    ).summary()
+    return {k: figures[k] for k in TRACK_FIGURES}
+
+
 # killian -----------------------------------------------------------------------------------------
 KILLIAN_FIGURES = (
     "scans",
@@ -254,6 +288,10 @@ EXPERIMENTS: dict[str, SweepExperiment] = {
         )
         for name, figures in TASK_FIGURES.items()
     },
+    "track": SweepExperiment(
+        "track", TRACK_FIGURES, ("vision",), True, _track_build, _track_run,
+        _navigator_params, _vision_root,
+    ),
     "killian": SweepExperiment(
         "killian", KILLIAN_FIGURES, (), False, _killian_build, _killian_run,
         _building_params, dict,

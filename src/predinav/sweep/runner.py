@@ -51,7 +51,8 @@ def run_point(point: Point) -> dict:
 
 def _label(point: Point) -> str:
     values = ", ".join(f"{p}={v!r}" for p, v in point.values)
-    return f"{point.scenario} seed {point.seed}" + (f" ({values})" if values else "")
+    motion = f" ({point.motion})" if point.motion else ""
+    return f"{point.scenario}{motion} seed {point.seed}" + (f" ({values})" if values else "")
 
 
 @dataclass(frozen=True)

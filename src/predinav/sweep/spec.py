@@ -4,7 +4,7 @@
 experiment = "drift"
 scenarios = ["loop", "worlds/my_world.toml", "generate:maze:0-9"]
 seeds = "0-4"                          # or a list: [0, 1, 2]
-max_steps = 2000                       # drift only: stop each run there
+max_steps = 2000                       # drift and track: stop each run there
 
 [params]                               # the same for every run
 "graph.recognition_threshold" = 0.2
@@ -43,7 +43,8 @@ TOP_KEYS = {
     "description": "one line about the sweep",
     "scenarios": "bundled names, paths or generate:KIND:FROM-TO",
     "seeds": "a list of seeds or FROM-TO",
-    "max_steps": "drift: stop each run after this many steps",
+    "max_steps": "drift and track: stop each run after this many steps",
+    "motion": "track: sargolini (the real rat's path) or ratinabox (random foraging)",
     "scans": "killian: use the first N scans",
     "retries": "Dask retries of a run whose worker raised outside the run",
     "params": "parameters fixed for every run",
@@ -66,22 +67,24 @@ class Point:
     """Every override (fixed, then grid), by dotted path."""
     max_steps: int | None = None
     scans: int | None = None
+    motion: str | None = None
+    """track: how the agent moves (``predinav track --motion``)."""
 
     @property
     def id(self) -> str:
         """A stable name of the run: the same point in two sessions, or on two machines, has the
         same id (it is what resume compares)."""
-        blob = json.dumps(
-            {
-                "experiment": self.experiment,
-                "scenario": self.scenario,
-                "seed": self.seed,
-                "values": sorted([p, v] for p, v in self.values),
-                "max_steps": self.max_steps,
-                "scans": self.scans,
-            },
-            sort_keys=True,
-        )
+        fields: dict[str, Any] = {
+            "experiment": self.experiment,
+            "scenario": self.scenario,
+            "seed": self.seed,
+            "values": sorted([p, v] for p, v in self.values),
+            "max_steps": self.max_steps,
+            "scans": self.scans,
+        }
+        if self.motion is not None:  # only track has one: the other ids stay as they were
+            fields["motion"] = self.motion
+        blob = json.dumps(fields, sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
@@ -97,6 +100,7 @@ class SweepSpec:
     max_steps: int | None
     scans: int | None
     retries: int
+    motion: str | None = None
 
     @property
     def parameters(self) -> tuple[str, ...]:
@@ -117,7 +121,8 @@ class SweepSpec:
                 values = self.fixed + tuple(zip(names, combo, strict=True))
                 for seed in self.seeds:
                     out.append(
-                        Point(self.experiment, scenario, seed, values, self.max_steps, self.scans)
+                        Point(self.experiment, scenario, seed, values, self.max_steps,
+                              self.scans, self.motion)  # fmt: skip
                     )
         return out
 
@@ -187,6 +192,20 @@ def _int(reader: _Reader, data: dict, key: str, minimum: int) -> int | None:
     if isinstance(v, bool) or not isinstance(v, int) or v < minimum:
         raise reader.fail(key, f"must be an integer >= {minimum}, got {v!r}")
     return v
+
+
+def _motion(reader: _Reader, data: dict, experiment: str) -> str | None:
+    """track's motion (default: the real rat's, as ``predinav track``); None for the others."""
+    from predinav.motion import MOTIONS
+
+    if experiment != "track":
+        if "motion" in data:
+            raise reader.fail("motion", f"applies to track only, not {experiment}")
+        return None
+    motion = data.get("motion", "sargolini")
+    if motion not in MOTIONS:
+        raise reader.fail("motion", f"must be one of {', '.join(MOTIONS)}, got {motion!r}")
+    return motion
 
 
 def _seeds(reader: _Reader, value: Any) -> tuple[int, ...]:
@@ -299,9 +318,10 @@ def parse_spec(data: dict[str, Any], source: str = "<spec>", text: str = "") -> 
                 raise reader.fail(key, f"{name} runs on its log alone: no {key}")
         scenarios, seeds = (name,), (None,)
     max_steps = _int(reader, data, "max_steps", 1)
-    if max_steps is not None and name != "drift":
+    if max_steps is not None and name not in ("drift", "track"):
         hint = "; set task.max_steps in [params]" if "task" in exp.roots else ""
-        raise reader.fail("max_steps", f"applies to drift only, not {name}{hint}")
+        raise reader.fail("max_steps", f"applies to drift and track only, not {name}{hint}")
+    motion = _motion(reader, data, name)
     scans = _int(reader, data, "scans", 2)
     retries = _int(reader, data, "retries", 0)
     retries = 2 if retries is None else retries
@@ -336,7 +356,7 @@ def parse_spec(data: dict[str, Any], source: str = "<spec>", text: str = "") -> 
         grid.append((path, axis))
     spec = SweepSpec(
         source, name, description, scenarios, seeds, tuple(fixed), tuple(grid), max_steps,
-        scans, retries,
+        scans, retries, motion,
     )  # fmt: skip
     _check_points(reader, spec)
     return spec
@@ -346,7 +366,8 @@ def _check_points(reader: _Reader, spec: SweepSpec) -> None:
     """Build each value's, then each point's configuration: the dataclasses' own checks, before
     any run. A value alone names its key; a combination that fails names the point's values."""
     exp = EXPERIMENTS[spec.experiment]
-    base = Point(spec.experiment, spec.scenarios[0], spec.seeds[0], (), spec.max_steps, spec.scans)
+    base = Point(spec.experiment, spec.scenarios[0], spec.seeds[0], (), spec.max_steps, spec.scans,
+                 spec.motion)  # fmt: skip
     for where, items in (("params", [(p, (v,)) for p, v in spec.fixed]), ("grid", spec.grid)):
         for path, values in items:
             for value in values:
