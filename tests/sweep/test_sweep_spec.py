@@ -230,6 +230,26 @@ def test_track_takes_the_real_rat_by_default_and_its_motion_names_the_point(tmp_
     assert rat.id != forager.id
 
 
+def test_a_track_sweep_writes_its_motion_as_a_parameter_column(tmp_path) -> None:
+    import io
+
+    from predinav.parallel import InlineExecutor
+    from predinav.sweep import run_sweep
+    from predinav.sweep.results import read_results
+
+    text = ('experiment = "track"\nmotion = "ratinabox"\nscenarios = ["arena"]\nseeds = [0, 1]\n'
+            'max_steps = 40\n')  # fmt: skip
+    spec = load_spec(_spec(tmp_path, text))
+    assert spec.parameters == ("motion",)
+    out = tmp_path / "track.csv"
+    run_sweep(spec, out, InlineExecutor(), stream=io.StringIO())
+    results = read_results(out)
+    assert [r["motion"] for r in results.rows] == ["ratinabox", "ratinabox"]
+    assert "motion" in results.parameters and results.columns.index("motion") == 4
+    # a drift table has no such column: its columns are as they were
+    assert load_spec(_spec(tmp_path, BASE)).parameters == ()
+
+
 def test_the_ids_of_points_without_a_motion_are_those_of_earlier_releases() -> None:
     # a table written before track could be swept must resume: its points keep their names
     from predinav.sweep.spec import Point

@@ -149,7 +149,7 @@ def run_command(args: argparse.Namespace) -> int:
         print(
             f"{args.spec}: {len(points)} runs of {what} ({len(spec.scenarios)} "
             f"scenarios x {grid} grid points x {len(spec.seeds)} seeds); parameters: "
-            + (", ".join(spec.parameters) or "the defaults")
+            + (", ".join(p for p in spec.parameters if p != "motion") or "the defaults")
         )
         return 0
     if args.out is None:

@@ -146,6 +146,7 @@ def run_sweep(
                     "point": point.id,
                     "scenario": point.scenario,
                     "seed": point.seed,
+                    **({"motion": point.motion} if point.motion is not None else {}),
                     **dict(point.values),
                     **result,
                     "predinav_version": __version__,

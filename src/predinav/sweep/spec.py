@@ -104,8 +104,10 @@ class SweepSpec:
 
     @property
     def parameters(self) -> tuple[str, ...]:
-        """The dotted paths the table has a column for (fixed, then grid)."""
-        return tuple(p for p, _ in self.fixed) + tuple(p for p, _ in self.grid)
+        """The table's parameter columns: track's ``motion``, then the dotted paths (fixed,
+        then grid)."""
+        motion = ("motion",) if self.motion is not None else ()
+        return motion + tuple(p for p, _ in self.fixed) + tuple(p for p, _ in self.grid)
 
     @property
     def figures(self) -> tuple[str, ...]:

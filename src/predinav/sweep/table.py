@@ -7,11 +7,11 @@ reads it with ``pandas.read_csv`` and nothing else is needed (no pyarrow). A Par
 be appended to (each run would need its own file, merged on reading), and SQLite, safe too, is
 not a table every tool opens.
 
-Columns: ``experiment``, ``point`` (the run's id), ``scenario``, ``seed``, one per parameter path,
-``status`` (``ok`` or ``failed``), ``error``, one per figure of the experiment, ``seconds``
-(wall), ``cpu_seconds`` (the worker process's CPU time), ``worker``, ``predinav_version``,
-``finished_at`` (UTC, ISO 8601). Floats are written exactly (``repr``), so a figure read back
-equals the one computed.
+Columns: ``experiment``, ``point`` (the run's id), ``scenario``, ``seed``, track's ``motion``,
+one per parameter path, ``status`` (``ok`` or ``failed``), ``error``, one per figure of the
+experiment, ``seconds`` (wall), ``cpu_seconds`` (the worker process's CPU time), ``worker``,
+``predinav_version``, ``finished_at`` (UTC, ISO 8601). Floats are written exactly (``repr``), so
+a figure read back equals the one computed.
 """
 
 from __future__ import annotations
