@@ -33,6 +33,7 @@ import numpy as np
 from predinav.experiments.common import ExperimentConfig, ExplorationRecord
 from predinav.experiments.drift import DriftConfig, DriftResult, DriftRun, run_one, summarise_run
 from predinav.experiments.generalise import GeneraliseConfig
+from predinav.model.fusion import noise_scales_json
 from predinav.model.graph import NavigationGraph
 from predinav.model.params import ParameterError
 from predinav.parallel import ProcessExecutor
@@ -163,7 +164,7 @@ class FusionRun:
             run.pop("seed")
             noise = self.modes[mode].record.measured_noise if mode == "fused" else None
             if noise is not None:
-                run["measured_noise"] = {"view": noise[0].tolist(), "motion": noise[1].tolist()}
+                run["measured_noise"] = noise_scales_json(noise)
             out[mode] = run
         if self.blind is not None:
             out["blind"] = self.blind

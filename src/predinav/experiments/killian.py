@@ -38,6 +38,7 @@ import numpy as np
 
 from predinav.errors import ContextTruncatedWarning, DatasetError
 from predinav.evaluation.trajectory import Trajectory, associate, trajectory_errors
+from predinav.model.fusion import noise_scales_json
 from predinav.model.params import (
     GraphParams,
     GridModuleParams,
@@ -233,12 +234,7 @@ class KillianResult:
             **(
                 {}
                 if self.measured_noise is None
-                else {
-                    "measured_noise": {
-                        "view": [float(v) for v in self.measured_noise[0]],
-                        "motion": [float(v) for v in self.measured_noise[1]],
-                    }
-                }
+                else {"measured_noise": noise_scales_json(self.measured_noise)}
             ),
             "model_online": _errors(
                 self.log.reference, self.estimate_online, self.config.rpe_delta

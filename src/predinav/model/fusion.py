@@ -326,6 +326,12 @@ _MAX_SCALE = 100.0
 """The measured variances are kept within this factor of the declared ones."""
 
 
+def noise_scales_json(scales: tuple[np.ndarray, np.ndarray]) -> dict[str, list[float]]:
+    """The view's and the motion's scales (``noise_scales``) as the records write them."""
+    view, motion = scales
+    return {"view": [float(v) for v in view], "motion": [float(v) for v in motion]}
+
+
 def _chi2_3(probability: float) -> float:
     """The chi-square quantile with 3 degrees of freedom (cached: one gate per run)."""
     value = _CHI2_3.get(probability)
