@@ -89,6 +89,12 @@ def test_bad_parameters_are_reported_with_their_key(tmp_path, table, message) ->
          "motion: applies to track only, not drift"),
         ('experiment = "track"\nscenarios = ["arena"]\nseeds = [0]\nmotion = "walk"\n',
          "motion: must be one of ratinabox, sargolini, got 'walk'"),
+        ('experiment = "track"\nscenarios = ["arena"]\nseeds = [0]\nmotion = ["sargolini", 3]\n',
+         "motion: must be one of ratinabox, sargolini, got 3"),
+        ('experiment = "track"\nscenarios = ["arena"]\nseeds = [0]\nmotion = []\n',
+         "motion: must name at least one motion"),
+        ('experiment = "track"\nscenarios = ["arena"]\nseeds = [0]\n'
+         'motion = ["ratinabox", "ratinabox"]\n', "motion: holds a motion twice"),
         ('experiment = "homing"\nscenarios = ["loop"]\nseeds = [0]\nmax_steps = 9\n',
          "max_steps: applies to drift and track only, not homing"),
         ('experiment = "killian"\n[grid]\n"vision.depth_noise" = [0.0]\n', "reads a laser log"),
@@ -228,6 +234,26 @@ def test_track_takes_the_real_rat_by_default_and_its_motion_names_the_point(tmp_
     (forager,) = load_spec(_spec(tmp_path, base + 'motion = "ratinabox"\n')).points()
     assert rat.motion == "sargolini" and forager.motion == "ratinabox"
     assert rat.id != forager.id
+
+
+def test_a_list_of_motions_runs_every_point_under_each(tmp_path, capsys) -> None:
+    text = ('experiment = "track"\nmotion = ["sargolini", "ratinabox"]\nscenarios = ["arena"]\n'
+            'seeds = [0, 1]\n[grid]\n"graph.recognition_threshold" = [0.1, 0.2]\n')  # fmt: skip
+    path = _spec(tmp_path, text)
+    spec = load_spec(path)
+    points = spec.points()
+    assert len(points) == 8 and len({p.id for p in points}) == 8
+    assert [p.motion for p in points] == ["sargolini"] * 4 + ["ratinabox"] * 4
+    # each motion sees the same grid and seeds, which is what a comparison needs
+    by_motion = {m: [(p.values, p.seed) for p in points if p.motion == m] for m in spec.motions}
+    assert by_motion["sargolini"] == by_motion["ratinabox"]
+    assert spec.parameters == ("motion", "graph.recognition_threshold")
+    assert main(["sweep", str(path), "--check"]) == 0
+    out = capsys.readouterr().out
+    assert "8 runs of track --motion sargolini|ratinabox (1 scenarios x 2 motions x 2 grid" in out
+    # one motion in a list is that motion: the same points (and ids) as the plain string
+    one = load_spec(_spec(tmp_path, text.replace('["sargolini", "ratinabox"]', '["ratinabox"]')))
+    assert [p.id for p in one.points()] == [p.id for p in points[4:]]
 
 
 def test_a_track_sweep_writes_its_motion_as_a_parameter_column(tmp_path) -> None:

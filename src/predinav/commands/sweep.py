@@ -143,12 +143,14 @@ def run_command(args: argparse.Namespace) -> int:
 
     spec = load_spec(args.spec)
     points = spec.points()
-    what = spec.experiment + (f" --motion {spec.motion}" if spec.motion else "")
+    what = spec.experiment + (f" --motion {'|'.join(spec.motions)}" if spec.motions else "")
     if args.check:
-        grid = len(points) // (len(spec.scenarios) * len(spec.seeds))
+        motions = len(spec.motions) or 1
+        grid = len(points) // (len(spec.scenarios) * motions * len(spec.seeds))
+        by_motion = f"{motions} motions x " if motions > 1 else ""
         print(
             f"{args.spec}: {len(points)} runs of {what} ({len(spec.scenarios)} "
-            f"scenarios x {grid} grid points x {len(spec.seeds)} seeds); parameters: "
+            f"scenarios x {by_motion}{grid} grid points x {len(spec.seeds)} seeds); parameters: "
             + (", ".join(p for p in spec.parameters if p != "motion") or "the defaults")
         )
         return 0

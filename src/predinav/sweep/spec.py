@@ -44,7 +44,7 @@ TOP_KEYS = {
     "scenarios": "bundled names, paths or generate:KIND:FROM-TO",
     "seeds": "a list of seeds or FROM-TO",
     "max_steps": "drift and track: stop each run after this many steps",
-    "motion": "track: sargolini (the real rat's path) or ratinabox (random foraging)",
+    "motion": "track: sargolini (the real rat's path) or ratinabox (random foraging), or a list",
     "scans": "killian: use the first N scans",
     "retries": "Dask retries of a run whose worker raised outside the run",
     "params": "parameters fixed for every run",
@@ -100,13 +100,15 @@ class SweepSpec:
     max_steps: int | None
     scans: int | None
     retries: int
-    motion: str | None = None
+    motions: tuple[str, ...] = ()
+    """track: each motion the runs are made with (``predinav track --motion``); empty for the
+    other experiments."""
 
     @property
     def parameters(self) -> tuple[str, ...]:
         """The table's parameter columns: track's ``motion``, then the dotted paths (fixed,
         then grid)."""
-        motion = ("motion",) if self.motion is not None else ()
+        motion = ("motion",) if self.motions else ()
         return motion + tuple(p for p, _ in self.fixed) + tuple(p for p, _ in self.grid)
 
     @property
@@ -114,18 +116,20 @@ class SweepSpec:
         return EXPERIMENTS[self.experiment].figures
 
     def points(self) -> list[Point]:
-        """Every run, scenario by scenario, grid point by grid point, seed by seed."""
+        """Every run, scenario by scenario, motion by motion, grid point by grid point, seed by
+        seed."""
         axes = [values for _, values in self.grid]
         names = [p for p, _ in self.grid]
         out = []
         for scenario in self.scenarios:
-            for combo in itertools.product(*axes):
-                values = self.fixed + tuple(zip(names, combo, strict=True))
-                for seed in self.seeds:
-                    out.append(
-                        Point(self.experiment, scenario, seed, values, self.max_steps,
-                              self.scans, self.motion)  # fmt: skip
-                    )
+            for motion in self.motions or (None,):
+                for combo in itertools.product(*axes):
+                    values = self.fixed + tuple(zip(names, combo, strict=True))
+                    for seed in self.seeds:
+                        out.append(
+                            Point(self.experiment, scenario, seed, values, self.max_steps,
+                                  self.scans, motion)  # fmt: skip
+                        )
         return out
 
 
@@ -196,18 +200,25 @@ def _int(reader: _Reader, data: dict, key: str, minimum: int) -> int | None:
     return v
 
 
-def _motion(reader: _Reader, data: dict, experiment: str) -> str | None:
-    """track's motion (default: the real rat's, as ``predinav track``); None for the others."""
+def _motions(reader: _Reader, data: dict, experiment: str) -> tuple[str, ...]:
+    """track's motions, one or a list (default: the real rat's, as ``predinav track``); none
+    for the other experiments."""
     from predinav.motion import MOTIONS
 
     if experiment != "track":
         if "motion" in data:
             raise reader.fail("motion", f"applies to track only, not {experiment}")
-        return None
-    motion = data.get("motion", "sargolini")
-    if motion not in MOTIONS:
-        raise reader.fail("motion", f"must be one of {', '.join(MOTIONS)}, got {motion!r}")
-    return motion
+        return ()
+    value = data.get("motion", "sargolini")
+    motions = value if isinstance(value, list) else [value]
+    if not motions:
+        raise reader.fail("motion", "must name at least one motion, got []")
+    for motion in motions:
+        if motion not in MOTIONS:
+            raise reader.fail("motion", f"must be one of {', '.join(MOTIONS)}, got {motion!r}")
+    if len(set(motions)) != len(motions):
+        raise reader.fail("motion", f"holds a motion twice: {value!r}")
+    return tuple(motions)
 
 
 def _seeds(reader: _Reader, value: Any) -> tuple[int, ...]:
@@ -323,7 +334,7 @@ def parse_spec(data: dict[str, Any], source: str = "<spec>", text: str = "") -> 
     if max_steps is not None and name not in ("drift", "track"):
         hint = "; set task.max_steps in [params]" if "task" in exp.roots else ""
         raise reader.fail("max_steps", f"applies to drift and track only, not {name}{hint}")
-    motion = _motion(reader, data, name)
+    motions = _motions(reader, data, name)
     scans = _int(reader, data, "scans", 2)
     retries = _int(reader, data, "retries", 0)
     retries = 2 if retries is None else retries
@@ -358,7 +369,7 @@ def parse_spec(data: dict[str, Any], source: str = "<spec>", text: str = "") -> 
         grid.append((path, axis))
     spec = SweepSpec(
         source, name, description, scenarios, seeds, tuple(fixed), tuple(grid), max_steps,
-        scans, retries, motion,
+        scans, retries, motions,
     )  # fmt: skip
     _check_points(reader, spec)
     return spec
@@ -369,7 +380,7 @@ def _check_points(reader: _Reader, spec: SweepSpec) -> None:
     any run. A value alone names its key; a combination that fails names the point's values."""
     exp = EXPERIMENTS[spec.experiment]
     base = Point(spec.experiment, spec.scenarios[0], spec.seeds[0], (), spec.max_steps, spec.scans,
-                 spec.motion)  # fmt: skip
+                 spec.motions[0] if spec.motions else None)  # fmt: skip
     for where, items in (("params", [(p, (v,)) for p, v in spec.fixed]), ("grid", spec.grid)):
         for path, values in items:
             for value in values:
