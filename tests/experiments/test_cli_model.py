@@ -87,3 +87,70 @@ def test_kidnap_refuses_relocalisation_off_before_any_work(tmp_path, capsys):
     assert main(argv) == 1
     assert "--relocalisation off" in capsys.readouterr().err
     assert not out.exists()
+
+
+@pytest.mark.parametrize("argv", RUNNING, ids=" ".join)
+def test_set_changes_the_named_parameters_and_nothing_else(argv):
+    from predinav.model.params import GraphParams, GridModuleParams
+
+    base = building_params() if argv[0] == "dataset" else NavigatorParams()
+    args = build_parser().parse_args(
+        [*argv, "--set", "graph.distinct_shifts=[1.0, 2]", "--set",
+         "grid_modules.0.prediction_weight=0.01", "--set", "graph.activity_window_deg=none",
+         "--set", "grid_modules.0.pairing=nearest"]
+    )  # fmt: skip
+    got = _args.model_params(args, base if argv[0] == "dataset" else None)
+    graph = replace(base.graph, distinct_shifts=(1.0, 2.0), activity_window_deg=None)
+    grid = replace(base.grid_modules[0], prediction_weight=0.01, pairing="nearest")
+    assert got == replace(base, graph=graph, grid_modules=(grid,))
+    assert isinstance(got.graph, GraphParams) and isinstance(got.grid_modules[0], GridModuleParams)
+
+
+@pytest.mark.parametrize(
+    ("setting", "message"),
+    [
+        ("graph.nope=1", "--set graph.nope: unknown parameter 'nope' in graph"),
+        ("graph.drift_bound=-1", "--set graph.drift_bound: GraphParams.drift_bound must be"),
+        ("graph.drift_bound=abc", "--set graph.drift_bound: expected a number, got 'abc'"),
+        ("graph=1", "--set graph: graph is a group of parameters"),
+        ("grid_modules.3.spacing=0.3", "name an index 0-0, not '3'"),
+        ("graph.distinct_shifts=1.0", "expected a list"),
+        ("graph.recognition=yes", "expected true or false, got 'yes'"),
+    ],
+)
+def test_a_bad_set_is_refused_naming_the_flag_before_any_work(tmp_path, capsys, setting, message):
+    from predinav.cli import main
+
+    out = tmp_path / "d"
+    assert main(["experiment", "drift", "--runs", "1", "--set", setting, "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("text", ["x", "=1", "graph.drift_bound=", "graph..x=1", "graph.x=[1"])
+def test_a_malformed_set_is_a_usage_error(text):
+    with pytest.raises(UsageError, match="--set"):
+        build_parser().parse_args(["experiment", "drift", "--set", text])
+
+
+def test_set_on_a_loaded_map_must_agree_with_its_parameters():
+    from predinav.errors import PredinavError
+
+    nav = Navigator(NavigatorParams())
+    same = build_parser().parse_args(["track", "arena", "--set", "graph.drift_bound=0.5"])
+    _args.switch_model(nav, same)  # the map's own value: nothing to refuse
+    other = build_parser().parse_args(["track", "arena", "--set", "graph.drift_bound=0.6"])
+    with pytest.raises(PredinavError, match="--set graph.drift_bound: a map keeps the param"):
+        _args.switch_model(nav, other)
+
+
+@pytest.mark.parametrize("argv", [*RUNNING, ["experiment", "fusion"], ["experiment", "spacing"]],
+                         ids=" ".join)  # fmt: skip
+def test_every_command_refuses_a_bad_set_before_its_output_folder(tmp_path, capsys, argv):
+    from predinav.cli import main
+
+    out = tmp_path / "out"
+    assert main([*argv, "--set", "graph.nope=1", "--out", str(out)]) == 1
+    assert "--set graph.nope: unknown parameter 'nope'" in capsys.readouterr().err
+    assert not out.exists()

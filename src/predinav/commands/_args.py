@@ -235,6 +235,54 @@ def add_model_args(p: argparse.ArgumentParser) -> None:
         "and the paper's model; 8 halves the drift at 1 degree / 2 %% noise on loop, not under "
         "a rat's motion). A new map only: a map keeps the parameters it was made with",
     )
+    g.add_argument(
+        "--set",
+        type=param_setting,
+        action="append",
+        default=None,
+        metavar="PATH=VALUE",
+        dest="settings",
+        help="set any model parameter by its dotted path in the parameter dataclasses "
+        "(model/params.py), as sweep specs name them, the value in TOML: --set "
+        "graph.distinct_shifts=[1.0] --set grid_modules.0.prediction_weight=0.01 (strings "
+        "may go unquoted; none for None); repeatable, applied after the flags above. A new "
+        "map only: a map keeps the parameters it was made with",
+    )
+
+
+def param_setting(text: str) -> tuple[str, Any]:
+    """``PATH=VALUE`` of ``--set``: the dotted path and the value read as TOML (a bare word that
+    is not TOML is taken as a string). The path is checked against the parameters later, when
+    the command's parameters are known."""
+    import tomllib
+
+    path, eq, value = text.partition("=")
+    path, value = path.strip(), value.strip()
+    if not eq or not path or not value:
+        raise _fail(f"expected PATH=VALUE (e.g. graph.drift_bound=0.6), got {text!r}")
+    if not all(part.isidentifier() or part.isdigit() for part in path.split(".")):
+        raise _fail(f"{path!r} is not a dotted parameter path (e.g. grid_modules.0.spacing)")
+    try:
+        return path, tomllib.loads(f"v = {value}")["v"]
+    except tomllib.TOMLDecodeError:
+        if value.replace("_", "").replace("-", "").isalnum():
+            return path, value
+        raise _fail(f"{path}: {value!r} is not a TOML value (a number, true/false, a "
+                    "[list], a \"string\")") from None
+
+
+def _settings(args: argparse.Namespace, params: Any) -> Any:
+    """``params`` with every ``--set`` applied; a PredinavError naming the flag when a path or
+    a value does not fit."""
+    from predinav.errors import PredinavError
+    from predinav.sweep.paths import PathError, coerce, leaf_hint, with_value
+
+    for path, value in getattr(args, "settings", None) or ():
+        try:
+            params = with_value(params, path, coerce(value, leaf_hint(params, path)))
+        except (PathError, PredinavError) as exc:  # the path, or the dataclass's own check
+            raise PredinavError(f"--set {path}: {exc}") from None
+    return params
 
 
 def model_params(args: argparse.Namespace, base: Any = None) -> Any:
@@ -262,7 +310,7 @@ def model_params(args: argparse.Namespace, base: Any = None) -> Any:
     steps = getattr(args, "refine_steps", None)
     if steps is not None:
         params = replace(params, graph=replace(params.graph, refine_steps=steps))
-    return params
+    return _settings(args, params)
 
 
 def _map_keeps(flag: str, name: str, value: object) -> None:
@@ -285,6 +333,14 @@ def switch_model(navigator: Any, args: argparse.Namespace) -> None:
     steps = getattr(args, "refine_steps", None)
     if steps is not None and steps != navigator.params.graph.refine_steps:
         _map_keeps(f"--refine-steps {steps}", "refine_steps", navigator.params.graph.refine_steps)
+    if getattr(args, "settings", None):
+        from predinav.sweep.paths import value_at
+
+        wanted = _settings(args, navigator.params)
+        for path, _ in args.settings:
+            have = value_at(navigator.params, path)
+            if value_at(wanted, path) != have:
+                _map_keeps(f"--set {path}", path, have)
     for name in MODEL_FEATURES:
         choice = getattr(args, name, None)
         if choice is not None:

@@ -58,11 +58,11 @@ def run(args: argparse.Namespace) -> int:
     from predinav.experiments.killian import run as run_killian
     from predinav.sensors.killian import load_killian
 
-    prepare_out_dir(args.out)
     config = KillianConfig(scans=args.scans, cache_dir=args.cache_dir, odometry=args.odometry)
     if args.spacing is not None:
         config = replace(config, params=building_params(args.spacing))
     config = replace(config, params=_args.model_params(args, config.params))
+    prepare_out_dir(args.out)
     if args.detector is not None:
         store = None if config.store is None else replace(config.store, detector=args.detector)
         config = replace(config, scan=replace(config.scan, detector=args.detector), store=store)

@@ -101,9 +101,11 @@ def _params(args: argparse.Namespace):
 
 
 def _check(args: argparse.Namespace) -> None:
-    """What argparse cannot check alone, before any work: the output folder."""
+    """What argparse cannot check alone, before any work: the model's parameters (``--set``),
+    then the output folder."""
     from predinav.commands._output import prepare_out_dir
 
+    _params(args)
     prepare_out_dir(args.out)
 
 

@@ -71,6 +71,7 @@ def run(args: argparse.Namespace) -> int:
     from predinav.motion import FollowerParams, TrackConfig, track_motion
 
     odometry, blind = _args.odometry_config(args)
+    params = _args.model_params(args)  # a bad --set fails here, before any work
     if blind is not None and args.steps is not None and blind.start >= args.steps:
         from predinav.errors import PredinavError
 
@@ -100,7 +101,7 @@ def run(args: argparse.Namespace) -> int:
         # a new map is made with the model the flags ask for; an existing one keeps its own
         new = not os.path.lexists(args.map)
         navigator, writer = open_or_create_map(
-            args.map, _args.model_params(args) if new else None, resume="origin"
+            args.map, params if new else None, resume="origin"
         )
         try:
             _args.switch_model(navigator, args)
@@ -123,7 +124,7 @@ def run(args: argparse.Namespace) -> int:
             config=config,
             navigator=navigator,
             on_step=on_step,
-            params=None if navigator is not None else _args.model_params(args),
+            params=None if navigator is not None else params,
         )
     finally:
         if writer is not None:
@@ -140,6 +141,7 @@ def run(args: argparse.Namespace) -> int:
         summary["config"]["odometry"] = odometry.to_dict()
     if blind is not None:
         summary["config"]["blind"] = blind.to_dict()
+    summary["config"]["model"] = (navigator.params if navigator is not None else params).to_dict()
     print(
         f"{summary['scenario']}: {summary['steps']} steps, {summary['rat_seconds']:.1f} s of rat "
         f"motion, {summary['path_length_bu']:.1f} BU travelled, {summary['place_cells']} place "
