@@ -10,6 +10,8 @@ import pytest
 
 from predinav.cli import main
 from predinav.errors import DependencyMissing
+from predinav.model.params import NavigatorParams
+from predinav.motion import track_motion
 from predinav.sim import load_scenario
 
 
@@ -92,9 +94,25 @@ def test_track_command_writes_its_outputs(tmp_path, capsys):
     data = json.loads((out / "track.json").read_text())
     assert data["steps"] == 150 and data["motion"] == "sargolini"
     assert data["config"]["angle_noise_deg"] == 0.5
+    assert data["config"]["model"] == json.loads(json.dumps(NavigatorParams().to_dict()))
     gt = [ln for ln in (out / "gt.tum").read_text().splitlines() if not ln.startswith("#")]
     assert len(gt) == 150
     assert (out / "track.png").read_bytes().startswith(b"\x89PNG")
+
+
+def test_track_runs_and_records_the_parameters_set(tmp_path, capsys):
+    argv = ["track", "arena", "--motion", "sargolini", "--steps", "150"]
+    out = tmp_path / "out"
+    assert main([*argv, "--set", "graph.drift_bound=0.6", "--out", str(out)]) == 0
+    data = json.loads((out / "track.json").read_text())
+    assert data["config"]["model"]["graph"]["drift_bound"] == 0.6
+    # the run is the one the library gives with those parameters
+    from dataclasses import replace
+
+    params = NavigatorParams()
+    params = replace(params, graph=replace(params.graph, drift_bound=0.6))
+    want = track_motion("arena", "sargolini", 150, 0, params=params).summary()
+    assert data["mean_error_bu"] == want["mean_error_bu"]
 
 
 def test_track_with_a_map_file_keeps_the_graph(tmp_path, capsys):
