@@ -248,6 +248,7 @@ def test_a_list_of_motions_runs_every_point_under_each(tmp_path, capsys) -> None
     by_motion = {m: [(p.values, p.seed) for p in points if p.motion == m] for m in spec.motions}
     assert by_motion["sargolini"] == by_motion["ratinabox"]
     assert spec.parameters == ("motion", "graph.recognition_threshold")
+    assert spec.motions == ("sargolini", "ratinabox") and spec.motion is None
     assert main(["sweep", str(path), "--check"]) == 0
     out = capsys.readouterr().out
     assert "8 runs of track --motion sargolini|ratinabox (1 scenarios x 2 motions x 2 grid" in out
@@ -266,7 +267,7 @@ def test_a_track_sweep_writes_its_motion_as_a_parameter_column(tmp_path) -> None
     text = ('experiment = "track"\nmotion = "ratinabox"\nscenarios = ["arena"]\nseeds = [0, 1]\n'
             'max_steps = 40\n')  # fmt: skip
     spec = load_spec(_spec(tmp_path, text))
-    assert spec.parameters == ("motion",)
+    assert spec.parameters == ("motion",) and spec.motion == "ratinabox"
     out = tmp_path / "track.csv"
     run_sweep(spec, out, InlineExecutor(), stream=io.StringIO())
     results = read_results(out)

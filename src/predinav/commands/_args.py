@@ -274,10 +274,13 @@ def param_setting(text: str) -> tuple[str, Any]:
 def _settings(args: argparse.Namespace, params: Any) -> Any:
     """``params`` with every ``--set`` applied; a PredinavError naming the flag when a path or
     a value does not fit."""
+    settings = getattr(args, "settings", None)
+    if not settings:
+        return params
     from predinav.errors import PredinavError
     from predinav.sweep.paths import PathError, coerce, leaf_hint, with_value
 
-    for path, value in getattr(args, "settings", None) or ():
+    for path, value in settings:
         try:
             params = with_value(params, path, coerce(value, leaf_hint(params, path)))
         except (PathError, PredinavError) as exc:  # the path, or the dataclass's own check

@@ -105,6 +105,12 @@ class SweepSpec:
     other experiments."""
 
     @property
+    def motion(self) -> str | None:
+        """track's motion when the spec names one (None for the other experiments, and when it
+        names several: ``motions``)."""
+        return self.motions[0] if len(self.motions) == 1 else None
+
+    @property
     def parameters(self) -> tuple[str, ...]:
         """The table's parameter columns: track's ``motion``, then the dotted paths (fixed,
         then grid)."""
