@@ -298,6 +298,22 @@ def test_dask_is_loaded_only_when_a_dask_executor_is_made() -> None:
     assert out.stdout.strip() == "[]"
 
 
+@pytest.mark.parametrize("path", sorted(EXAMPLES.glob("*.toml")), ids=lambda p: p.name)
+def test_every_example_spec_loads_and_names_its_runs(path) -> None:
+    spec = load_spec(path)
+    points = spec.points()
+    assert points and len({p.id for p in points}) == len(points)
+    assert spec.description and path.read_text(encoding="utf-8").startswith("#")
+
+
+def test_the_animal_motion_example_compares_both_motions_over_the_same_seeds(capsys) -> None:
+    assert main(["sweep", str(EXAMPLES / "animal.toml"), "--check"]) == 0
+    out = capsys.readouterr().out
+    assert "40 runs of track --motion sargolini|ratinabox (1 scenarios x 2 motions x 2 grid" in out
+    spec = load_spec(EXAMPLES / "animal.toml")
+    assert spec.grid == (("graph.distinct_shifts", ((), (1.0,))),)
+
+
 def test_check_prints_the_runs_and_runs_nothing(capsys) -> None:
     assert main(["sweep", str(EXAMPLES / "spacing.toml"), "--check"]) == 0
     out = capsys.readouterr().out
