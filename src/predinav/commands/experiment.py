@@ -100,13 +100,14 @@ def _params(args: argparse.Namespace):
     return params
 
 
-def _check(args: argparse.Namespace) -> None:
+def _check(args: argparse.Namespace):
     """What argparse cannot check alone, before any work: the model's parameters (``--set``),
-    then the output folder."""
+    returned, then the output folder."""
     from predinav.commands._output import prepare_out_dir
 
-    _params(args)
+    params = _params(args)
     prepare_out_dir(args.out)
+    return params
 
 
 def write_drift_outputs(result, out_dir, scenario) -> list:
@@ -221,7 +222,7 @@ def run_drift_command(args: argparse.Namespace) -> int:
     from predinav.experiments.common import resolve_scenario
     from predinav.experiments.drift import DriftConfig, run_drift
 
-    _check(args)
+    params = _check(args)
     odometry, blind = _args.odometry_config(args)
     scenario = resolve_scenario(args.scenario)
     _args.check_blind_within_route(blind, scenario, args.max_steps)
@@ -231,7 +232,7 @@ def run_drift_command(args: argparse.Namespace) -> int:
         seed=args.seed,
         angle_noise_deg=args.angle_noise,
         depth_noise=args.depth_noise,
-        params=_params(args),
+        params=params,
         max_steps=args.max_steps,
         odometry=odometry,
         blind=blind,
@@ -289,7 +290,7 @@ def run_spacing_command(args: argparse.Namespace) -> int:
     from predinav.plotting.drift import plot_grid_activities
 
     odometry, _ = _args.odometry_config(args)  # every flag checked before the folder is made
-    _check(args)
+    params = _check(args)
     config = SpacingConfig(
         scenario=args.scenario,
         spacings=args.spacings,
@@ -297,7 +298,7 @@ def run_spacing_command(args: argparse.Namespace) -> int:
         seed=args.seed,
         angle_noise_deg=args.angle_noise,
         depth_noise=args.depth_noise,
-        params=_params(args),
+        params=params,
         max_steps=args.max_steps,
         odometry=odometry,
     )
