@@ -64,12 +64,13 @@ def test_the_refinement_takes_a_creation_s_heading_error_out_again():
     assert pos[-1] < 0.5 * pos0[-1]
 
 
-@pytest.mark.parametrize("refine_steps", [0, 8])
+@pytest.mark.parametrize("refine_steps", [0, 8, 1000])
 def test_only_a_refinement_matches_the_view_in_a_place_cell_that_is_not_active(
     monkeypatch, refine_steps
 ):
-    """Off (the default), every grid match of the walk is in the active place cell (the paper's
-    step); on, the steps after each creation also match in the new place cell's parent."""
+    """Off (the paper's step), every grid match of the walk is in the active place cell; on,
+    the views after each creation are matched in the new place cell's parent as well, once the
+    last one is taken: a refinement longer than any place cell lasts (1000) matches nothing."""
     from predinav.model.grid_module import GridModule
 
     params = replace(NavigatorParams(), graph=replace(GraphParams(), refine_steps=refine_steps))
@@ -86,7 +87,7 @@ def test_only_a_refinement_matches_the_view_in_a_place_cell_that_is_not_active(
     for k in range(120):
         nav.step(observe(TYPES, XY, (-6.0 + 0.05 * k, 0.0, 0.0)))
     assert len(nav.graph) >= 3
-    if refine_steps:
+    if refine_steps == 8:
         assert len(elsewhere) >= refine_steps
     else:
         assert elsewhere == []
@@ -129,3 +130,74 @@ def test_refine_steps_is_validated(value):
 def test_the_paper_s_model_does_not_refine():
     assert NavigatorParams.paper().graph.refine_steps == 0
     assert NavigatorParams().graph.refine_steps == 0
+
+
+def test_a_copy_of_a_place_cell_keeps_what_it_was():
+    """The parent's context of each view, matched later: the copy has the id, version, cues,
+    counts and heading of the moment, and what the place cell learns after is not in it."""
+    rng = np.random.default_rng(2)
+    pc = PlaceCell(4, rng.integers(0, 3, 20), rng.uniform(-3, 3, (20, 2)), heading=0.3)
+    pc.add_cues(np.array([1]), np.array([[9.0, 9.0]]))
+    twin = pc.copy()
+    assert (twin.id, twin.version, twin.heading) == (pc.id, pc.version, pc.heading)
+    np.testing.assert_array_equal(twin.types, pc.types)
+    np.testing.assert_array_equal(twin.xy, pc.xy)
+    np.testing.assert_array_equal(twin.counts, pc.counts)
+    pc.add_cues(np.array([2]), np.array([[-9.0, 9.0]]))
+    pc.reanchor(0.4, np.array([1.0, 0.0]))
+    assert len(twin) == len(pc) - 1 and twin.version == pc.version - 2
+    assert twin.heading == 0.3 and not np.allclose(twin.xy, pc.xy[: len(twin)])
+
+
+def test_a_refinement_matches_each_view_in_the_parent_as_it_was_then(monkeypatch):
+    """The views are matched in the parent once the last is taken, each against the parent's
+    context of its own step: the same samples as matching each view as it comes (the
+    reference), although the parent learns a new cue at every step in between."""
+    from predinav.model.head_direction import wrap_angle
+
+    params = replace(NavigatorParams(), graph=replace(GraphParams(), refine_steps=8))
+    rng = np.random.default_rng(3)
+    eager: dict[int, list] = {}
+    lazy: dict[int, list] = {}
+    versions: set[tuple[int, int]] = set()
+    lazy_samples = Navigator._refinement_samples
+    refine = Navigator._refine_frame
+
+    def capture(self, r):
+        lazy[r.child] = lazy_samples(self, r)
+        return lazy[r.child]
+
+    def matched_now_then_learning(self, ctx, match):
+        r = self._refining
+        parent = self.graph[r.parent] if r.parent in self.graph else None
+        if parent is not None and self._active == r.child:
+            versions.add((parent.id, parent.version))
+            hd = self.head_direction
+            idx, angles = hd.window(self._heading, hd.params.tracking_window_deg)
+            m = self.primary.localise(
+                ctx.types, ctx.xy, angles, idx, r.link + self._pos,
+                self.primary.params.tracking_radius, place_cell=parent,
+            )  # fmt: skip
+            if m is not None and m.quality >= 0.5 * match.quality:
+                eager.setdefault(r.child, []).append(
+                    (m.position, float(wrap_angle(m.heading - self._heading)), self._pos.copy())
+                )
+        refine(self, ctx, match)
+        if parent is not None:
+            parent.add_cues(rng.integers(0, 3, 1), rng.uniform(-3.0, 3.0, (1, 2)))
+
+    monkeypatch.setattr(Navigator, "_refinement_samples", capture)
+    monkeypatch.setattr(Navigator, "_refine_frame", matched_now_then_learning)
+    nav = Navigator(params)
+    for k in range(120):
+        nav.step(observe(TYPES, XY, (-6.0 + 0.05 * k, 0.0, 0.0)))
+    assert lazy and sum(len(v) for v in lazy.values()) >= 8
+    assert len(versions) > len(lazy)  # the parents changed during their refinements
+    for child, samples in lazy.items():
+        assert len(samples) == len(eager[child])
+        for (p_lazy, h_lazy, x_lazy), (p_eager, h_eager, x_eager) in zip(
+            samples, eager[child], strict=True
+        ):
+            np.testing.assert_array_equal(p_lazy, p_eager)
+            assert h_lazy == h_eager
+            np.testing.assert_array_equal(x_lazy, x_eager)

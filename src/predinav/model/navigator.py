@@ -1214,7 +1214,11 @@ class Navigator:
         """One view of a new place cell and its parent (``GraphParams.refine_steps``): the view
         matched in the parent, around where the link puts the agent, is one measurement of the
         new frame in the parent's; after the last one the median correction re-anchors the new
-        place cell (its context, recorded heading and the agent's pose in it)."""
+        place cell (its context, recorded heading and the agent's pose in it).
+
+        The views are matched in the parent only once the last one is taken, against the
+        parent's context as it was at each view: most refinements of a laser in a building are
+        cut short by the next place cell, and then nothing is spent on them."""
         r = self._refining
         if (
             self._fused
@@ -1226,27 +1230,22 @@ class Navigator:
         ):
             self._refining = None
             return
-        module = self.primary
-        hd = self.head_direction
-        idx, angles = hd.window(self._heading, hd.params.tracking_window_deg)
-        m = module.localise(
-            ctx.types, ctx.xy, angles, idx, r.link + self._pos, module.params.tracking_radius,
-            place_cell=self.graph[r.parent],
-        )  # fmt: skip
-        if m is not None and m.quality >= 0.5 * match.quality:
-            r.samples.append((m.position, float(wrap_angle(m.heading - self._heading)),
-                              self._pos.copy()))  # fmt: skip
+        parent = self.graph[r.parent]
+        if not r.parents or r.parents[-1][1].version != parent.version:
+            r.parents.append((len(r.views), parent.copy()))
+        r.views.append((ctx, self._heading, self._pos.copy(), match.quality))
         r.steps_left -= 1
         if r.steps_left > 0:
             return
         self._refining = None
-        if len(r.samples) < 3:
+        samples = self._refinement_samples(r)
+        if len(samples) < 3:
             return
-        rot = float(np.median([dh for _, dh, _ in r.samples]))
+        rot = float(np.median([dh for _, dh, _ in samples]))
         c, s = math.cos(rot), math.sin(rot)
         turn = np.array([[c, -s], [s, c]])
         offset = np.median(
-            np.array([in_parent - (r.link + turn @ pos) for in_parent, _, pos in r.samples]),
+            np.array([in_parent - (r.link + turn @ pos) for in_parent, _, pos in samples]),
             axis=0,
         )
         self.graph[r.child].reanchor(rot, offset)
@@ -1254,6 +1253,28 @@ class Navigator:
         # is its inverse, through which the estimate moves as into a neighbour's frame
         self._into_frame(np.array([*(-(turn.T @ offset)), -rot]))
         self._activate(r.child)  # the modules reload the moved context
+
+    def _refinement_samples(
+        self, r: _FrameRefinement
+    ) -> list[tuple[np.ndarray, float, np.ndarray]]:
+        """Each view of ``r`` matched in the parent's context of its time: (pose in the
+        parent, heading there minus heading in the child, position in the child), for the
+        views whose match is at least half as good as the child's."""
+        module = self.primary
+        hd = self.head_direction
+        samples = []
+        state = 0
+        for k, (ctx, heading, pos, quality) in enumerate(r.views):
+            while state + 1 < len(r.parents) and r.parents[state + 1][0] <= k:
+                state += 1
+            idx, angles = hd.window(heading, hd.params.tracking_window_deg)
+            m = module.localise(
+                ctx.types, ctx.xy, angles, idx, r.link + pos, module.params.tracking_radius,
+                place_cell=r.parents[state][1],
+            )  # fmt: skip
+            if m is not None and m.quality >= 0.5 * quality:
+                samples.append((m.position, float(wrap_angle(m.heading - heading)), pos))
+        return samples
 
     def _secondary_modules(self, ctx: Context) -> None:
         matches: list[ModuleMatch | None] = []
@@ -1716,14 +1737,16 @@ class _PendingClosure:
 @dataclass
 class _FrameRefinement:
     """A new place cell ``child`` made from ``parent`` at ``link`` (its origin in the parent's
-    frame): the views left to take, and per view (pose in the parent, heading in the parent
-    minus heading in the child, position in the child)."""
+    frame): the views left to take; the views taken (context, heading and position in the
+    child, the child's match quality); the parent's context as it was from each view on
+    (first view, a copy of the parent)."""
 
     parent: int
     child: int
     link: np.ndarray
     steps_left: int
-    samples: list[tuple[np.ndarray, float, np.ndarray]] = field(default_factory=list)
+    views: list[tuple[Context, float, np.ndarray, float]] = field(default_factory=list)
+    parents: list[tuple[int, PlaceCell]] = field(default_factory=list)
 
 
 _EIGHT_DIRECTIONS = np.array(

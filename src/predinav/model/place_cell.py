@@ -109,6 +109,16 @@ class PlaceCell:
     def __len__(self) -> int:
         return int(self._types.shape[0])
 
+    def copy(self) -> PlaceCell:
+        """An independent copy with the same id and context version: what this place cell was
+        at this moment, to be matched later although the place cell has learnt since."""
+        twin = PlaceCell(
+            self.id, self._types, self._xy, self.params, self.grid_cells, self._counts,
+            self.heading,
+        )  # fmt: skip
+        twin.version = self.version
+        return twin
+
     def reanchor(self, rotation: float, offset: np.ndarray) -> None:
         """Move the place cell's frame: every stored cue (and the recorded heading) turned by
         ``rotation`` (rad) about the origin, then shifted by ``offset`` (2,); what was at p in
