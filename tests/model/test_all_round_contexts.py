@@ -11,7 +11,7 @@ import pytest
 from model_synth import observe, scattered_cues
 
 from predinav.model.navigator import Navigator
-from predinav.model.params import NavigatorParams, ParameterError, PlaceCellParams
+from predinav.model.params import GraphParams, NavigatorParams, ParameterError, PlaceCellParams
 
 WORLD = scattered_cues(np.random.default_rng(11), n=260, size=10.0, n_types=3)
 
@@ -94,7 +94,10 @@ def test_the_switch_off_writes_only_the_active_place_cell():
 
 
 def test_without_the_context_update_nothing_is_written():
-    nav = Navigator(_params(all_round=True, context_update=False))
+    # a refined frame is moved (a new version) with nothing learnt: no refinement here
+    nav = Navigator(
+        replace(_params(all_round=True, context_update=False), graph=GraphParams(refine_steps=0))
+    )
     _walk(nav, _passes(2))
     assert all(pc.version == 0 for pc in nav.graph.place_cells)
 

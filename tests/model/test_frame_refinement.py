@@ -129,7 +129,7 @@ def test_refine_steps_is_validated(value):
 
 def test_the_paper_s_model_does_not_refine():
     assert NavigatorParams.paper().graph.refine_steps == 0
-    assert NavigatorParams().graph.refine_steps == 0
+    assert NavigatorParams().graph.refine_steps == 8
 
 
 def test_a_copy_of_a_place_cell_keeps_what_it_was():

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from predinav.experiments.common import resolve_scenario, vision_params
-from predinav.model.params import NavigatorParams
+from predinav.model.params import GraphParams, NavigatorParams
 from predinav.session import RouteDriver, Session
 from predinav.sim import Simulation
 
@@ -17,8 +17,9 @@ RECORD = Path(__file__).parent / "data" / "paper_step_before_self_motion.npz"
 
 
 def _before() -> NavigatorParams:
-    """The defaults of the time: no place cell made after a turn (it came later, on purpose)."""
-    return NavigatorParams(renew_turn_deg=None)
+    """The defaults of the time: no place cell made after a turn and no refined frames (they
+    came later, on purpose)."""
+    return NavigatorParams(renew_turn_deg=None, graph=GraphParams(refine_steps=0))
 
 
 def _all_on() -> NavigatorParams:

@@ -93,7 +93,7 @@ def test_paper_parameters_are_the_published_model_field_for_field():
     expected = NavigatorParams(
         renew_turn_deg=None,
         place_cell=PlaceCellParams(all_round=False),
-        graph=GraphParams(distinct_shifts=(), closure_steps=0, min_support=0),
+        graph=GraphParams(distinct_shifts=(), closure_steps=0, min_support=0, refine_steps=0),
         relocalisation=RelocalisationParams(enabled=False),
         relaxation=MapRelaxationParams(enabled=False),
     )
@@ -102,4 +102,6 @@ def test_paper_parameters_are_the_published_model_field_for_field():
     assert Navigator(paper).relaxation is False
     assert Navigator(paper).all_round is False
     assert Navigator(paper).relocalisation is False
-    assert NavigatorParams().renew_turn_deg == 60.0  # the one default beyond the paper
+    # the two defaults beyond the paper
+    assert NavigatorParams().renew_turn_deg == 60.0
+    assert NavigatorParams().graph.refine_steps == 8

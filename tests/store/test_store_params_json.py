@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from dataclasses import replace
 
 import pytest
 from hypothesis import given, settings
@@ -68,6 +69,19 @@ def test_unknown_fields_fail_and_missing_ones_take_defaults():
     data = json.loads(params_json.dumps(NavigatorParams()))
     del data["graph"]["min_hops"]
     assert params_json.from_jsonable(NavigatorParams, data) == NavigatorParams()
+
+
+def test_parameters_saved_before_a_field_existed_keep_the_model_that_saved_them():
+    """A map of an older predinav made no place cell after a turn and refined no frame: its
+    parameters, which lack those fields, load with them off, not with today's defaults."""
+    data = json.loads(params_json.dumps(NavigatorParams()))
+    del data["renew_turn_deg"]
+    del data["graph"]["refine_steps"]
+    back = params_json.from_jsonable(NavigatorParams, data)
+    assert back.renew_turn_deg is None and back.graph.refine_steps == 0
+    assert back == replace(
+        NavigatorParams(), renew_turn_deg=None, graph=replace(GraphParams(), refine_steps=0)
+    )
 
 
 def test_wrong_types_are_named():

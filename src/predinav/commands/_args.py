@@ -231,9 +231,9 @@ def add_model_args(p: argparse.ArgumentParser) -> None:
         default=None,
         metavar="N",
         help="match the view in a new place cell's parent as well for N steps and re-anchor the "
-        "new frame by the median disagreement (GraphParams.refine_steps; 0: off, the default "
-        "and the paper's model; 8 halves the drift at 1 degree / 2 %% noise on loop, not under "
-        "a rat's motion). A new map only: a map keeps the parameters it was made with",
+        "new frame by the median disagreement (GraphParams.refine_steps; default: as --model "
+        "says, 8 or 0, the paper's model). A new map only: a map keeps the parameters it was "
+        "made with",
     )
     g.add_argument(
         "--set",

@@ -25,7 +25,9 @@ A step reads as four stages, each a method of its own:
    place cell's parent (``_refine_frame``, between the filter and the upkeep) and then
    re-anchor the new frame where those views put it.
 
-The defaults are the paper's model; the options for real range sensors are off by default
+The defaults are the paper's model with two additions (a place cell made after a turn,
+``NavigatorParams.renew_turn_deg``, and refined frames); ``NavigatorParams.paper()`` leaves them
+out. The options for real range sensors are off by default
 (``predinav.experiments.killian.building_params`` turns them on for a laser in a building).
 """
 

@@ -329,6 +329,9 @@ class GridModuleParams:
 class GraphParams:
     """The navigation graph (Sec. 4.6-4.7): recognition, switching, disconnection."""
 
+    __absent_defaults__: ClassVar[dict[str, Any]] = {"refine_steps": 0}
+    """What a field is when saved parameters lack it (see ``NavigatorParams``)."""
+
     recognition: bool = True
     """Check for known place cells at border events before creating one (Sec. 4.6)."""
     recognition_threshold: float = 0.1
@@ -398,7 +401,7 @@ class GraphParams:
     """A candidate is linked only if the match puts the agent within this distance (BU) of the
     candidate's centre (None: anywhere inside its module, not at a border cell). A place is
     recognised best where it was recorded; farther away, less of the view is shared."""
-    refine_steps: int = 0
+    refine_steps: int = 8
     """After a place cell is made, the view is matched in the place cell it was made from as
     well for this many steps; the median disagreement of the two (the pose in the parent
     against the link and the pose in the new one) re-anchors the new place cell's frame once:
@@ -409,15 +412,19 @@ class GraphParams:
     the new place cell's quality are not counted, and the refinement is dropped when the new
     place cell stops being active or gains a second link first; a refinement under way is not
     saved with a map. Not with self-motion (the fused pose holds the frame; not measured
-    there). 0 (the default): the paper's model.
-    Measured with 8, vision only: on ``loop`` at 1 degree / 2 % (seeds 0-9) mean / max 0.54 /
-    1.84 BU and 9 of 10 loops closed, none wrong (0: 1.08 / 4.22, 3 of 10); at the default
-    noise (seeds 0-4) 0.21 / 0.54 (0: 0.18 / 0.54); in generated worlds (20 of each kind)
-    median mean errors 1.40 / 1.25 / 0.26 BU in rooms / mazes / arenas (0: 2.08 / 2.27 /
-    0.30), 18 runs of 60 lost (0: 25); Killian from scans ATE 10.1 m (0: 14.5); kidnaps as
-    without. But under the rat's path in ``arena`` (``track --motion sargolini``) 1.83 BU
-    against 0.87 (the heading error jumps from 0 to about 28 degrees between steps 21,470 and
-    21,670, in place cells made and re-anchored there, and stays); so it stays off."""
+    there). 0: the paper's model (and that of parameters saved before this field existed).
+
+    Measured with 8 against 0, vision only, the default noise unless said: under the rat's
+    path (``track arena --motion sargolini``, seeds 0-9) mean error 1.93 BU over the seeds
+    against 2.54 (8 seeds of 10 lower; seed 0 1.83 against 0.87); under RatInABox's foraging
+    (seeds 0-9) 1.50 against 1.75 (4 lower, 4 higher); on ``loop`` at 1 degree / 2 % (seeds
+    0-9) 0.54 / 1.84 BU, 9 of 10 loops closed, none wrong (1.08 / 4.22, 3 of 10); at the
+    default noise (seeds 0-4) 0.21 / 0.54 (0.18 / 0.54), every closure within 0.54 BU; in
+    generated worlds (20 of each kind) median mean errors 1.40 / 1.25 / 0.26 BU in rooms /
+    mazes / arenas (2.08 / 2.27 / 0.30), worst max 16.7 BU (19.6), 18 runs of 60 lost (25);
+    Killian from scans ATE 10.1 m (14.5) but RPE 4.0 % (3.7); kidnaps as without. 16 did
+    better under animal motion and in the worlds but worse on ``loop`` (0.225 BU), 12 worse
+    on ``loop`` still (0.231): one run is chaotic, and 8 is kept."""
     min_hops: int = 3
     """Candidates nearer than this many edges are already tracked by switching (Sec. 4.7)."""
     switch_hysteresis: float = 0.1
