@@ -807,7 +807,8 @@ class FusionParams:
     0.214 / 0.624 (vision alone 0.175 / 0.541), in eight generated ``rooms`` worlds a median
     mean error of 0.71 BU against 0.99 (vision alone 2.13); 0.2 and 0.3 lay between. At 1
     degree / 2 % vision noise (``loop``, seeds 0-9), where the jitter is larger, the two were
-    alike: 0.274 / 1.085 against 0.271 / 1.184 (vision alone 1.081 / 4.223)."""
+    alike: 0.274 / 1.085 against 0.271 / 1.184 (vision alone 1.081 / 4.223; vision alone is
+    0.209 / 0.544 and 0.542 / 1.838 with refined frames, which are off with self-motion)."""
     min_quality: float = 0.1
     """Match qualities below this count as this."""
     sigma_velocity: float = 0.02
@@ -937,7 +938,8 @@ class NavigatorParams:
     and tracking it there fails (``renew_quality`` waits for the match to fade, at a level
     that depends on the noise).
 
-    Measured with the default noise, against None: on ``loop`` (seeds 0-4) mean / max error
+    Measured with the default noise, against None, both without refined frames
+    (``GraphParams.refine_steps`` 0): on ``loop`` (seeds 0-4) mean / max error
     0.175 / 0.541 BU against 0.215 / 1.278, every loop closed, closure errors 0.08-0.51 BU
     (0.11-1.28); in 60 generated worlds (``predinav experiment generalise --kind all``, seeds
     0-19) median mean errors 2.08 / 2.27 / 0.30 BU in rooms / mazes / arenas against 7.72 /
