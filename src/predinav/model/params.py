@@ -411,8 +411,10 @@ class GraphParams:
     of the same two places measure the link several times. Matches in the parent below half
     the new place cell's quality are not counted, and the refinement is dropped when the new
     place cell stops being active or gains a second link first; a refinement under way is not
-    saved with a map. Not with self-motion (the fused pose holds the frame; not measured
-    there). 0: the paper's model (and that of parameters saved before this field existed).
+    saved with a map. Not with self-motion: the fused pose holds the frame better than the
+    views alone (on with the simulated wheels, ``loop`` fused gave 0.313 / 1.144 BU against
+    0.153 / 0.484). 0: the paper's model (and that of parameters saved before this field
+    existed).
 
     Measured with 8 against 0, vision only, the default noise unless said: under the rat's
     path (``track arena --motion sargolini``, seeds 0-9) mean error 1.93 BU over the seeds
