@@ -418,15 +418,16 @@ class GraphParams:
 
     Measured with 8 against 0, vision only, the default noise unless said: under the rat's
     path (``track arena --motion sargolini``, seeds 0-9) mean error 1.93 BU over the seeds
-    against 2.54 (8 seeds of 10 lower; seed 0 1.83 against 0.87); under RatInABox's foraging
-    (seeds 0-9) 1.50 against 1.75 (4 lower, 4 higher); on ``loop`` at 1 degree / 2 % (seeds
-    0-9) 0.54 / 1.84 BU, 9 of 10 loops closed, none wrong (1.08 / 4.22, 3 of 10); at the
-    default noise (seeds 0-4) 0.21 / 0.54 (0.18 / 0.54), every closure within 0.54 BU; in
-    generated worlds (20 of each kind) median mean errors 1.40 / 1.25 / 0.26 BU in rooms /
-    mazes / arenas (2.08 / 2.27 / 0.30), worst max 16.7 BU (19.6), 18 runs of 60 lost (25);
-    Killian from scans ATE 10.1 m (14.5) but RPE 4.0 % (3.7); kidnaps as without. 16 did
-    better under animal motion and in the worlds but worse on ``loop`` (0.225 BU), 12 worse
-    on ``loop`` still (0.231): one run is chaotic, and 8 is kept."""
+    against 2.54 (6 seeds of 10 lower by 0.2-4.2 BU, 4 higher by 0.2-3.1; seed 0 1.83 against
+    0.87); under RatInABox's foraging (seeds 0-9) 1.50 against 1.75 (4 lower by 1.0-2.8 BU, 6
+    higher by 0.02-2.35); on ``loop`` at 1 degree / 2 % (seeds 0-9) 0.54 / 1.84 BU, 9 of 10
+    loops closed, none wrong (1.08 / 4.22, 3 of 10); at the default noise (seeds 0-4) 0.21 /
+    0.54 (0.18 / 0.54), every closure within 0.54 BU; in generated worlds (20 of each kind)
+    median mean errors 1.40 / 1.25 / 0.26 BU in rooms / mazes / arenas (2.08 / 2.27 / 0.30),
+    worst max 16.7 BU (19.6), 18 runs of 60 lost (25); Killian from scans ATE 10.1 m (14.5)
+    but RPE 4.0 % (3.7); kidnaps as without. 16 did better under animal motion and in the
+    worlds but worse on ``loop`` (0.225 BU), 12 worse on ``loop`` still (0.231): one run is
+    chaotic, and 8 is kept."""
     min_hops: int = 3
     """Candidates nearer than this many edges are already tracked by switching (Sec. 4.7)."""
     switch_hysteresis: float = 0.1
