@@ -57,7 +57,10 @@ def test_paper_on_a_command_with_its_own_defaults_keeps_them_but_the_capabilitie
     args = build_parser().parse_args(["dataset", "killian", "--model", "paper"])
     got = _args.model_params(args, base)
     assert _features(got) == (False, False, False)
-    assert got.grid_modules == base.grid_modules and got.graph == base.graph
+    # refined frames, a default beyond the paper that the laser's defaults inherit, are off
+    assert base.graph.refine_steps == 8 and got.graph.refine_steps == 0
+    assert got.grid_modules == base.grid_modules
+    assert got.graph == replace(base.graph, refine_steps=0)
     args = build_parser().parse_args(["dataset", "killian"])
     assert _args.model_params(args, base) == base
 

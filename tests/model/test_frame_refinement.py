@@ -14,7 +14,13 @@ from model_synth import observe, scattered_cues
 
 from predinav.evaluation.global_estimate import GlobalEstimator
 from predinav.model.navigator import Navigator
-from predinav.model.params import GraphParams, NavigatorParams, ParameterError
+from predinav.model.params import (
+    GraphParams,
+    GridModuleParams,
+    NavigatorParams,
+    ParameterError,
+    PlaceCellParams,
+)
 from predinav.model.place_cell import PlaceCell
 
 TYPES, XY = scattered_cues(np.random.default_rng(5), n=500, size=14.0, n_types=3)
@@ -134,32 +140,64 @@ def test_the_paper_s_model_does_not_refine():
 
 def test_a_copy_of_a_place_cell_keeps_what_it_was():
     """The parent's context of each view, matched later: the copy has the id, version, cues,
-    counts and heading of the moment, and what the place cell learns after is not in it."""
+    counts and heading of the moment, and what the place cell learns after is not in it, not
+    even a stored cue moved to the mean of its observations (changed where it lies)."""
     rng = np.random.default_rng(2)
-    pc = PlaceCell(4, rng.integers(0, 3, 20), rng.uniform(-3, 3, (20, 2)), heading=0.3)
+    params = PlaceCellParams(average_cues=True)
+    pc = PlaceCell(4, rng.integers(0, 3, 20), rng.uniform(-3, 3, (20, 2)), params, heading=0.3)
     pc.add_cues(np.array([1]), np.array([[9.0, 9.0]]))
     twin = pc.copy()
     assert (twin.id, twin.version, twin.heading) == (pc.id, pc.version, pc.heading)
     np.testing.assert_array_equal(twin.types, pc.types)
     np.testing.assert_array_equal(twin.xy, pc.xy)
     np.testing.assert_array_equal(twin.counts, pc.counts)
+    xy, counts = twin.xy.copy(), twin.counts.copy()
+    pc.add_cues(pc.types[:1], pc.xy[:1] + 0.01)  # seen again: averaged into the stored cue
+    assert pc.counts[0] == 2.0 and not np.array_equal(pc.xy[0], xy[0])
+    np.testing.assert_array_equal(twin.xy, xy)
+    np.testing.assert_array_equal(twin.counts, counts)
     pc.add_cues(np.array([2]), np.array([[-9.0, 9.0]]))
     pc.reanchor(0.4, np.array([1.0, 0.0]))
-    assert len(twin) == len(pc) - 1 and twin.version == pc.version - 2
-    assert twin.heading == 0.3 and not np.allclose(twin.xy, pc.xy[: len(twin)])
+    assert len(twin) == len(pc) - 1 and twin.version == pc.version - 3
+    assert twin.heading == 0.3
+    np.testing.assert_array_equal(twin.xy, xy)
 
 
-def test_a_refinement_matches_each_view_in_the_parent_as_it_was_then(monkeypatch):
+def _turning_walk(k: int) -> tuple[float, float, float]:
+    """A walk east at 0.1 BU per step that weaves and turns up to 3 degrees per step: over a
+    refinement's 8 views the heading moves by more than the tracking window's half-width and
+    the position by more than its radius, so a view matched with another view's heading or
+    position would come out elsewhere."""
+    return (-7.0 + 0.1 * k, 0.5 * math.sin(k / 12.0), 0.5 * math.sin(k / 10.0))
+
+
+@pytest.mark.parametrize(
+    "variant",
+    [
+        NavigatorParams(graph=GraphParams(refine_steps=8)),
+        # a scorer that reads the stored arrays, and cues averaged where they lie (all-round
+        # contexts); 3 views, few enough for the scorers of the first to be still cached
+        NavigatorParams(
+            graph=GraphParams(refine_steps=3),
+            grid_modules=(GridModuleParams(kernel="reference"),),
+            place_cell=PlaceCellParams(average_cues=True, all_round=True),
+        ),
+    ],
+    ids=["default", "reference-kernel-averaged-cues"],
+)
+def test_a_refinement_matches_each_view_in_the_parent_as_it_was_then(monkeypatch, variant):
     """The views are matched in the parent once the last is taken, each against the parent's
-    context of its own step: the same samples as matching each view as it comes (the
-    reference), although the parent learns a new cue at every step in between."""
+    context of its own step, with its own heading, position and quality: the same samples as
+    matching each view as it comes (the reference), although the parent learns at every step in
+    between (a new cue, and its stored cues seen again, averaged)."""
     from predinav.model.head_direction import wrap_angle
 
-    params = replace(NavigatorParams(), graph=replace(GraphParams(), refine_steps=8))
     rng = np.random.default_rng(3)
+    noise = np.random.default_rng(4)
     eager: dict[int, list] = {}
     lazy: dict[int, list] = {}
     versions: set[tuple[int, int]] = set()
+    refused = []
     lazy_samples = Navigator._refinement_samples
     refine = Navigator._refine_frame
 
@@ -182,21 +220,24 @@ def test_a_refinement_matches_each_view_in_the_parent_as_it_was_then(monkeypatch
                 eager.setdefault(r.child, []).append(
                     (m.position, float(wrap_angle(m.heading - self._heading)), self._pos.copy())
                 )
+            else:
+                refused.append(r.child)
         refine(self, ctx, match)
-        if parent is not None:
+        if parent is not None:  # (averaging) every stored cue seen 0.25 BU east, and a new cue
+            parent.add_cues(parent.types, parent.xy + [0.25, 0.0])
             parent.add_cues(rng.integers(0, 3, 1), rng.uniform(-3.0, 3.0, (1, 2)))
 
     monkeypatch.setattr(Navigator, "_refinement_samples", capture)
     monkeypatch.setattr(Navigator, "_refine_frame", matched_now_then_learning)
-    nav = Navigator(params)
+    nav = Navigator(variant)
     for k in range(120):
-        nav.step(observe(TYPES, XY, (-6.0 + 0.05 * k, 0.0, 0.0)))
-    assert lazy and sum(len(v) for v in lazy.values()) >= 8
+        nav.step(observe(TYPES, XY, _turning_walk(k), noise, 0.5, 0.01))
+    assert lazy and sum(len(v) for v in lazy.values()) >= 6
     assert len(versions) > len(lazy)  # the parents changed during their refinements
     for child, samples in lazy.items():
-        assert len(samples) == len(eager[child])
+        assert len(samples) == len(eager.get(child, []))
         for (p_lazy, h_lazy, x_lazy), (p_eager, h_eager, x_eager) in zip(
-            samples, eager[child], strict=True
+            samples, eager.get(child, []), strict=True
         ):
             np.testing.assert_array_equal(p_lazy, p_eager)
             assert h_lazy == h_eager

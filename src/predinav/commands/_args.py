@@ -205,8 +205,9 @@ def add_model_args(p: argparse.ArgumentParser) -> None:
         "as published, Gay et al. 2021 (NavigatorParams.paper(): place cells at border cells "
         "only, no relaxation, no relocalisation, one-sided contexts, recognition at the border "
         "event; in this release the two differ in the place cell made after a turn, "
-        "--renew-turn); the flags below then switch single capabilities; on a map loaded with "
-        "--map, paper switches its three capabilities off (default: default)",
+        "--renew-turn, and in refined frames, --refine-steps); the flags below then switch "
+        "single capabilities; on a map loaded with --map, paper switches its three "
+        "capabilities off (default: default)",
     )
     for name, text in MODEL_FEATURES.items():
         g.add_argument(
@@ -291,7 +292,9 @@ def _settings(args: argparse.Namespace, params: Any) -> Any:
 def model_params(args: argparse.Namespace, base: Any = None) -> Any:
     """The NavigatorParams the flags of :func:`add_model_args` ask for. ``base``: the defaults of
     a command with its own (a laser's), for which ``--model paper`` switches the capabilities
-    off and keeps the rest."""
+    and refined frames off and keeps the rest."""
+    from dataclasses import replace
+
     from predinav.model.params import NavigatorParams
 
     paper = getattr(args, "model", "default") == "paper"
@@ -299,14 +302,14 @@ def model_params(args: argparse.Namespace, base: Any = None) -> Any:
         params = NavigatorParams.paper() if paper else NavigatorParams()
     else:
         params = base
-        for name in MODEL_FEATURES if paper else ():
-            params = _with_feature(params, name, False)
+        if paper:  # the capabilities, and the refined frames a laser's defaults inherit
+            for name in MODEL_FEATURES:
+                params = _with_feature(params, name, False)
+            params = replace(params, graph=replace(params.graph, refine_steps=0))
     for name in MODEL_FEATURES:
         choice = getattr(args, name, None)
         if choice is not None:
             params = _with_feature(params, name, choice == "on")
-    from dataclasses import replace
-
     turn = getattr(args, "renew_turn", None)
     if turn is not None:
         params = replace(params, renew_turn_deg=turn or None)

@@ -410,7 +410,8 @@ class GraphParams:
     2 % noise on ``loop`` the heading drifts about 0.5 degrees per place cell); several views
     of the same two places measure the link several times. Matches in the parent below half
     the new place cell's quality are not counted, and the refinement is dropped when the new
-    place cell stops being active or gains a second link first; a refinement under way is not
+    place cell stops being active or gains a second link first, or while the model is lost or
+    a recognised place waits for its confirmations (``closure_steps``); one under way is not
     saved with a map. Not with self-motion: the fused pose holds the frame better than the
     views alone (on with the simulated wheels, ``loop`` fused gave 0.313 / 1.144 BU against
     0.153 / 0.484). 0: the paper's model (and that of parameters saved before this field

@@ -228,7 +228,11 @@ class PlaceCell:
                 cues, first = np.unique(nearest[order], return_index=True)
                 obs = rows[order[first]]
                 n = np.minimum(self._counts[cues], self.params.average_cap - 1)
+                # new arrays, not the old ones changed: a scorer of the last version (or a copy
+                # of this place cell) may still hold them
+                self._xy = self._xy.copy()
                 self._xy[cues] += (xy[obs] - self._xy[cues]) / (n + 1.0)[:, None]
+                self._counts = self._counts.copy()
                 self._counts[cues] = n + 1.0
                 changed = True
         # cues of one observation that are too close to each other are added once
