@@ -187,7 +187,7 @@ def _turning_walk(k: int) -> tuple[float, float, float]:
 )
 def test_a_refinement_matches_each_view_in_the_parent_as_it_was_then(monkeypatch, variant):
     """The views are matched in the parent once the last is taken, each against the parent's
-    context of its own step, with its own heading, position and quality: the same samples as
+    context of its own step, with its own heading and position: the same samples as
     matching each view as it comes (the reference), although the parent learns at every step in
     between (a new cue, and its stored cues seen again, averaged)."""
     from predinav.model.head_direction import wrap_angle
@@ -197,7 +197,6 @@ def test_a_refinement_matches_each_view_in_the_parent_as_it_was_then(monkeypatch
     eager: dict[int, list] = {}
     lazy: dict[int, list] = {}
     versions: set[tuple[int, int]] = set()
-    refused = []
     lazy_samples = Navigator._refinement_samples
     refine = Navigator._refine_frame
 
@@ -220,8 +219,6 @@ def test_a_refinement_matches_each_view_in_the_parent_as_it_was_then(monkeypatch
                 eager.setdefault(r.child, []).append(
                     (m.position, float(wrap_angle(m.heading - self._heading)), self._pos.copy())
                 )
-            else:
-                refused.append(r.child)
         refine(self, ctx, match)
         if parent is not None:  # (averaging) every stored cue seen 0.25 BU east, and a new cue
             parent.add_cues(parent.types, parent.xy + [0.25, 0.0])
