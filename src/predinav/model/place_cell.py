@@ -228,8 +228,8 @@ class PlaceCell:
                 cues, first = np.unique(nearest[order], return_index=True)
                 obs = rows[order[first]]
                 n = np.minimum(self._counts[cues], self.params.average_cap - 1)
-                # new arrays, not the old ones changed: a scorer of the last version (or a copy
-                # of this place cell) may still hold them
+                # new arrays, not the old ones changed: a scorer cached for the last version,
+                # which a copy of that version (``copy``) looks up again, may still hold them
                 self._xy = self._xy.copy()
                 self._xy[cues] += (xy[obs] - self._xy[cues]) / (n + 1.0)[:, None]
                 self._counts = self._counts.copy()
