@@ -305,7 +305,8 @@ def model_params(args: argparse.Namespace, base: Any = None) -> Any:
         if paper:  # the capabilities, and the refined frames a laser's defaults inherit
             for name in MODEL_FEATURES:
                 params = _with_feature(params, name, False)
-            params = replace(params, graph=replace(params.graph, refine_steps=0))
+            steps = NavigatorParams.paper().graph.refine_steps
+            params = replace(params, graph=replace(params.graph, refine_steps=steps))
     for name in MODEL_FEATURES:
         choice = getattr(args, name, None)
         if choice is not None:
