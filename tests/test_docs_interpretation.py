@@ -23,6 +23,7 @@ from predinav.model.params import (
     HeadDirectionParams,
     NavigatorParams,
     PlaceCellParams,
+    RelocalisationParams,
 )
 from predinav.perception import CueParams
 from predinav.sim import VisionParams
@@ -37,6 +38,7 @@ CLASSES = {
         GridModuleParams,
         GraphParams,
         NavigatorParams,
+        RelocalisationParams,
         VisionParams,
         CueParams,
         TaskParams,

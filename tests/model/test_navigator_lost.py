@@ -8,7 +8,7 @@ import numpy as np
 from model_synth import observe, scattered_cues
 
 from predinav.model.navigator import Event, Navigator
-from predinav.model.params import NavigatorParams, RelocalisationParams
+from predinav.model.params import NavigatorParams, PlaceCellParams, RelocalisationParams
 
 ON = replace(NavigatorParams(), relocalisation=RelocalisationParams(enabled=True))
 
@@ -50,7 +50,7 @@ def test_a_kidnap_raises_lost_then_relocalised_at_the_right_place_cell():
 def test_relocalisation_off_is_the_papers_model():
     rng = np.random.default_rng(11)
     types, xy = scattered_cues(np.random.default_rng(5), n=500, size=14.0, n_types=3)
-    nav = Navigator()  # the default: off
+    nav = Navigator(NavigatorParams.paper())  # the paper's model: off
     assert not nav.relocalisation
     _walk(nav, types, xy, np.arange(-6.0, 6.0, 0.05), 0.0, rng, {})
     after = _walk(nav, types, xy, np.arange(-3.0, 1.0, 0.05), 0.0, rng, {})
@@ -465,3 +465,106 @@ def test_renew_quality_is_validated():
     for bad in (-0.1, 1.5, float("nan")):
         with pytest.raises(ParameterError, match="renew_quality"):
             RelocalisationParams(renew_quality=bad)
+
+
+def _door_views():
+    """The views of a walk east past a door through which a room of many cues comes into view
+    over 0.4 BU (each of its cues appears at its own point of the walk), and the x of each."""
+    types, xy = scattered_cues(np.random.default_rng(5), n=400, size=10.0, n_types=3)
+    room_types = np.random.default_rng(6).integers(0, 3, 600)
+    room_xy = np.random.default_rng(7).uniform([1.0, -4.0], [5.0, 4.0], (600, 2))
+    appears = -0.5 + 0.4 * np.random.default_rng(8).uniform(0.0, 1.0, 600)
+    rng = np.random.default_rng(11)
+    xs = np.arange(-3.0, 3.0, 0.05)
+    views = []
+    for x in xs:
+        shown = appears < x
+        views.append(
+            observe(
+                np.concatenate([types, room_types[shown]]),
+                np.concatenate([xy, room_xy[shown]]),
+                (x, 0.0, 0.0), rng, 0.5, 0.01,
+            )
+        )  # fmt: skip
+    return views, xs
+
+
+def _door_params(continuity_quality: float | None) -> NavigatorParams:
+    return replace(
+        NavigatorParams(),
+        place_cell=PlaceCellParams(max_cues=1000),  # the room's cues all kept
+        relocalisation=RelocalisationParams(
+            enabled=True, continuity_quality=continuity_quality
+        ),
+    )
+
+
+def _door_walk(continuity_quality: float | None):
+    """Walk through the door (``_door_views``): the view leaves the active place cell's
+    context far faster than a border cell is reached, and each view still fits the one before.
+    Returns (x of each LOST, x of each CREATED, the navigator, the last x)."""
+    views, xs = _door_views()
+    nav = Navigator(_door_params(continuity_quality))
+    lost, created = [], []
+    for x, view in zip(xs, views, strict=True):
+        est = nav.step(view)
+        if Event.LOST in est.events:
+            lost.append(float(x))
+        if Event.CREATED in est.events:
+            created.append(float(x))
+    return lost, created, nav, float(xs[-1])
+
+
+def test_a_view_fading_through_a_door_renews_the_place_cell_instead_of_getting_lost():
+    plain_lost, _, _, _ = _door_walk(None)
+    assert plain_lost and -0.5 <= plain_lost[0] <= 0.0  # without the test: lost at the door
+    lost, created, nav, x_end = _door_walk(RelocalisationParams().continuity_quality)
+    assert not lost and not nav.lost
+    assert any(-0.5 <= x <= 0.0 for x in created)  # a new place cell where the view changed
+    # one map: every place cell reached from the first, and the estimate where the agent is
+    reach = nav.graph.reach_from(nav.graph.ids[0])
+    assert set(reach) == set(nav.graph.ids)
+    x_est = -3.0 + reach[nav.active_id].position[0] + nav.position[0]
+    assert abs(x_est - x_end) < 0.3
+
+
+def test_continuity_quality_is_validated():
+    import pytest
+
+    from predinav.model.params import ParameterError
+
+    assert RelocalisationParams(continuity_quality=None).continuity_quality is None
+    for bad in (0.0, -0.1, 1.5, float("nan"), "0.4"):
+        with pytest.raises(ParameterError, match="continuity_quality"):
+            RelocalisationParams(continuity_quality=bad)
+
+
+def test_a_run_resumed_while_the_views_are_watched_goes_on_as_the_uninterrupted_one(tmp_path):
+    """Saved in the middle of the door's fade (a continuity watch under way), reopened and
+    continued: the same estimates, events and lost state as the run that never stopped."""
+    from predinav.store import open_or_create_map
+
+    views, _ = _door_views()
+    params = _door_params(RelocalisationParams().continuity_quality)
+    reference = Navigator(params)
+    ref, watched = [], []
+    for k, v in enumerate(views):
+        ref.append(reference.step(v))
+        w = reference.view_watch
+        if w is not None and w.pose is not None:
+            watched.append(k)
+    assert watched, "the fade must put a watch under way"
+    n = watched[0] + 1  # saved just after the first watched step
+    nav, writer = open_or_create_map(tmp_path / "d.map", params)
+    for v in views[:n]:
+        writer.after_step(nav, nav.step(v))
+    assert nav.view_watch is not None and nav.view_watch.pose is not None
+    writer.close(nav)
+    nav2, writer2 = open_or_create_map(tmp_path / "d.map", resume="last")
+    assert nav2.view_watch.lowest == nav.view_watch.lowest
+    rest = [nav2.step(v) for v in views[n:]]
+    writer2.close(nav2)
+    assert [(e.place_cell, *e.position, e.heading, e.events) for e in rest] == [
+        (e.place_cell, *e.position, e.heading, e.events) for e in ref[n:]
+    ]
+    assert nav2.lost_state == reference.lost_state

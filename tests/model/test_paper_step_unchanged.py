@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from predinav.experiments.common import resolve_scenario, vision_params
-from predinav.model.params import GraphParams, NavigatorParams
+from predinav.model.params import GraphParams, NavigatorParams, RelocalisationParams
 from predinav.session import RouteDriver, Session
 from predinav.sim import Simulation
 
@@ -17,19 +17,26 @@ RECORD = Path(__file__).parent / "data" / "paper_step_before_self_motion.npz"
 
 
 def _before() -> NavigatorParams:
-    """The defaults of the time: no place cell made after a turn and no refined frames (they
-    came later, on purpose)."""
-    return NavigatorParams(renew_turn_deg=None, graph=GraphParams(refine_steps=0))
+    """The defaults of the time: no place cell made after a turn, no refined frames and no lost
+    and found (they came later, on purpose)."""
+    return NavigatorParams(
+        renew_turn_deg=None,
+        graph=GraphParams(refine_steps=0),
+        relocalisation=RelocalisationParams(enabled=False),
+    )
 
 
 def _all_on() -> NavigatorParams:
     p = _before()
-    # the lost fragment's renewal came later, on purpose (it changes where the model, lost,
-    # makes place cells): off, the step is the recorded one
+    # the lost fragment's renewal and the continuity test came later, on purpose (they change
+    # where the model, lost, makes place cells, and when it gets lost): off, the step is the
+    # recorded one
     return replace(
         p,
         relaxation=replace(p.relaxation, enabled=True),
-        relocalisation=replace(p.relocalisation, enabled=True, renew_quality=0.0),
+        relocalisation=replace(
+            p.relocalisation, enabled=True, renew_quality=0.0, continuity_quality=None
+        ),
         place_cell=replace(p.place_cell, all_round=True),
     )
 

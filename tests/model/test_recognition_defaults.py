@@ -102,6 +102,8 @@ def test_paper_parameters_are_the_published_model_field_for_field():
     assert Navigator(paper).relaxation is False
     assert Navigator(paper).all_round is False
     assert Navigator(paper).relocalisation is False
-    # the two defaults beyond the paper
+    # the three defaults beyond the paper
     assert NavigatorParams().renew_turn_deg == 60.0
     assert NavigatorParams().graph.refine_steps == 8
+    assert NavigatorParams().relocalisation.enabled is True
+    assert Navigator(NavigatorParams()).relocalisation is True

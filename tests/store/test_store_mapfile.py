@@ -564,3 +564,27 @@ def test_a_corrupt_lost_state_is_refused_naming_the_file(tmp_path, edit_map_stat
         edit_map_state(path, lambda _, ls=ls: {"active": None, "step": 0, "lost": ls})
         with pytest.raises(MapFileError, match=r"l\.map: corrupt map file \(meta state: lost"):
             MapStore.open(path).close()
+
+
+def test_a_corrupt_continuity_watch_is_refused_naming_the_file(tmp_path, edit_map_state):
+    path = tmp_path / "w.map"
+    nav, writer = open_or_create_map(path)
+    writer.close(nav)
+    good = {"types": [0, 1], "xy": [[1.0, 0.0], [2.0, 0.5]], "heading": 0.1,
+            "position": [0.2, 0.0], "cell": 0, "lowest": 0.6, "pose": [0.05, 0.0, 0.0]}  # fmt: skip
+    bad = [
+        "not an object",
+        {k: v for k, v in good.items() if k != "lowest"},
+        {**good, "types": [0]},
+        {**good, "xy": [[1.0, float("nan")], [2.0, 0.5]]},
+        {**good, "types": [0.5, 1]},
+        {**good, "heading": "north"},
+        {**good, "position": [0.2]},
+        {**good, "pose": [0.0, 0.0]},
+        {**good, "cell": -1},
+        {**good, "lowest": 1.5},
+    ]
+    for w in bad:
+        edit_map_state(path, lambda _, w=w: {"active": None, "step": 0, "watch": w})
+        with pytest.raises(MapFileError, match=r"w\.map: corrupt map file \(meta state: watch"):
+            MapStore.open(path).close()

@@ -45,6 +45,7 @@ from predinav.model.params import (
     HeadDirectionParams,
     NavigatorParams,
     PlaceCellParams,
+    RelocalisationParams,
 )
 from predinav.sensors.killian import KillianLog, load_killian
 from predinav.sensors.scan import RangeScan, ScanContextParams
@@ -81,6 +82,9 @@ def building_params(spacing: float = 0.3) -> NavigatorParams:
       match within 1 m of its centre, as well as the active place cell (95 %), on 85 % of the
       cues, and better than itself moved by 1, 2, 4 or 6 m (80 %): corridors alias along their
       length. No disconnection (Sec. 4.7), which mostly cut correct links here.
+    - no lost and found: with the log's odometry it halves the speed (real time x 372 against
+      x 686 in one run) for an ATE of 5.9 m against 8.9 and an RPE of 1.43 % against 1.18; from
+      the scans alone it changes nothing.
     """
     hd = HeadDirectionParams(
         tracking_window_deg=20.0, recognition_window_deg=6.0, wide_search_ratio=0.8
@@ -103,6 +107,7 @@ def building_params(spacing: float = 0.3) -> NavigatorParams:
         head_direction=hd, place_cell=pc, grid_modules=(grid,), graph=graph,
         max_match_distance=25.0, max_speed=1.0, renew_quality=0.8, renew_turn_deg=None,
         smoothing=(1.0, 0.3), motion_model="forward",
+        relocalisation=RelocalisationParams(enabled=False),
     )
 
 

@@ -25,10 +25,11 @@ A step reads as four stages, each a method of its own:
    place cell's parent (``_refine_frame``, between the filter and the upkeep) and then
    re-anchor the new frame where those views put it.
 
-The defaults are the paper's model with two additions (a place cell made after a turn,
-``NavigatorParams.renew_turn_deg``, and refined frames); ``NavigatorParams.paper()`` leaves them
-out. The options for real range sensors are off by default
-(``predinav.experiments.killian.building_params`` turns them on for a laser in a building).
+The defaults are the paper's model with three additions (a place cell made after a turn,
+``NavigatorParams.renew_turn_deg``, refined frames, and lost and found with its continuity test,
+``RelocalisationParams``); ``NavigatorParams.paper()`` leaves them out. The options for real
+range sensors are off by default (``predinav.experiments.killian.building_params`` turns them on
+for a laser in a building).
 """
 
 from __future__ import annotations
@@ -174,6 +175,54 @@ class LostState:
         return self == LostState()
 
 
+@dataclass(frozen=True, eq=False)
+class ViewWatch:
+    """The continuity watch of lost and found (``RelocalisationParams.continuity_quality``):
+    the last step's view and pose, and what the views matched in the views before them have
+    shown since they stopped fitting. Kept with a saved map, so that a resumed run judges its
+    next surprise as the uninterrupted one would."""
+
+    types: np.ndarray
+    """The last step's view: cue types (N,)."""
+    xy: np.ndarray
+    """Its cues (N, 2), egocentric."""
+    heading: float
+    """The heading it was seen at, in ``cell``'s frame."""
+    position: tuple[float, float]
+    """The position it was seen at, in ``cell``'s frame."""
+    cell: int
+    """The active place cell then."""
+    lowest: float = 1.0
+    """The lowest quality of a view matched in the one before since the watch began (1: no
+    watch under way)."""
+    pose: tuple[float, float, float] | None = None
+    """The last such match: the view's pose (x, y, heading) relative to the view before it."""
+
+    def __post_init__(self) -> None:
+        def finite(v: object) -> bool:
+            return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+
+        try:
+            context = Context(self.types, self.xy)
+        except ContextError as exc:
+            raise ContextError(f"ViewWatch: the view: {exc}") from None
+        object.__setattr__(self, "types", context.types)
+        object.__setattr__(self, "xy", context.xy)
+        if not finite(self.heading):
+            raise ContextError(f"ViewWatch.heading must be a finite number, got {self.heading!r}")
+        for name, n in (("position", 2), ("pose", 3)):
+            v = getattr(self, name)
+            if v is None and name == "pose":
+                continue
+            if len(v) != n or not all(map(finite, v)):
+                raise ContextError(f"ViewWatch.{name} must be {n} finite numbers, got {v!r}")
+            object.__setattr__(self, name, tuple(float(x) for x in v))
+        if not isinstance(self.cell, int) or isinstance(self.cell, bool) or self.cell < 0:
+            raise ContextError(f"ViewWatch.cell must be a place cell id, got {self.cell!r}")
+        if not (finite(self.lowest) and 0.0 <= self.lowest <= 1.0):
+            raise ContextError(f"ViewWatch.lowest must be in [0, 1], got {self.lowest!r}")
+
+
 class Navigator:
     """The navigation model of Sec. 3-4, fed by contexts only."""
 
@@ -216,6 +265,17 @@ class Navigator:
         """The step of the last wider look for a twin while lost."""
         self._lost_travel = 0.0
         """BU travelled while lost (the fragments' own estimates) since ``Event.LOST``."""
+        self._last_view: _LastView | None = None
+        """The last step's view and pose (``RelocalisationParams.continuity_quality``)."""
+        self._continuity: tuple[float, np.ndarray | None] = (1.0, None)
+        """Since the views stopped fitting where the model is, the lowest quality of a view
+        matched in the view before it, and the last such match."""
+        self._predicted: tuple[np.ndarray, float] = (np.zeros(2), 0.0)
+        """This step's predicted pose, in the active place cell's frame."""
+        self._renew_now = False
+        """The upkeep of this step makes a new place cell: the view has left the context."""
+        self._scratch_id = 0
+        """The last id given to a view matched as a place cell (negative: never the graph's)."""
         self._fragment: set[int] = set()
         self._abandoned: set[int] = set()
         """Place cells of lost fragments already left: their frames are not the map's."""
@@ -515,6 +575,7 @@ class Navigator:
             pred_pos, pred_head = self._predict()
         else:
             pred_pos, pred_head = self._predict_motion(motion)
+        self._predicted = (pred_pos, pred_head)
         match = self._measure(ctx, pred_pos, pred_head)
         refused = False
         if match is not None and motion is not None:
@@ -553,6 +614,8 @@ class Navigator:
         events, linked = self._upkeep(ctx, match.quality, stored_ctx, previous)
         if self._lost:
             self._fragment.update(e for e in (linked,) if e is not None)
+        if self._relocalise:
+            self._remember_view(ctx)
         return self._estimate(tuple(events), match.quality, linked, previous)
 
     # lost and found ------------------------------------------------------------------------------
@@ -579,6 +642,15 @@ class Navigator:
             and quality < rp.doubt_ratio * recent
         )
         self._doubts = self._doubts + 1 if doubtful else 0
+        if rp.continuity_quality is not None:
+            # from a view below continuity_ratio of the recent mean until one fits again, each
+            # view is matched in the one before
+            watched = recent is not None and quality < rp.continuity_ratio * recent
+            if not (surprising or doubtful or watched):
+                self._continuity = (1.0, None)
+            elif not self._lost:
+                q, pose = self._view_continuity(ctx)
+                self._continuity = (min(self._continuity[0], q), pose)
         if self._doubts >= rp.doubt_steps and not self._lost:
             surprising = True
             self._surprises = max(self._surprises, rp.lost_steps - 1)
@@ -603,7 +675,20 @@ class Navigator:
         self._surprises += 1
         if self._surprises < rp.lost_steps:
             # doubt: hold the upkeep, so that a view that does not fit writes nothing
+            self._remember_view(ctx)
             return self._estimate((), quality, None, previous)
+        limit = rp.continuity_quality
+        q, pose = self._continuity
+        if not self._lost and limit is not None and pose is not None and q >= limit:
+            # each view has gone on fitting the one before: the agent has not been moved, its
+            # view has left the active place cell's context. A new place cell where the last
+            # view and this one put the agent
+            self._pos = self._last_view.position + pose[:2]
+            self._heading = float(wrap_angle(pose[2]))
+            self._surprises = self._doubts = 0
+            self._continuity = (1.0, None)
+            self._renew_now = True
+            return None
         # lost (or, lost already, the fragment's own tracking has failed): a place cell of its
         # own carries the tracking while the map is searched
         events = (Event.CREATED,) if self._lost else (Event.LOST, Event.CREATED)
@@ -628,6 +713,42 @@ class Navigator:
         self._recent_quality = None
         return self._estimate(events, quality, cell.id, previous)
 
+    def _remember_view(self, ctx: Context) -> None:
+        """Keep this step's view and pose for the next step's ``_view_continuity`` (none while
+        lost: the fragment's views are not the map's)."""
+        self._last_view = (
+            None if self._lost or self._active is None
+            else _LastView(ctx, self._heading, self._pos.copy(), self._active)
+        )  # fmt: skip
+
+    def _view_continuity(self, ctx: Context) -> tuple[float, np.ndarray | None]:
+        """The view matched in the last step's view (Eq. 2), around the movement predicted
+        since: its quality (0 without a last view) and its pose (x, y, heading; None without a
+        match), in the active place cell's frame less the last view's position. A view
+        leaving the active place cell's context fades gradually and each view still fits the
+        one before; a kidnap breaks with it (``RelocalisationParams.continuity_quality``). The
+        prediction, not the estimate: a match in the active place cell that has gone wrong
+        puts the estimate anywhere."""
+        last = self._last_view
+        if last is None or last.cell != self._active or len(last.context) == 0 or ctx.is_empty:
+            return 0.0, None
+        stored = last.context.transformed(last.heading, np.zeros(2))
+        self._scratch_id -= 1  # a new negative id: the module's scorers are cached by id
+        view = PlaceCell(
+            self._scratch_id, stored.types, stored.xy, self.params.place_cell, heading=last.heading
+        )
+        pred_pos, pred_head = self._predicted
+        hd = self.head_direction
+        idx, angles = hd.window(pred_head, hd.params.tracking_window_deg)
+        module = self.primary
+        m = module.localise(
+            ctx.types, ctx.xy, angles, idx, pred_pos - last.position,
+            module.params.tracking_radius, place_cell=view,
+        )  # fmt: skip
+        if m is None:
+            return 0.0, None
+        return float(m.quality), np.array([*m.position, m.heading])
+
     def _take_place(
         self, cell_id: int, position: np.ndarray, heading: float, velocity: np.ndarray,
         omega: float,
@@ -637,6 +758,7 @@ class Navigator:
         afresh."""
         self._activate(cell_id)
         self._lost = False
+        self._last_view = None
         self._fragment = set()
         self._hypotheses = []
         self._pending = None
@@ -998,6 +1120,34 @@ class Navigator:
         self._pending = None
         self._around = None  # the all-round update's candidates leave abandoned place cells out
 
+    @property
+    def view_watch(self) -> ViewWatch | None:
+        """The continuity watch now (``RelocalisationParams.continuity_quality``), for saving
+        with a map; None when there is no last view to match the next one in."""
+        last = self._last_view
+        if last is None:
+            return None
+        lowest, pose = self._continuity
+        return ViewWatch(
+            last.context.types, last.context.xy, last.heading, tuple(last.position), last.cell,
+            lowest, None if pose is None else tuple(float(v) for v in pose),
+        )  # fmt: skip
+
+    def set_view_watch(self, watch: ViewWatch | None) -> None:
+        """Restore a saved :attr:`view_watch` (after ``set_pose``); its place cell must be in
+        the graph."""
+        if watch is None:
+            self._last_view, self._continuity = None, (1.0, None)
+            return
+        if not isinstance(watch, ViewWatch):
+            raise ContextError(f"set_view_watch needs a ViewWatch or None, got {watch!r}")
+        if watch.cell not in self.graph:
+            raise ContextError(f"set_view_watch names place cell {watch.cell}, which the map lacks")
+        self._last_view = _LastView(
+            Context(watch.types, watch.xy), watch.heading, np.array(watch.position), watch.cell
+        )
+        self._continuity = (watch.lowest, None if watch.pose is None else np.array(watch.pose))
+
     def _predict(self) -> tuple[np.ndarray, float]:
         """Predict: the pose after repeating the last estimated movement (Sec. 3.3), or the last
         forward speed along the heading (``motion_model="forward"``); no movement without
@@ -1093,8 +1243,9 @@ class Navigator:
         renew_below = self.params.renew_quality
         if self._lost:  # the fragment's frame is throwaway: kept tracking by fresh views
             renew_below = max(renew_below, self.params.relocalisation.renew_quality)
+        renew_now, self._renew_now = self._renew_now, False
         renew = (
-            (quality < renew_below or self._turned())
+            (quality < renew_below or renew_now or self._turned())
             and Event.SWITCHED not in events
             and previous == self._active
         )
@@ -1253,7 +1404,14 @@ class Navigator:
         self.graph[r.child].reanchor(rot, offset)
         # the old frame's pose in the new one is (offset, rot): the new frame's in the old one
         # is its inverse, through which the estimate moves as into a neighbour's frame
-        self._into_frame(np.array([*(-(turn.T @ offset)), -rot]))
+        link = np.array([*(-(turn.T @ offset)), -rot])
+        self._into_frame(link)
+        last = self._last_view
+        if last is not None and last.cell == r.child:  # its pose, too, into the new frame
+            last.position = turn @ (last.position - link[:2])
+            last.heading = float(wrap_angle(last.heading + rot))
+        pred_pos, pred_head = self._predicted  # and this step's prediction
+        self._predicted = (turn @ (pred_pos - link[:2]), float(wrap_angle(pred_head + rot)))
         self._activate(r.child)  # the modules reload the moved context
 
     def _refinement_samples(
@@ -1734,6 +1892,17 @@ class _PendingClosure:
     position: np.ndarray
     heading: float
     count: int
+
+
+@dataclass
+class _LastView:
+    """A step's view and the pose it was seen at."""
+
+    context: Context
+    heading: float
+    position: np.ndarray
+    """In ``cell``'s frame."""
+    cell: int
 
 
 @dataclass

@@ -533,26 +533,30 @@ class RelocalisationParams:
     first steps after a kidnap in ``loop`` fell to 0.03-0.2 of it.
     """
 
-    __absent_defaults__: ClassVar[dict[str, Any]] = {"renew_quality": 0.0}
+    __absent_defaults__: ClassVar[dict[str, Any]] = {
+        "renew_quality": 0.0, "continuity_quality": None,
+    }
     """What a field is when saved parameters lack it (see ``NavigatorParams``)."""
 
-    enabled: bool = False
-    """Off (the default): the paper's model, never lost, never relocalised. On the bundled
+    enabled: bool = True
+    """On (the default; off: the paper's model, never lost, never relocalised). On the bundled
     ``loop`` (``predinav experiment kidnap --runs 5 --kidnaps 10``: 50 kidnaps to free poses
     within 1 BU of the route, one after another, each driving on along the route), 45 were
-    noticed and relocalised, all at the right place and within 200 steps (median 63); the 5
+    noticed and relocalised, all at the right place and within 200 steps (median 53); the 5
     others were never noticed: the view still fitted where the model was (in the three
     traced, put down a few BU back along the corridor driven or in the next one round, the
     quality fell from 0.6-0.7 to 0.25-0.4, above the thresholds of a surprise) and it went on,
     wrong. Driven back to the nearest waypoint instead (``--rejoin nearest``), often along the
     route the other way, it finds no stored view until it turns (37 within 200 steps, measured
-    without ``NavigatorParams.renew_turn_deg``). Off by default: measured without it,
-    in generated worlds (``generate:rooms:0``, ``generate:maze:0``, ``generate:arena:0``, the
-    routes of ``predinav experiment generalise``) the model, once its tracking failed, got lost
-    and never relocalised; under a real rat's path (``predinav track arena --motion sargolini``)
-    and RatInABox's foraging (seeds 0-3) it declared itself lost within the first 250 steps in
-    three of five runs and by step 1,650 in the others, mostly while its local tracking was
-    still right, and did not come back."""
+    without ``NavigatorParams.renew_turn_deg``). Off until the continuity test
+    (``continuity_quality``): without it, in generated worlds the model got lost where a view
+    faded (a door, a corner) while its tracking was right, and never came back (25 of the 60
+    runs of ``predinav experiment generalise`` had a global estimate on 7-97 % of their steps
+    only); under a real rat's path it declared itself lost within the first 250 steps, mostly
+    while its local tracking was still right. With the test, under the rat's path
+    (``predinav track arena --motion sargolini``, seeds 0-4) it finds its place again after a
+    heading slip: mean errors 1.95, 0.26, 0.59, 0.26 and 2.09 BU against 1.83, 2.35, 2.01, 1.27
+    and 3.19 off (max 2.1-7.5 BU against 7.1-17.1); the README gives every figure."""
     surprise_ratio: float = 0.25
     surprise_quality: float = 0.25
     memory_steps: int = 20
@@ -565,6 +569,22 @@ class RelocalisationParams:
     below ``surprise_quality`` and below ``doubt_ratio`` times the recent mean (a kidnap to a
     view that half fits the belief). On the bundled scenarios' routes (default noise, and 1
     degree, 2 % noise on ``loop``) such drops lasted 2 steps at most."""
+    continuity_quality: float | None = 0.4
+    """A step about to make the model lost does so only if the views have broken with the
+    views before them: from the first view below ``continuity_ratio`` of the recent mean
+    quality, each view is matched in the view of the step before (Eq. 2, around the movement
+    predicted since), and the lowest of these qualities must fall below this one. Views that
+    went on fitting each other have only left the active place cell's context (a door passed,
+    a corner turned): the agent has not been moved, and the upkeep makes a new place cell where
+    the last view and this one put it. None: no such test. Measured with refined frames: the
+    first view after each of ``loop``'s 50 kidnaps fits the last one before at 0.03-0.27 (45
+    kidnaps are found, as without the test); in seven generated worlds (``rooms`` 0, 1, 3, 6,
+    8, 16 and ``maze`` 11) where the views faded while the tracking was right (the local error
+    0.01-0.05 BU), consecutive views fitted each other at 0.42-0.89."""
+    continuity_ratio: float = 0.5
+    """Views are matched in the view before from the first whose quality falls below this
+    fraction of the recent mean until one is back above it, so that the step a kidnap broke
+    with the views before still counts when the drop is only judged a surprise steps later."""
     candidates: int = 4
     """Places the recognition cascade proposes per step while lost."""
     confirm_quality: float = 0.5
@@ -635,7 +655,7 @@ class RelocalisationParams:
     def __post_init__(self) -> None:
         for name in (
             "surprise_ratio", "surprise_quality", "confirm_quality", "distinct_ratio",
-            "ambiguity_ratio", "doubt_ratio", "renew_quality",
+            "ambiguity_ratio", "doubt_ratio", "renew_quality", "continuity_ratio",
         ):  # fmt: skip
             v = getattr(self, name)
             if not (isinstance(v, int | float) and 0.0 <= v <= 1.0):
@@ -655,6 +675,11 @@ class RelocalisationParams:
         _non_negative("RelocalisationParams", "confirm_travel", self.confirm_travel)
         if self.max_lost_travel is not None:
             _positive("RelocalisationParams", "max_lost_travel", self.max_lost_travel)
+        c = self.continuity_quality
+        if c is not None and not (isinstance(c, int | float) and 0.0 < c <= 1.0):
+            raise ParameterError(
+                f"RelocalisationParams.continuity_quality must be in (0, 1] or None, got {c!r}"
+            )
         _non_negative("RelocalisationParams", "turn_distance", self.turn_distance)
         _non_negative("RelocalisationParams", "confirm_heading_deg", self.confirm_heading_deg)
         for v in self.distinct_shifts:

@@ -551,6 +551,8 @@ def _check_state(path: Path, state: Any) -> None:
         _check_filter_state(state["filter"], fail)
     if "lost" in state:
         _check_lost_state(state["lost"], fail)
+    if "watch" in state:
+        _check_view_watch(state["watch"], fail)
 
 
 _LOST_KEYS = ("lost", "travel", "fragment", "abandoned", "recent_quality", "surprises", "doubts")
@@ -586,6 +588,38 @@ def _check_lost_state(ls: Any, fail: Any) -> None:
     for key in ("surprises", "doubts"):
         if not integer(ls.get(key)):
             raise fail(f"lost.{key} must be an integer >= 0")
+
+
+def _check_view_watch(w: Any, fail: Any) -> None:
+    """The stored continuity watch (``navigator_state``'s ``watch``): the fields ``ViewWatch``
+    has, of its types (whether the place cell exists is checked when the map is loaded)."""
+    if not isinstance(w, dict):
+        raise fail("watch is not an object")
+    missing = [k for k in ("types", "xy", "heading", "position", "cell", "lowest") if k not in w]
+    if missing:
+        raise fail(f"watch lacks {', '.join(missing)}")
+    types, xy = w["types"], w["xy"]
+    if not (isinstance(types, list) and all(isinstance(t, int) for t in types)):
+        raise fail("watch.types must be a list of cue types")
+    if not (
+        isinstance(xy, list)
+        and len(xy) == len(types)
+        and all(isinstance(p, list) and len(p) == 2 and all(map(_finite_number, p)) for p in xy)
+    ):
+        raise fail("watch.xy must be a list of one finite (x, y) per cue type")
+    if not _finite_number(w["heading"]):
+        raise fail("watch.heading must be a finite number")
+    for key, n in (("position", 2), ("pose", 3)):
+        v = w.get(key)
+        if v is None and key == "pose":
+            continue
+        if not (isinstance(v, list) and len(v) == n and all(map(_finite_number, v))):
+            raise fail(f"watch.{key} must be {n} finite numbers")
+    cell = w["cell"]
+    if not isinstance(cell, int) or isinstance(cell, bool) or cell < 0:
+        raise fail("watch.cell must be a place cell id")
+    if not (_finite_number(w["lowest"]) and 0.0 <= w["lowest"] <= 1.0):
+        raise fail("watch.lowest must be a number in [0, 1]")
 
 
 def _check_filter_state(fs: Any, fail: Any) -> None:
@@ -1241,6 +1275,17 @@ def navigator_state(nav: Navigator) -> dict[str, Any]:
             "surprises": ls.surprises,
             "doubts": ls.doubts,
         }
+    watch = nav.view_watch
+    if watch is not None:
+        state["watch"] = {
+            "types": [int(t) for t in watch.types],
+            "xy": watch.xy.tolist(),
+            "heading": watch.heading,
+            "position": list(watch.position),
+            "cell": watch.cell,
+            "lowest": watch.lowest,
+            "pose": None if watch.pose is None else list(watch.pose),
+        }
     return state
 
 
@@ -1283,6 +1328,21 @@ def restore_navigator_state(nav: Navigator, state: dict[str, Any]) -> None:
     lost = _stored_lost_state(state)
     if lost is not None:
         _set_lost_state(nav, lost)
+    w = state.get("watch")
+    if w is not None:
+        from predinav.model.navigator import ViewWatch
+
+        try:
+            nav.set_view_watch(
+                ViewWatch(
+                    np.asarray(w["types"], dtype=np.int64).reshape(-1),
+                    np.asarray(w["xy"], dtype=float).reshape(-1, 2),
+                    float(w["heading"]), tuple(w["position"]), int(w["cell"]),
+                    float(w["lowest"]), None if w.get("pose") is None else tuple(w["pose"]),
+                )
+            )  # fmt: skip
+        except ContextError as exc:
+            raise MapFileError(f"stored continuity watch: {exc}") from None
 
 
 def _stored_lost_state(state: dict[str, Any] | None) -> LostState | None:
