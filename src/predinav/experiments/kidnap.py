@@ -11,7 +11,8 @@ relocalised at the right place (the recognised place cell's frame, taken where t
 at its creation, puts the agent within 1 BU of where it truly is).
 
 The model's lost-and-found is switched on for this experiment whatever the parameters say
-(``RelocalisationParams.enabled``): the experiment is there to measure it.
+(``RelocalisationParams.enabled``, and ``with_self_motion`` with an odometry): the experiment is
+there to measure it.
 
 With ``KidnapConfig.odometry`` the model is also given the simulated odometry's measurement with
 each view (``Navigator.step(context, motion=...)``). The odometry feels nothing of a kidnapping
@@ -192,7 +193,10 @@ def run_kidnap(config: KidnapConfig | None = None, progress=None) -> KidnapResul
     config = config or KidnapConfig()
     scenario = resolve_scenario(config.scenario)
     params = replace(
-        config.params, relocalisation=replace(config.params.relocalisation, enabled=True)
+        config.params,
+        relocalisation=replace(
+            config.params.relocalisation, enabled=True, with_self_motion=True
+        ),
     )
     kidnaps: list[Kidnap] = []
     explore_lost: list[int] = []

@@ -594,7 +594,7 @@ class Navigator:
             self._match = None
             # cues seen, none fits: a surprise (a view the gate refused is not: the model
             # trusts its self-motion until the view fits again)
-            if self._relocalise and not ctx.is_empty and not refused:
+            if self._relocalising() and not ctx.is_empty and not refused:
                 found = self._lost_and_found(ctx, 0.0, stored_ctx, previous)
                 if found is not None and found.events:
                     return found
@@ -607,18 +607,26 @@ class Navigator:
         self._secondary_modules(ctx)
         if self._refining is not None:
             self._refine_frame(ctx, match)
-        if self._relocalise:
+        relocalising = self._relocalising()
+        if relocalising:
             found = self._lost_and_found(ctx, match.quality, stored_ctx, previous)
             if found is not None:
                 return found
         events, linked = self._upkeep(ctx, match.quality, stored_ctx, previous)
         if self._lost:
             self._fragment.update(e for e in (linked,) if e is not None)
-        if self._relocalise:
+        if relocalising:
             self._remember_view(ctx)
         return self._estimate(tuple(events), match.quality, linked, previous)
 
     # lost and found ------------------------------------------------------------------------------
+    def _relocalising(self) -> bool:
+        """Whether this step watches for being lost and searches the map: ``relocalisation`` on,
+        and the step given no self-motion unless ``RelocalisationParams.with_self_motion``."""
+        return self._relocalise and (
+            not self._fused or self.params.relocalisation.with_self_motion
+        )
+
     def _lost_and_found(
         self,
         ctx: Context,
@@ -682,9 +690,10 @@ class Navigator:
         if not self._lost and limit is not None and pose is not None and q >= limit:
             # each view has gone on fitting the one before: the agent has not been moved, its
             # view has left the active place cell's context. A new place cell where the last
-            # view and this one put the agent
-            self._pos = self._last_view.position + pose[:2]
-            self._heading = float(wrap_angle(pose[2]))
+            # view and this one put the agent (fused with a self-motion: where the filter does)
+            if not self._fused:
+                self._pos = self._last_view.position + pose[:2]
+                self._heading = float(wrap_angle(pose[2]))
             self._surprises = self._doubts = 0
             self._continuity = (1.0, None)
             self._renew_now = True

@@ -534,7 +534,7 @@ class RelocalisationParams:
     """
 
     __absent_defaults__: ClassVar[dict[str, Any]] = {
-        "renew_quality": 0.0, "continuity_quality": None,
+        "renew_quality": 0.0, "continuity_quality": None, "with_self_motion": True,
     }
     """What a field is when saved parameters lack it (see ``NavigatorParams``)."""
 
@@ -557,6 +557,15 @@ class RelocalisationParams:
     (``predinav track arena --motion sargolini``, seeds 0-4) it finds its place again after a
     heading slip: mean errors 1.95, 0.26, 0.59, 0.26 and 2.09 BU against 1.83, 2.35, 2.01, 1.27
     and 3.19 off (max 2.1-7.5 BU against 7.1-17.1); the README gives every figure."""
+    with_self_motion: bool = False
+    """Also when a step is given a self-motion (``Navigator.step(context, motion=...)``). Off by
+    default: there the filter's gate already dead-reckons through views that do not fit the
+    prediction, and a relocalisation sets the pose outright, against the odometry. Measured with
+    the simulated wheels on the 20 generated ``rooms`` worlds of ``predinav experiment fusion
+    --kind rooms``: on, the median fused errors fell from 0.466 / 1.103 to 0.304 / 0.760 BU, but
+    three worlds were relocalised wrongly (fused mean errors of 3.1, 5.4 and 13.7 BU against
+    0.3-1.0 off); ``predinav experiment kidnap --odometry wheel`` turns it on, as it turns lost
+    and found on."""
     surprise_ratio: float = 0.25
     surprise_quality: float = 0.25
     memory_steps: int = 20
@@ -653,6 +662,9 @@ class RelocalisationParams:
     ``confirm_heading_deg``)."""
 
     def __post_init__(self) -> None:
+        for name in ("enabled", "with_self_motion"):
+            if not isinstance(getattr(self, name), bool):
+                raise ParameterError(f"RelocalisationParams.{name} must be a bool")
         for name in (
             "surprise_ratio", "surprise_quality", "confirm_quality", "distinct_ratio",
             "ambiguity_ratio", "doubt_ratio", "renew_quality", "continuity_ratio",
