@@ -328,7 +328,8 @@ def test_a_view_the_gate_refuses_is_not_taken_for_being_lost():
     dead-reckoning, not lost: it trusts its self-motion until the view fits again."""
     from predinav.model.params import RelocalisationParams
 
-    nav = Navigator(replace(NavigatorParams(), relocalisation=RelocalisationParams(enabled=True)))
+    relocalisation = RelocalisationParams(enabled=True, with_self_motion=True)
+    nav = Navigator(replace(NavigatorParams(), relocalisation=relocalisation))
     rng = np.random.default_rng(4)
     still = SelfMotion(0.0, 0.0, 0.0, 1e-4, 1e-4, 1e-5)
     for k in range(40):  # standing still, seen well: the recent quality is known
@@ -340,6 +341,35 @@ def test_a_view_the_gate_refuses_is_not_taken_for_being_lost():
         events.append(nav.step(view, motion=still).events)
     assert all(e == (Event.DEAD_RECKONED,) for e in events), events
     assert not nav.lost
+
+
+def _carried_off_with_the_wheels(with_self_motion: bool) -> list[tuple]:
+    """Seen well while standing with the wheels' measurement, then carried to another world
+    (its cues, same place) with the wheels still saying "standing": each step's events."""
+    from predinav.model.params import RelocalisationParams
+
+    relocalisation = RelocalisationParams(with_self_motion=with_self_motion)
+    nav = Navigator(replace(NavigatorParams(), relocalisation=relocalisation))
+    rng = np.random.default_rng(4)
+    still = SelfMotion(0.0, 0.0, 0.0, 0.01, 0.01, 0.01)
+    for k in range(40):
+        nav.step(observe(TYPES, XY, (0.0, 0.0, 0.0), rng, 0.5, 0.01), motion=still if k else None)
+    other_types, other_xy = scattered_cues(np.random.default_rng(99), n=200, size=8.0)
+    return [
+        nav.step(observe(other_types, other_xy, (0.0, 0.0, 0.0), rng, 0.5, 0.01), motion=still)
+        .events
+        for _ in range(60)
+    ]
+
+
+def test_lost_and_found_runs_with_a_self_motion_only_when_asked():
+    """By default a step given a self-motion never makes the model lost (the filter's gate
+    dead-reckons instead); with ``with_self_motion`` the same steps do."""
+    from predinav.model.params import RelocalisationParams
+
+    assert RelocalisationParams().with_self_motion is False
+    assert not any(Event.LOST in e for e in _carried_off_with_the_wheels(False))
+    assert any(Event.LOST in e for e in _carried_off_with_the_wheels(True))
 
 
 def test_with_a_gyro_alone_the_repeated_movement_turns_with_the_agent_in_the_dark():

@@ -568,3 +568,13 @@ def test_a_run_resumed_while_the_views_are_watched_goes_on_as_the_uninterrupted_
         (e.place_cell, *e.position, e.heading, e.events) for e in ref[n:]
     ]
     assert nav2.lost_state == reference.lost_state
+
+
+def test_the_switches_must_be_bools():
+    import pytest
+
+    from predinav.model.params import ParameterError
+
+    for name in ("enabled", "with_self_motion"):
+        with pytest.raises(ParameterError, match=name):
+            RelocalisationParams(**{name: 1})
