@@ -269,7 +269,7 @@ class Navigator:
         """The last step's view and pose (``RelocalisationParams.continuity_quality``)."""
         self._continuity: tuple[float, np.ndarray | None] = (1.0, None)
         """Since the views stopped fitting where the model is, the lowest quality of a view
-        matched in the view before it, and the last such match."""
+        matched in the view before it, and the pose the last such match gave."""
         self._predicted: tuple[np.ndarray, float] = (np.zeros(2), 0.0)
         """This step's predicted pose, in the active place cell's frame."""
         self._renew_now = False
@@ -473,6 +473,7 @@ class Navigator:
     @relocalisation.setter
     def relocalisation(self, enabled: bool) -> None:
         self._relocalise = _as_switch("relocalisation", enabled)
+        self._last_view, self._continuity = None, (1.0, None)  # the views go unwatched when off
 
     @property
     def relaxation(self) -> bool:
@@ -617,6 +618,8 @@ class Navigator:
             self._fragment.update(e for e in (linked,) if e is not None)
         if relocalising:
             self._remember_view(ctx)
+        else:  # a step given a self-motion: the views go unwatched
+            self._last_view = None
         return self._estimate(tuple(events), match.quality, linked, previous)
 
     # lost and found ------------------------------------------------------------------------------
