@@ -563,9 +563,9 @@ class RelocalisationParams:
     prediction, and a relocalisation sets the pose outright, against the odometry. Measured with
     the simulated wheels on the 20 generated ``rooms`` worlds of ``predinav experiment fusion
     --kind rooms``: on, the median fused errors fell from 0.466 / 1.103 to 0.304 / 0.760 BU, but
-    three worlds were relocalised wrongly (fused mean errors of 3.1, 5.4 and 13.7 BU against
-    0.3-1.0 off); ``predinav experiment kidnap --odometry wheel`` turns it on, as it turns lost
-    and found on."""
+    four worlds went wrong (fused mean errors of 3.1, 4.0, 5.4 and 13.7 BU; ``generate:rooms:2``
+    0.80 off, its 13.7 from a relocalisation itself); ``predinav experiment kidnap
+    --odometry wheel`` turns it on, as it turns lost and found on."""
     surprise_ratio: float = 0.25
     surprise_quality: float = 0.25
     memory_steps: int = 20
