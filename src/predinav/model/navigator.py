@@ -750,13 +750,7 @@ class Navigator:
             self._scratch_id, stored.types, stored.xy, self.params.place_cell, heading=last.heading
         )
         pred_pos, pred_head = self._predicted
-        hd = self.head_direction
-        idx, angles = hd.window(pred_head, hd.params.tracking_window_deg)
-        module = self.primary
-        m = module.localise(
-            ctx.types, ctx.xy, angles, idx, pred_pos - last.position,
-            module.params.tracking_radius, place_cell=view,
-        )  # fmt: skip
+        m = self._track(self.primary, ctx, pred_head, pred_pos - last.position, view)
         if m is None:
             return 0.0, None
         return float(m.quality), np.array([*m.position, m.heading])
@@ -926,7 +920,6 @@ class Navigator:
         neighbour of its place cell, the hypothesis moves to that neighbour, as tracking does
         (Sec. 4.7), so that it can be followed farther than one place cell's context reaches."""
         rp = self.params.relocalisation
-        hdp = self.params.head_direction
         m0 = hyp.match
         if hyp.fragment_cell != self._active:
             if not self.graph.has_edge(hyp.fragment_cell, self._active):
@@ -962,12 +955,7 @@ class Navigator:
                 nearest, cell, shift = dist, nb, offset
         if cell != hyp.cell:
             predicted = predicted - shift
-        idx, hs = self.head_direction.window(heading, hdp.tracking_window_deg)
-        pc = self.graph[cell]
-        m = self.primary.localise(
-            ctx.types, ctx.xy, hs, idx, predicted, self.primary.params.tracking_radius,
-            place_cell=pc,
-        )  # fmt: skip
+        m = self._track(self.primary, ctx, heading, predicted, self.graph[cell])
         if m is None:
             return None
         where = (
@@ -1181,9 +1169,8 @@ class Navigator:
         if ctx.is_empty:
             return None
         hd = self.head_direction
-        idx, angles = hd.window(pred_head, hd.params.tracking_window_deg)
         radius = self.primary.params.tracking_radius
-        match = self.primary.localise(ctx.types, ctx.xy, angles, idx, pred_pos, radius)
+        match = self._track(self.primary, ctx, pred_head, pred_pos)
         ratio = 0.0 if self._fused else hd.params.wide_search_ratio  # a gyro knows the turn
         # no match yet (the place cell was just made from the last view) or none last step
         # (lost): compare with a perfect match
@@ -1433,17 +1420,12 @@ class Navigator:
         parent, heading there minus heading in the child, position in the child), for the
         views whose match is at least half as good as the child's."""
         module = self.primary
-        hd = self.head_direction
         samples = []
         state = 0
         for k, (ctx, heading, pos, quality) in enumerate(r.views):
             while state + 1 < len(r.parents) and r.parents[state + 1][0] <= k:
                 state += 1
-            idx, angles = hd.window(heading, hd.params.tracking_window_deg)
-            m = module.localise(
-                ctx.types, ctx.xy, angles, idx, r.link + pos, module.params.tracking_radius,
-                place_cell=r.parents[state][1],
-            )  # fmt: skip
+            m = self._track(module, ctx, heading, r.link + pos, r.parents[state][1])
             if m is not None and m.quality >= 0.5 * quality:
                 samples.append((m.position, float(wrap_angle(m.heading - heading)), pos))
         return samples
@@ -1454,14 +1436,22 @@ class Navigator:
             if i == self._primary:
                 matches.append(self._match)
                 continue
-            hd = self.head_direction
-            idx, angles = hd.window(self._heading, hd.params.tracking_window_deg)
-            matches.append(
-                module.localise(
-                    ctx.types, ctx.xy, angles, idx, self._pos, module.params.tracking_radius
-                )
-            )
+            matches.append(self._track(module, ctx, self._heading, self._pos))
         self.module_matches = tuple(matches)
+
+    def _track(
+        self, module: GridModule, ctx: Context, heading: float, position: np.ndarray,
+        place_cell: PlaceCell | None = None,
+    ) -> ModuleMatch | None:  # fmt: skip
+        """Eq. 2 in ``module`` over the tracking windows: the head direction cells around
+        ``heading`` and the grid cells around ``position``, in ``place_cell`` (default: the
+        one the module has loaded)."""
+        hd = self.head_direction
+        idx, angles = hd.window(heading, hd.params.tracking_window_deg)
+        return module.localise(
+            ctx.types, ctx.xy, angles, idx, position, module.params.tracking_radius,
+            place_cell=place_cell,
+        )  # fmt: skip
 
     def _update_context(self, ctx: Context, quality: float) -> None:
         """End of Sec. 4.4: newly seen cues, moved into the active place cell's frame."""
