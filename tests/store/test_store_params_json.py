@@ -16,6 +16,7 @@ from predinav.model.params import (
     HeadDirectionParams,
     NavigatorParams,
     PlaceCellParams,
+    RelocalisationParams,
 )
 from predinav.store import params_json
 
@@ -77,11 +78,18 @@ def test_parameters_saved_before_a_field_existed_keep_the_model_that_saved_them(
     data = json.loads(params_json.dumps(NavigatorParams()))
     del data["renew_turn_deg"]
     del data["graph"]["refine_steps"]
+    for name in ("continuity_quality", "with_self_motion", "hold_ratio"):
+        del data["relocalisation"][name]
     back = params_json.from_jsonable(NavigatorParams, data)
     assert back.renew_turn_deg is None and back.graph.refine_steps == 0
-    assert back == replace(
-        NavigatorParams(), renew_turn_deg=None, graph=replace(GraphParams(), refine_steps=0)
+    # lost and found as it was: no continuity test, on with self-motion, every poor view a miss
+    relocalisation = replace(
+        RelocalisationParams(), continuity_quality=None, with_self_motion=True, hold_ratio=1.0
     )
+    assert back == replace(
+        NavigatorParams(), renew_turn_deg=None, graph=replace(GraphParams(), refine_steps=0),
+        relocalisation=relocalisation,
+    )  # fmt: skip
 
 
 def test_wrong_types_are_named():

@@ -535,6 +535,7 @@ class RelocalisationParams:
 
     __absent_defaults__: ClassVar[dict[str, Any]] = {
         "renew_quality": 0.0, "continuity_quality": None, "with_self_motion": True,
+        "hold_ratio": 1.0,
     }
     """What a field is when saved parameters lack it (see ``NavigatorParams``)."""
 
@@ -542,12 +543,12 @@ class RelocalisationParams:
     """On (the default; off: the paper's model, never lost, never relocalised). On the bundled
     ``loop`` (``predinav experiment kidnap --runs 5 --kidnaps 10``: 50 kidnaps to free poses
     within 1 BU of the route, one after another, each driving on along the route), 45 were
-    noticed and relocalised, all at the right place and within 200 steps (median 53); the 5
+    noticed and relocalised, all at the right place and within 200 steps (median 56); the 5
     others were never noticed: the view still fitted where the model was (in the three
     traced, put down a few BU back along the corridor driven or in the next one round, the
     quality fell from 0.6-0.7 to 0.25-0.4, above the thresholds of a surprise) and it went on,
     wrong. Driven back to the nearest waypoint instead (``--rejoin nearest``), often along the
-    route the other way, it finds no stored view until it turns (37 within 200 steps, measured
+    route the other way, it finds no stored view until it turns (35 within 200 steps, measured
     without ``NavigatorParams.renew_turn_deg``). Off until the continuity test
     (``continuity_quality``): without it, in generated worlds the model got lost where a view
     faded (a door, a corner) while its tracking was right, and never came back (25 of the 60
@@ -578,7 +579,7 @@ class RelocalisationParams:
     below ``surprise_quality`` and below ``doubt_ratio`` times the recent mean (a kidnap to a
     view that half fits the belief). On the bundled scenarios' routes (default noise, and 1
     degree, 2 % noise on ``loop``) such drops lasted 2 steps at most."""
-    continuity_quality: float | None = 0.4
+    continuity_quality: float | None = 0.33
     """A step about to make the model lost does so only if the views have broken with the
     views before them: from the first view below ``continuity_ratio`` of the recent mean
     quality, each view is matched in the view of the step before (Eq. 2, around the movement
@@ -587,15 +588,19 @@ class RelocalisationParams:
     a corner turned): the agent has not been moved, and the upkeep makes a new place cell where
     the last view and this one put it. None: no such test. Measured with refined frames: the
     first view after each of ``loop``'s 50 kidnaps fits the last one before at 0.03-0.27 (45
-    kidnaps are found, as without the test); in seven generated worlds (``rooms`` 0, 1, 3, 6,
-    8, 16 and ``maze`` 11) where the views faded while the tracking was right (the local error
-    0.01-0.05 BU), consecutive views fitted each other at 0.42-0.89."""
+    kidnaps are found, as without the test); where the views faded while the tracking was
+    right, consecutive views fitted each other at 0.42-0.89 in seven generated worlds
+    (``rooms`` 0, 1, 3, 6, 8, 16 and ``maze`` 11, the local error 0.01-0.05 BU) and fell to
+    0.395 and 0.400 under the animal paths of ``predinav track arena`` (the rat's seed 7, the
+    foraging seed 2: at 0.4 both were declared lost for the rest of the run, 81 % and 43 % of
+    their steps). The default lies midway between the two."""
     continuity_ratio: float = 0.5
     """Views are matched in the view before from the first whose quality falls below this
     fraction of the recent mean until one is back above it, so that the step a kidnap broke
     with the views before still counts when the drop is only judged a surprise steps later."""
     candidates: int = 4
-    """Places the recognition cascade proposes per step while lost."""
+    """Places the recognition cascade proposes per step while lost: its best outside the lost
+    fragments, each tried by the grid match (Eq. 2 over every grid cell)."""
     confirm_quality: float = 0.5
     """Eq. 5 activity per observed cue a candidate's grid match must reach (a good match in the
     bundled scenarios is 0.6-0.8)."""
@@ -608,16 +613,23 @@ class RelocalisationParams:
     confirm_heading_deg: float = 3.0
     confirm_misses: int = 2
     """Steps in a row a followed place may fail to confirm (its match below
-    ``confirm_quality``, or beyond ``confirm_radius`` / ``confirm_heading_deg`` of where the
-    fragment's movement puts it) before it is dropped; a place is only taken on a step that
-    confirms it, and only confirmed steps count towards ``confirm_steps`` and
-    ``confirm_travel``. Off where the fragment puts it, the place is followed on from the last
-    pose that fitted, so a jump is never absorbed. One poor view, or the lost fragment's own
-    tracking jolting in a turn, is no evidence against a place; an alias drifts off and stays
-    off. Measured on ``loop`` (50 kidnaps, each from the explored map): 0
-    dropped places relocalised 34 within 200 steps, 2 gave 39, none wrong either way; the
-    places dropped at 0 had held 1-2 BU, by views of quality 0.49-0.50 or 0.15-0.18 BU off in
-    a turn. 0: the lost-and-found of before, dropped at the first miss."""
+    ``confirm_quality``, and below ``hold_ratio`` of it, or beyond ``confirm_radius`` /
+    ``confirm_heading_deg`` of where the fragment's movement puts it) before it is dropped; a
+    place is only taken on a step that confirms it, and only confirmed steps count towards
+    ``confirm_steps`` and ``confirm_travel``. Off where the fragment puts it, the place is
+    followed on from the last pose that fitted, so a jump is never absorbed. One poor view, or
+    the lost fragment's own tracking jolting in a turn, is no evidence against a place; an
+    alias drifts off and stays off. Measured on ``loop`` (50 kidnaps, each from the explored
+    map): 0 dropped places relocalised 34 within 200 steps, 2 gave 39, none wrong either way;
+    the places dropped at 0 had held 1-2 BU, by views of quality 0.49-0.50 or 0.15-0.18 BU off
+    in a turn. 0: the lost-and-found of before, dropped at the first miss."""
+    hold_ratio: float = 0.8
+    """A view that fits where a followed place puts it, at a quality below ``confirm_quality``
+    but at least this fraction of it, holds the place without evidence: neither a confirmation
+    (no count, no travel) nor a miss. Under a real rat's path the views fit less well than on
+    the scripted routes (the lost fragment's own tracking at 0.5-0.65), and the right place was
+    dropped after three views at 0.46-0.48 in a row, 0.2 BU from the truth. 1: every view below
+    ``confirm_quality`` is a miss."""
     distinct_shifts: tuple[float, ...] = (1.0, 2.0)
     distinct_ratio: float = 0.9
     confirm_travel: float = 2.0
@@ -667,7 +679,7 @@ class RelocalisationParams:
                 raise ParameterError(f"RelocalisationParams.{name} must be a bool")
         for name in (
             "surprise_ratio", "surprise_quality", "confirm_quality", "distinct_ratio",
-            "ambiguity_ratio", "doubt_ratio", "renew_quality", "continuity_ratio",
+            "ambiguity_ratio", "doubt_ratio", "renew_quality", "continuity_ratio", "hold_ratio",
         ):  # fmt: skip
             v = getattr(self, name)
             if not (isinstance(v, int | float) and 0.0 <= v <= 1.0):
