@@ -580,12 +580,10 @@ def test_the_switches_must_be_bools():
             RelocalisationParams(**{name: 1})
 
 
-def _follow_with(fits: dict[int, float | None], at_neighbour: bool, hold_ratio: float = 0.8):
+def _follow_with(quality: float | None, hold_ratio: float = 0.8):
     """A place followed in a place cell of a walked map, one step on (no movement), where the
-    grid match in each place cell is given: ``fits`` maps a cell to the quality of a match found
-    where predicted (None: no match). ``at_neighbour``: the place is predicted at its place
-    cell's east neighbour. Returns the hypothesis one step on (None: dropped) and the cells
-    tried."""
+    grid match lies where predicted at the given quality (None: no match). Returns the
+    hypothesis one step on (None: dropped); it had 5 confirmations, 1 BU of travel and 1 miss."""
     from predinav.model.grid_module import ModuleMatch
     from predinav.model.navigator import _Hypothesis
 
@@ -594,54 +592,22 @@ def _follow_with(fits: dict[int, float | None], at_neighbour: bool, hold_ratio: 
     params = replace(ON, relocalisation=replace(ON.relocalisation, hold_ratio=hold_ratio))
     nav = Navigator(params)
     _walk(nav, types, xy, np.arange(-6.0, 0.0, 0.05), 0.0, rng, {})
-    cell, (east, offset) = next(
-        (c, nb) for c in nav.graph.ids for nb in nav.graph.neighbours(c).items()
-        if nb[1][0] > 0.5 and c != nav.active_id and nb[0] != nav.active_id
-    )  # fmt: skip
-    at = offset.copy() if at_neighbour else np.zeros(2)
+    cell = next(c for c in nav.graph.ids if c != nav.active_id)
 
     def matched(c, heading, position, q):
         return ModuleMatch(c, heading, position, 10.0 * q, q, heading, (0, 0), position,
                            np.array([0]), np.array([q]))  # fmt: skip
 
-    match = matched(cell, 0.0, at, 0.6)
-    tried: list[int] = []
-
-    def confirm_at(ctx, c, predicted, heading):
-        tried.append(c)
-        q = fits.get(c)
-        if q is None:
+    def track(module, ctx, heading, position, place_cell=None):
+        if quality is None:
             return None
-        confirm = nav.params.relocalisation.confirm_quality
-        return matched(c, heading, predicted.copy(), q), True, q >= confirm
+        return matched(place_cell.id, heading, np.array(position, dtype=float), quality)
 
-    nav._confirm_at = confirm_at
-    hyp = _Hypothesis(cell, match, nav.active_id, nav._pos.copy(), nav._heading, count=5,
-                      travel=1.0, misses=1)  # fmt: skip
+    nav._track = track
+    hyp = _Hypothesis(cell, matched(cell, 0.0, np.zeros(2), 0.6), nav.active_id,
+                      nav._pos.copy(), nav._heading, count=5, travel=1.0, misses=1)  # fmt: skip
     view = observe(types, xy, (0.0, 0.0, 0.0), rng, 0.5, 0.01)
-    return nav._follow_hypothesis(view, hyp), (tried, cell, east)
-
-
-def test_a_followed_place_moves_to_a_neighbour_only_if_the_view_fits_there_better():
-    """As tracking keeps the active place cell when a nearer neighbour's context does not cover
-    the view (Sec. 4.7), a followed place stays in its place cell when the neighbour does not
-    confirm it and its own place cell does, or fits better; it moves when the neighbour
-    confirms it."""
-    confirm = ON.relocalisation.confirm_quality
-    probe = _follow_with({}, at_neighbour=True)[1]
-    _, cell, east = probe
-    stay, (tried, _, _) = _follow_with({cell: confirm + 0.1, east: 0.1}, at_neighbour=True)
-    assert tried == [east, cell] and stay.cell == cell and stay.misses == 0 and stay.count == 6
-    move, (tried, _, _) = _follow_with({cell: confirm + 0.2, east: confirm + 0.1}, True)
-    assert tried == [east] and move.cell == east and move.count == 6
-    # neither confirms: the better fit is kept
-    poor, _ = _follow_with({cell: 0.3, east: 0.1}, at_neighbour=True, hold_ratio=1.0)
-    assert poor.cell == cell and poor.misses == 2 and poor.count == 5
-    gone, _ = _follow_with({cell: None, east: 0.1}, at_neighbour=True, hold_ratio=1.0)
-    assert gone.cell == east and gone.misses == 2
-    # not near a neighbour: only its own place cell is tried
-    own, (tried, _, _) = _follow_with({cell: confirm + 0.1}, at_neighbour=False)
-    assert tried == [cell] and own.cell == cell and own.count == 6
+    return nav._follow_hypothesis(view, hyp)
 
 
 def test_a_view_that_fits_a_followed_place_less_well_holds_it_without_evidence():
@@ -649,16 +615,15 @@ def test_a_view_that_fits_a_followed_place_less_well_holds_it_without_evidence()
     hold_ratio of it is neither a confirmation (count and travel unchanged) nor a miss (misses
     unchanged); below that band it is a miss, and hold_ratio 1 makes every such view one."""
     confirm = ON.relocalisation.confirm_quality
-    cell = _follow_with({}, at_neighbour=False)[1][1]
     band = 0.9 * confirm  # within the default band (hold_ratio 0.8)
-    held, _ = _follow_with({cell: band}, at_neighbour=False)
+    held = _follow_with(band)
     assert held.misses == 1 and held.count == 5 and held.travel == 1.0
-    missed, _ = _follow_with({cell: 0.7 * confirm}, at_neighbour=False)
-    assert missed.misses == 2 and missed.count == 5
-    strict, _ = _follow_with({cell: band}, at_neighbour=False, hold_ratio=1.0)
-    assert strict.misses == 2
-    confirmed, _ = _follow_with({cell: confirm}, at_neighbour=False)
+    missed = _follow_with(0.7 * confirm)
+    assert missed.misses == 2 and missed.count == 5 and missed.travel == 1.0
+    assert _follow_with(band, hold_ratio=1.0).misses == 2
+    confirmed = _follow_with(confirm)
     assert confirmed.misses == 0 and confirmed.count == 6
+    assert _follow_with(None) is None
 
 
 def test_hold_ratio_is_validated():

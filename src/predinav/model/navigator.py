@@ -869,21 +869,6 @@ class Navigator:
                 return False
         return True
 
-    def _confirm_at(
-        self, ctx: Context, cell: int, predicted: np.ndarray, heading: float
-    ) -> tuple[ModuleMatch, bool, bool] | None:
-        """A followed place's grid match in ``cell`` around the predicted pose: the match,
-        whether it lies where predicted, and whether it confirms the place (None: no match)."""
-        rp = self.params.relocalisation
-        m = self._track(self.primary, ctx, heading, predicted, self.graph[cell])
-        if m is None:
-            return None
-        where = (
-            float(np.hypot(*(m.position - predicted))) <= rp.confirm_radius
-            and abs(float(wrap_angle(m.heading - heading))) <= np.deg2rad(rp.confirm_heading_deg)
-        )
-        return m, where, where and m.quality >= rp.confirm_quality
-
     def _same_place(self, a: _Hypothesis, b: _Hypothesis) -> bool:
         """Whether two hypotheses put the agent at the same place of the map: b's pose, taken
         through the graph into a's place cell, lies within ``same_place_radius`` of a's."""
@@ -963,27 +948,23 @@ class Navigator:
         heading = m0.heading + float(wrap_angle(self._heading - hyp.fragment_heading))
         cell = hyp.cell
         # the neighbour nearest the predicted position, if nearer than the place cell itself
-        nearest, shift = float(np.hypot(*predicted)), None
+        nearest = float(np.hypot(*predicted))
         for nb, offset in sorted(self.graph.neighbours(cell).items()):
             if nb in self._abandoned or nb in self._fragment:
                 continue
             dist = float(np.hypot(*(predicted - offset)))
             if dist < nearest - self.params.graph.switch_hysteresis:
                 nearest, cell, shift = dist, nb, offset
-        tried = self._confirm_at(ctx, cell, predicted if shift is None else predicted - shift,
-                                 heading)  # fmt: skip
-        if shift is not None and (tried is None or not tried[2]):
-            # the neighbour does not see this view (recorded facing another way): followed on in
-            # its own place cell if the view fits there better, as tracking keeps the active
-            # place cell when a nearer neighbour's context does not cover the view (Sec. 4.7)
-            here = self._confirm_at(ctx, hyp.cell, predicted, heading)
-            if here is not None and (
-                tried is None or here[2] or here[0].quality > tried[0].quality
-            ):
-                cell, tried = hyp.cell, here
-        if tried is None:
+        if cell != hyp.cell:
+            predicted = predicted - shift
+        m = self._track(self.primary, ctx, heading, predicted, self.graph[cell])
+        if m is None:
             return None
-        m, where, confirmed = tried
+        where = (
+            float(np.hypot(*(m.position - predicted))) <= rp.confirm_radius
+            and abs(float(wrap_angle(m.heading - heading))) <= np.deg2rad(rp.confirm_heading_deg)
+        )
+        confirmed = where and m.quality >= rp.confirm_quality
         # a view that fits where the place puts it, only less well: no evidence either way
         held = where and m.quality >= rp.hold_ratio * rp.confirm_quality
         misses = 0 if confirmed else hyp.misses if held else hyp.misses + 1

@@ -543,7 +543,7 @@ class RelocalisationParams:
     """On (the default; off: the paper's model, never lost, never relocalised). On the bundled
     ``loop`` (``predinav experiment kidnap --runs 5 --kidnaps 10``: 50 kidnaps to free poses
     within 1 BU of the route, one after another, each driving on along the route), 45 were
-    noticed and relocalised, all at the right place and within 200 steps (median 56); the 5
+    noticed and relocalised, all at the right place and within 200 steps (median 58); the 5
     others were never noticed: the view still fitted where the model was (in the three
     traced, put down a few BU back along the corridor driven or in the next one round, the
     quality fell from 0.6-0.7 to 0.25-0.4, above the thresholds of a surprise) and it went on,
@@ -628,8 +628,11 @@ class RelocalisationParams:
     but at least this fraction of it, holds the place without evidence: neither a confirmation
     (no count, no travel) nor a miss. Under a real rat's path the views fit less well than on
     the scripted routes (the lost fragment's own tracking at 0.5-0.65), and the right place was
-    dropped after three views at 0.46-0.48 in a row, 0.2 BU from the truth. 1: every view below
-    ``confirm_quality`` is a miss."""
+    dropped after three views at 0.46-0.48 in a row, 0.2 BU from the truth. Measured with
+    ``predinav experiment kidnap`` (0.8 against 1): ``loop`` 45 of 50 relocalised within 200
+    steps either way; ``generate:arena:101`` 11 of 20 against 5, ``generate:maze:101`` 17
+    against 16, ``generate:rooms:101`` 17 either way (2 runs of 10 kidnaps), none wrong. 1:
+    every view below ``confirm_quality`` is a miss."""
     distinct_shifts: tuple[float, ...] = (1.0, 2.0)
     distinct_ratio: float = 0.9
     confirm_travel: float = 2.0
