@@ -528,6 +528,20 @@ def test_a_view_fading_through_a_door_renews_the_place_cell_instead_of_getting_l
     assert abs(x_est - x_end) < 0.3
 
 
+
+def test_a_view_matched_in_the_view_before_leaves_no_scorer_in_the_cache():
+    """Each watched step matches the view in the last one as a throwaway place cell: its scorer
+    is dropped at once, so that the module's cache keeps the place cells it tracks."""
+    views, _ = _door_views()
+    nav = Navigator(_door_params(RelocalisationParams().continuity_quality))
+    watched = 0
+    for view in views:
+        nav.step(view)
+        watched += nav._continuity[1] is not None
+        assert all(cid >= 0 for cid, _ in nav.primary._scorers)
+    assert watched  # the door was watched
+
+
 def test_continuity_quality_is_validated():
     import pytest
 

@@ -153,6 +153,12 @@ class GridModule:
             self._scorers.move_to_end(key)
         return scorer
 
+    def forget(self, place_cell_id: int) -> None:
+        """Drop the cached scorers of a place cell that will not be matched again (a view
+        matched once), so that it does not push out those of the place cells tracked."""
+        for key in [k for k in self._scorers if k[0] == place_cell_id]:
+            del self._scorers[key]
+
     def score(
         self,
         obs_types: np.ndarray,

@@ -274,8 +274,6 @@ class Navigator:
         """This step's predicted pose, in the active place cell's frame."""
         self._renew_now = False
         """The upkeep of this step makes a new place cell: the view has left the context."""
-        self._scratch_id = 0
-        """The last id given to a view matched as a place cell (negative: never the graph's)."""
         self._fragment: set[int] = set()
         self._abandoned: set[int] = set()
         """Place cells of lost fragments already left: their frames are not the map's."""
@@ -745,12 +743,13 @@ class Navigator:
         if last is None or last.cell != self._active or len(last.context) == 0 or ctx.is_empty:
             return 0.0, None
         stored = last.context.transformed(last.heading, np.zeros(2))
-        self._scratch_id -= 1  # a new negative id: the module's scorers are cached by id
-        view = PlaceCell(
-            self._scratch_id, stored.types, stored.xy, self.params.place_cell, heading=last.heading
-        )
+        # a negative id is never the graph's; the scorer is dropped once the view is matched
+        view = PlaceCell(-1, stored.types, stored.xy, self.params.place_cell, heading=last.heading)
         pred_pos, pred_head = self._predicted
-        m = self._track(self.primary, ctx, pred_head, pred_pos - last.position, view)
+        try:
+            m = self._track(self.primary, ctx, pred_head, pred_pos - last.position, view)
+        finally:
+            self.primary.forget(view.id)
         if m is None:
             return 0.0, None
         return float(m.quality), np.array([*m.position, m.heading])
