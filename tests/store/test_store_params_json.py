@@ -73,11 +73,13 @@ def test_unknown_fields_fail_and_missing_ones_take_defaults():
 
 
 def test_parameters_saved_before_a_field_existed_keep_the_model_that_saved_them():
-    """A map of an older predinav made no place cell after a turn and refined no frame: its
-    parameters, which lack those fields, load with them off, not with today's defaults."""
+    """A map of an older predinav made no place cell after a turn, refined no frame and tracked
+    in one window: its parameters, which lack those fields, load with them off, not with
+    today's defaults."""
     data = json.loads(params_json.dumps(NavigatorParams()))
     del data["renew_turn_deg"]
     del data["graph"]["refine_steps"]
+    del data["grid_modules"][0]["steady_radius"]
     for name in ("continuity_quality", "with_self_motion", "hold_ratio"):
         del data["relocalisation"][name]
     back = params_json.from_jsonable(NavigatorParams, data)
@@ -89,6 +91,7 @@ def test_parameters_saved_before_a_field_existed_keep_the_model_that_saved_them(
     assert back == replace(
         NavigatorParams(), renew_turn_deg=None, graph=replace(GraphParams(), refine_steps=0),
         relocalisation=relocalisation,
+        grid_modules=(replace(GridModuleParams(), steady_radius=None),),
     )  # fmt: skip
 
 

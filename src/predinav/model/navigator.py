@@ -285,6 +285,7 @@ class Navigator:
         """A new place cell whose frame is being measured from its parent's
         (``GraphParams.refine_steps``)."""
         self._turn_from: tuple[int, float] | None = None
+        self._wide_next = True  # the next match searches tracking_radius (see _measure)
         """(active place cell, heading there) at its first upkeep: ``renew_turn_deg``'s origin."""
         self._recognizer: PlaceRecognizer | None = None
         self._indexed: dict[int, int] = {}
@@ -585,7 +586,9 @@ class Navigator:
             if motion.translation_measured and not self._ekf.gate(innovation, view_cov):
                 match, refused = None, True
         if match is None:
-            # keep the prediction and say so
+            # keep the prediction and say so; it goes on unmeasured, so the next match searches
+            # the wide window
+            self._wide_next = True
             if motion is not None:
                 self._dead_reckon(pred_pos, pred_head)
             else:
@@ -1168,12 +1171,20 @@ class Navigator:
     def _measure(self, ctx: Context, pred_pos: np.ndarray, pred_head: float) -> ModuleMatch | None:
         """Measure: Eq. 2 around the prediction in the active place cell, over the tracking
         windows of head direction and grid cells; when the quality drops by more than
-        ``wide_search_ratio``, again over every head direction cell."""
+        ``wide_search_ratio``, again over every head direction cell. The grid window is
+        ``steady_radius`` when the step before was measured in the same frame, else
+        ``tracking_radius``: the first step in a frame carries the link's error, and a step
+        after an unmeasured one (no view, none that fitted, one the gate refused) the error of
+        the prediction carried on."""
         if ctx.is_empty:
             return None
         hd = self.head_direction
-        radius = self.primary.params.tracking_radius
-        match = self._track(self.primary, ctx, pred_head, pred_pos)
+        gp = self.primary.params
+        radius = gp.tracking_radius
+        if gp.steady_radius is not None and not self._wide_next:
+            radius = gp.steady_radius
+        self._wide_next = False
+        match = self._track(self.primary, ctx, pred_head, pred_pos, radius=radius)
         ratio = 0.0 if self._fused else hd.params.wide_search_ratio  # a gyro knows the turn
         # no match yet (the place cell was just made from the last view) or none last step
         # (lost): compare with a perfect match
@@ -1323,6 +1334,7 @@ class Navigator:
 
     def _activate(self, cell_id: int) -> None:
         self._turn_from = None
+        self._wide_next = True
         self._active = cell_id
         pc = self.graph[cell_id]
         for module in self.modules:
@@ -1444,16 +1456,17 @@ class Navigator:
 
     def _track(
         self, module: GridModule, ctx: Context, heading: float, position: np.ndarray,
-        place_cell: PlaceCell | None = None,
+        place_cell: PlaceCell | None = None, radius: int | None = None,
     ) -> ModuleMatch | None:  # fmt: skip
         """Eq. 2 in ``module`` over the tracking windows: the head direction cells around
-        ``heading`` and the grid cells around ``position``, in ``place_cell`` (default: the
-        one the module has loaded)."""
+        ``heading`` and the grid cells around ``position`` (within ``radius``, default the
+        module's ``tracking_radius``), in ``place_cell`` (default: the one the module has
+        loaded)."""
         hd = self.head_direction
         idx, angles = hd.window(heading, hd.params.tracking_window_deg)
         return module.localise(
-            ctx.types, ctx.xy, angles, idx, position, module.params.tracking_radius,
-            place_cell=place_cell,
+            ctx.types, ctx.xy, angles, idx, position,
+            module.params.tracking_radius if radius is None else radius, place_cell=place_cell,
         )  # fmt: skip
 
     def _update_context(self, ctx: Context, quality: float) -> None:

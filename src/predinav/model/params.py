@@ -235,6 +235,10 @@ class PlaceCellParams:
 class GridModuleParams:
     """One grid cell module (Sec. 4.4-4.5, Eq. 2 and 5; 11 x 11 and 0.3 BU from Sec. 5.1-5.2)."""
 
+    __absent_defaults__: ClassVar[dict[str, Any]] = {"steady_radius": None}
+    """Saved before the steady window existed: the model that saved them searched
+    ``tracking_radius`` on every step."""
+
     size: int = 11
     """Cells per side of the toroidal module (Sec. 5.1: 11 x 11); odd, so that a centre exists."""
     spacing: float = 0.3
@@ -247,6 +251,22 @@ class GridModuleParams:
     tracking_radius: int = 2
     """While tracking, only grid cells within this toric Chebyshev distance of the predicted cell
     compete (Sec. 3.3, 4.7: "only elements close to the predicted position")."""
+    steady_radius: int | None = 1
+    """The window on a step that stays in the frame of the step before (None: ``tracking_radius``
+    on every step, the paper's model). There the prediction errs only by how much the movement
+    changed in one step (0.1 BU at most at the simulator's 0.05 BU a step); on the first step in
+    a frame (a place cell made, switched to, recognised or re-anchored) it also carries that
+    frame's link error, and after a step whose view was not matched (none seen, none that
+    fitted, one the self-motion's gate refused) the error of the prediction carried on:
+    ``tracking_radius`` applies there. The walls of unit blocks repeat every
+    BU, and the wider window, with the barycentre and the refinement around its best cell,
+    reaches the alias one block away: under animal motion the estimate jumped by exactly 1 BU
+    within one step and one place cell. Measured in ``arena`` (600 s, seeds 0-9) against None:
+    the Sargolini rat 0.87 BU mean over the seeds against 1.02, RatInABox foraging 0.67 against
+    1.35; the 60 generated worlds' mean error medians 1.15 / 0.88 / 0.25 BU (rooms / maze /
+    arena) against 1.27 / 1.25 / 0.26, worst max 12.2 against 16.7, 27 wrong closures against
+    33; ``loop`` the same at both noises. A window of 1 on every step (``tracking_radius = 1``)
+    gave foraging 0.95 and the rat, whose frames change more often, 1.14."""
     refinement: bool = True
     """Fine joint refinement of heading and position around the coarse maximum (the paper's
     interpolation, Sec. 4.4; ``docs/interpretation.md``, "Grid cells"):
@@ -293,6 +313,14 @@ class GridModuleParams:
             raise ParameterError(
                 f"GridModuleParams.tracking_radius must be an int in [1, {self.half}], "
                 f"got {self.tracking_radius!r}"
+            )
+        if self.steady_radius is not None and (
+            not isinstance(self.steady_radius, int)
+            or not 1 <= self.steady_radius <= self.tracking_radius
+        ):
+            raise ParameterError(
+                "GridModuleParams.steady_radius must be None or an int in "
+                f"[1, tracking_radius = {self.tracking_radius}], got {self.steady_radius!r}"
             )
         for level in self.refine_levels:
             if len(level) != 4 or any(not math.isfinite(v) or v <= 0 for v in level):
@@ -1055,11 +1083,12 @@ class NavigatorParams:
     @classmethod
     def paper(cls) -> NavigatorParams:
         """The model as published (Gay et al. 2021): place cells made at border cells only (no
-        renewal after a turn), no relaxed map, no all-round contexts, no relocalisation, and
-        recognition confirmed at the border event by the grid match alone (no distinctness
-        test, no waiting closure), whatever the defaults are."""
+        renewal after a turn), one tracking window on every step, no relaxed map, no all-round
+        contexts, no relocalisation, and recognition confirmed at the border event by the grid
+        match alone (no distinctness test, no waiting closure), whatever the defaults are."""
         return cls(
             renew_turn_deg=None,
+            grid_modules=(GridModuleParams(steady_radius=None),),
             place_cell=PlaceCellParams(all_round=False),
             graph=GraphParams(distinct_shifts=(), closure_steps=0, min_support=0, refine_steps=0),
             relocalisation=RelocalisationParams(enabled=False),

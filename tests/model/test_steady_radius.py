@@ -1,0 +1,110 @@
+"""The tracking window on steps that stay in one frame (``GridModuleParams.steady_radius``): the
+first match in a frame searches ``tracking_radius`` grid cells around the prediction, the steps
+after it ``steady_radius``. On the synthetic world of ``model_synth``, whose geometry is exact."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from model_synth import observe, scattered_cues
+
+from predinav.context import Context
+from predinav.model.navigator import Event, Navigator
+from predinav.model.params import GridModuleParams, NavigatorParams, ParameterError
+
+TYPES, XY = scattered_cues(np.random.default_rng(5), n=500, size=14.0, n_types=3)
+
+
+def _params(steady: int | None, tracking: int = 2) -> NavigatorParams:
+    base = NavigatorParams()
+    grid = replace(base.grid_modules[0], tracking_radius=tracking, steady_radius=steady)
+    # no re-anchored frames: a frame then changes exactly when the active place cell does
+    return replace(base, grid_modules=(grid,), graph=replace(base.graph, refine_steps=0))
+
+
+def _walk(nav: Navigator, steps: int = 160, jump_at: int | None = None, jump: float = 0.0):
+    """Walk east along y = 0 at 0.05 BU a step (noise-free views), moved ``jump`` BU further at
+    step ``jump_at``. Returns the estimates and, per step, the radius of the step's own match."""
+    radii: dict[int, int] = {}
+    track = nav._track
+
+    def spy(module, ctx, heading, position, place_cell=None, radius=None):
+        if radius is not None:  # the step's own match (the others take the module's radius)
+            radii[nav.step_index] = radius
+        return track(module, ctx, heading, position, place_cell, radius)
+
+    nav._track = spy
+    estimates, x = [], -6.0
+    for k in range(steps):
+        if k == jump_at:
+            x += jump
+        estimates.append(nav.step(observe(TYPES, XY, (x, 0.0, 0.0))))
+        x += 0.05
+    return estimates, radii
+
+
+def test_the_first_match_in_a_frame_searches_the_wide_window_and_the_others_the_steady_one():
+    nav = Navigator(_params(steady=1))
+    estimates, radii = _walk(nav)
+    cells = [e.place_cell for e in estimates]
+    assert len(set(cells)) >= 3, "the walk must cross into new place cells"
+    for k in range(1, len(estimates)):
+        new_frame = cells[k - 1] != cells[k - 2] if k >= 2 else True
+        assert radii[k] == (2 if new_frame else 1), k
+
+
+def test_a_step_after_one_without_a_match_searches_the_wide_window():
+    """An empty view leaves the prediction unmeasured: the next match, in the same frame,
+    searches tracking_radius, and the one after it steady_radius again."""
+    nav = Navigator(_params(steady=1))
+    _walk(nav, steps=5)
+    empty = Context(np.zeros(0, np.int64), np.zeros((0, 2)))
+    radii = []
+    track = nav._track
+
+    def spy(module, ctx, heading, position, place_cell=None, radius=None):
+        if radius is not None:
+            radii.append(radius)
+        return track(module, ctx, heading, position, place_cell, radius)
+
+    nav._track = spy
+    cell = nav.active_id
+    assert Event.NO_ESTIMATE in nav.step(empty).events
+    for x in (0.05 * 6, 0.05 * 7):
+        assert nav.step(observe(TYPES, XY, (x - 6.0, 0.0, 0.0))).place_cell == cell
+    assert radii == [2, 1]
+
+
+def test_without_a_steady_radius_every_step_searches_the_tracking_window():
+    nav = Navigator(_params(steady=None, tracking=3))
+    _, radii = _walk(nav, steps=60)
+    assert set(radii.values()) == {3}
+
+
+def test_a_steady_radius_equal_to_the_tracking_radius_changes_nothing():
+    a, _ = _walk(Navigator(_params(steady=None)), steps=100)
+    b, _ = _walk(Navigator(_params(steady=2)), steps=100)
+    for ea, eb in zip(a, b, strict=True):
+        assert ea.place_cell == eb.place_cell
+        assert np.array_equal(ea.position, eb.position) and ea.heading == eb.heading
+
+
+def test_a_jump_within_a_frame_is_followed_by_the_wide_window_only():
+    """The agent moves 0.6 BU further in one step, inside the first place cell: the truth lies
+    0.55 BU past the prediction, beyond every grid cell of the steady window (1 cell around the
+    cell nearest the prediction: at most 0.45 BU away) and within the wide one (0.75 BU). The
+    barycentre and the refinement move the estimate a little past the window's cells, not to
+    the truth."""
+    jump_at, jump = 14, 0.6
+    wide, _ = _walk(Navigator(_params(steady=None)), steps=jump_at + 1, jump_at=jump_at, jump=jump)
+    steady, _ = _walk(Navigator(_params(steady=1)), steps=jump_at + 1, jump_at=jump_at, jump=jump)
+    truth = 0.05 * jump_at + jump  # east of the first pose, which is the first frame's origin
+    assert wide[-1].place_cell == steady[-1].place_cell == wide[0].place_cell
+    assert abs(wide[-1].position[0] - truth) < 0.02
+    assert truth - steady[-1].position[0] > 0.05
+
+
+@pytest.mark.parametrize("value", [0, 3, 1.0, "1"])
+def test_steady_radius_is_validated(value):
+    with pytest.raises(ParameterError, match="steady_radius"):
+        GridModuleParams(tracking_radius=2, steady_radius=value)
