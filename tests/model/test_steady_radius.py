@@ -10,7 +10,12 @@ from model_synth import observe, scattered_cues
 
 from predinav.context import Context
 from predinav.model.navigator import Event, Navigator
-from predinav.model.params import GridModuleParams, NavigatorParams, ParameterError
+from predinav.model.params import (
+    GridModuleParams,
+    HeadDirectionParams,
+    NavigatorParams,
+    ParameterError,
+)
 
 TYPES, XY = scattered_cues(np.random.default_rng(5), n=500, size=14.0, n_types=3)
 
@@ -28,10 +33,10 @@ def _walk(nav: Navigator, steps: int = 160, jump_at: int | None = None, jump: fl
     radii: dict[int, int] = {}
     track = nav._track
 
-    def spy(module, ctx, heading, position, place_cell=None, radius=None):
+    def spy(module, ctx, heading, position, place_cell=None, radius=None, window_deg=None):
         if radius is not None:  # the step's own match (the others take the module's radius)
             radii[nav.step_index] = radius
-        return track(module, ctx, heading, position, place_cell, radius)
+        return track(module, ctx, heading, position, place_cell, radius, window_deg)
 
     nav._track = spy
     estimates, x = [], -6.0
@@ -62,10 +67,10 @@ def test_a_step_after_one_without_a_match_searches_the_wide_window():
     radii = []
     track = nav._track
 
-    def spy(module, ctx, heading, position, place_cell=None, radius=None):
+    def spy(module, ctx, heading, position, place_cell=None, radius=None, window_deg=None):
         if radius is not None:
             radii.append(radius)
-        return track(module, ctx, heading, position, place_cell, radius)
+        return track(module, ctx, heading, position, place_cell, radius, window_deg)
 
     nav._track = spy
     cell = nav.active_id
@@ -108,3 +113,28 @@ def test_a_jump_within_a_frame_is_followed_by_the_wide_window_only():
 def test_steady_radius_is_validated(value):
     with pytest.raises(ParameterError, match="steady_radius"):
         GridModuleParams(tracking_radius=2, steady_radius=value)
+
+
+def test_a_view_of_fewer_cues_than_min_heading_cues_keeps_the_predicted_heading():
+    """Three cues seen from a pose turned by 8 degrees: matched over the heading window, the
+    view measures the turn; below ``min_heading_cues`` only the predicted heading is searched,
+    and the refinement's passes around it (1 + 0.25 degrees), so the estimate turns by at most
+    that."""
+    three = (np.array([0, 1, 2]), np.array([[2.0, 1.0], [3.0, -1.5], [4.0, 0.5]]))
+    turned = np.deg2rad(8.0)
+    out = {}
+    for min_cues in (0, 4):
+        base = _params(steady=None)
+        hd = replace(base.head_direction, min_heading_cues=min_cues)
+        nav = Navigator(replace(base, head_direction=hd))
+        nav.step(observe(*three, (0.0, 0.0, 0.0), max_range=10.0))
+        out[min_cues] = nav.step(observe(*three, (0.0, 0.0, turned), max_range=10.0)).heading
+    assert abs(out[0] - turned) < np.deg2rad(0.5)
+    reach = sum(level[0] for level in GridModuleParams().refine_levels)
+    assert abs(out[4]) <= np.deg2rad(reach) + 1e-9
+
+
+def test_min_heading_cues_is_validated():
+    with pytest.raises(ParameterError, match="min_heading_cues"):
+        HeadDirectionParams(min_heading_cues=-1)
+

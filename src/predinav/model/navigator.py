@@ -1184,8 +1184,13 @@ class Navigator:
         if gp.steady_radius is not None and not self._wide_next:
             radius = gp.steady_radius
         self._wide_next = False
-        match = self._track(self.primary, ctx, pred_head, pred_pos, radius=radius)
-        ratio = 0.0 if self._fused else hd.params.wide_search_ratio  # a gyro knows the turn
+        sparse = len(ctx) < hd.params.min_heading_cues
+        match = self._track(
+            self.primary, ctx, pred_head, pred_pos, radius=radius,
+            window_deg=0.0 if sparse else None,
+        )  # fmt: skip
+        # a gyro knows the turn; a sparse view cannot tell it
+        ratio = 0.0 if self._fused or sparse else hd.params.wide_search_ratio
         # no match yet (the place cell was just made from the last view) or none last step
         # (lost): compare with a perfect match
         last = self._match.quality if self._match is not None else 1.0
@@ -1457,13 +1462,15 @@ class Navigator:
     def _track(
         self, module: GridModule, ctx: Context, heading: float, position: np.ndarray,
         place_cell: PlaceCell | None = None, radius: int | None = None,
+        window_deg: float | None = None,
     ) -> ModuleMatch | None:  # fmt: skip
         """Eq. 2 in ``module`` over the tracking windows: the head direction cells around
         ``heading`` and the grid cells around ``position`` (within ``radius``, default the
         module's ``tracking_radius``), in ``place_cell`` (default: the one the module has
         loaded)."""
         hd = self.head_direction
-        idx, angles = hd.window(heading, hd.params.tracking_window_deg)
+        window = hd.params.tracking_window_deg if window_deg is None else window_deg
+        idx, angles = hd.window(heading, window)
         return module.localise(
             ctx.types, ctx.xy, angles, idx, position,
             module.params.tracking_radius if radius is None else radius, place_cell=place_cell,

@@ -108,8 +108,24 @@ class HeadDirectionParams:
     head direction cell is searched again around the predicted position, and the better match
     is kept: a turn faster than the tracking window, or a turn the prediction missed (a real
     robot turns on the spot between two scans). 0: never (the simulated agents turn smoothly)."""
+    min_heading_cues: int = 0
+    """A view of fewer cues than this (within ``max_match_distance``) is matched at the
+    predicted heading only: it measures the position, not the heading. A few cues within
+    alpha' of their stored partners leave a rotation of alpha' over their distance unpaid, and
+    the heading then runs to the window's edge step after step (traced under the rat's path:
+    views of 3 cues, facing a wall, turned the estimate by 12 degrees a step, and the place
+    cells made after those turns kept it). 0: every view measures both. Measured with 5 against
+    0: the rat (seeds 0-9) 0.68 BU mean over the seeds against 0.87, foraging 0.66 against
+    0.67, ``loop`` the same, but the generated ``rooms`` worlds 1.68 BU median against 1.15
+    (worst max 37.7 against 12.2): a planned route turns on the spot facing a wall, and the
+    turn it makes there is then not seen."""
 
     def __post_init__(self) -> None:
+        if not isinstance(self.min_heading_cues, int) or self.min_heading_cues < 0:
+            raise ParameterError(
+                "HeadDirectionParams.min_heading_cues must be an int >= 0, "
+                f"got {self.min_heading_cues!r}"
+            )
         if not isinstance(self.n_cells, int) or self.n_cells < 4:
             raise ParameterError(
                 f"HeadDirectionParams.n_cells must be an int >= 4, got {self.n_cells!r}"
