@@ -27,25 +27,32 @@ def _params(steady: int | None, tracking: int = 2) -> NavigatorParams:
     return replace(base, grid_modules=(grid,), graph=replace(base.graph, refine_steps=0))
 
 
-def _walk(nav: Navigator, steps: int = 160, jump_at: int | None = None, jump: float = 0.0):
-    """Walk east along y = 0 at 0.05 BU a step (noise-free views), moved ``jump`` BU further at
-    step ``jump_at``. Returns the estimates and, per step, the radius of the step's own match."""
-    radii: dict[int, int] = {}
+def _record_matches(nav: Navigator) -> list[tuple[int, int, float | None]]:
+    """Watch ``nav``'s own match of each step: (step, grid radius, heading window) of each, in
+    a list that grows as the Navigator steps (the other matches take the module's radius)."""
+    seen: list[tuple[int, int, float | None]] = []
     track = nav._track
 
     def spy(module, ctx, heading, position, place_cell=None, radius=None, window_deg=None):
-        if radius is not None:  # the step's own match (the others take the module's radius)
-            radii[nav.step_index] = radius
+        if radius is not None:
+            seen.append((nav.step_index, radius, window_deg))
         return track(module, ctx, heading, position, place_cell, radius, window_deg)
 
     nav._track = spy
+    return seen
+
+
+def _walk(nav: Navigator, steps: int = 160, jump_at: int | None = None, jump: float = 0.0):
+    """Walk east along y = 0 at 0.05 BU a step (noise-free views), moved ``jump`` BU further at
+    step ``jump_at``. Returns the estimates and, per step, the radius of the step's own match."""
+    seen = _record_matches(nav)
     estimates, x = [], -6.0
     for k in range(steps):
         if k == jump_at:
             x += jump
         estimates.append(nav.step(observe(TYPES, XY, (x, 0.0, 0.0))))
         x += 0.05
-    return estimates, radii
+    return estimates, {step: radius for step, radius, _ in seen}
 
 
 def test_the_first_match_in_a_frame_searches_the_wide_window_and_the_others_the_steady_one():
@@ -64,20 +71,12 @@ def test_a_step_after_one_without_a_match_searches_the_wide_window():
     nav = Navigator(_params(steady=1))
     _walk(nav, steps=5)
     empty = Context(np.zeros(0, np.int64), np.zeros((0, 2)))
-    radii = []
-    track = nav._track
-
-    def spy(module, ctx, heading, position, place_cell=None, radius=None, window_deg=None):
-        if radius is not None:
-            radii.append(radius)
-        return track(module, ctx, heading, position, place_cell, radius, window_deg)
-
-    nav._track = spy
+    seen = _record_matches(nav)
     cell = nav.active_id
     assert Event.NO_ESTIMATE in nav.step(empty).events
     for x in (0.05 * 6, 0.05 * 7):
         assert nav.step(observe(TYPES, XY, (x - 6.0, 0.0, 0.0))).place_cell == cell
-    assert radii == [2, 1]
+    assert [radius for _, radius, _ in seen] == [2, 1]
 
 
 def test_without_a_steady_radius_every_step_searches_the_tracking_window():
@@ -137,4 +136,3 @@ def test_a_view_of_fewer_cues_than_min_heading_cues_keeps_the_predicted_heading(
 def test_min_heading_cues_is_validated():
     with pytest.raises(ParameterError, match="min_heading_cues"):
         HeadDirectionParams(min_heading_cues=-1)
-
