@@ -11,6 +11,7 @@ from model_synth import observe, ring_world
 from predinav.model.navigator import Event, Navigator
 from predinav.model.params import (
     GraphParams,
+    GridModuleParams,
     MapRelaxationParams,
     NavigatorParams,
     ParameterError,
@@ -92,6 +93,7 @@ def test_paper_parameters_are_the_published_model_field_for_field():
     # written out independently: every safeguard and extension the paper does not have is off
     expected = NavigatorParams(
         renew_turn_deg=None,
+        grid_modules=(GridModuleParams(steady_radius=None),),
         place_cell=PlaceCellParams(all_round=False),
         graph=GraphParams(distinct_shifts=(), closure_steps=0, min_support=0, refine_steps=0),
         relocalisation=RelocalisationParams(enabled=False),
@@ -102,8 +104,9 @@ def test_paper_parameters_are_the_published_model_field_for_field():
     assert Navigator(paper).relaxation is False
     assert Navigator(paper).all_round is False
     assert Navigator(paper).relocalisation is False
-    # the three defaults beyond the paper
+    # the four defaults beyond the paper
     assert NavigatorParams().renew_turn_deg == 60.0
+    assert NavigatorParams().grid_modules[0].steady_radius == 1
     assert NavigatorParams().graph.refine_steps == 8
     assert NavigatorParams().relocalisation.enabled is True
     assert Navigator(NavigatorParams()).relocalisation is True
