@@ -285,8 +285,9 @@ class Navigator:
         """A new place cell whose frame is being measured from its parent's
         (``GraphParams.refine_steps``)."""
         self._turn_from: tuple[int, float] | None = None
-        self._wide_next = True  # the next match searches tracking_radius (see _measure)
         """(active place cell, heading there) at its first upkeep: ``renew_turn_deg``'s origin."""
+        self._wide_next = True
+        """The next match searches ``tracking_radius``, not ``steady_radius`` (see ``_measure``)."""
         self._recognizer: PlaceRecognizer | None = None
         self._indexed: dict[int, int] = {}
         self._fused = False

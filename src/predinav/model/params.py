@@ -268,21 +268,22 @@ class GridModuleParams:
     """While tracking, only grid cells within this toric Chebyshev distance of the predicted cell
     compete (Sec. 3.3, 4.7: "only elements close to the predicted position")."""
     steady_radius: int | None = 1
-    """The window on a step that stays in the frame of the step before (None: ``tracking_radius``
-    on every step, the paper's model). There the prediction errs only by how much the movement
-    changed in one step (0.1 BU at most at the simulator's 0.05 BU a step); on the first step in
-    a frame (a place cell made, switched to, recognised or re-anchored) it also carries that
-    frame's link error, and after a step whose view was not matched (none seen, none that
-    fitted, one the self-motion's gate refused) the error of the prediction carried on:
-    ``tracking_radius`` applies there. The walls of unit blocks repeat every
-    BU, and the wider window, with the barycentre and the refinement around its best cell,
-    reaches the alias one block away: under animal motion the estimate jumped by exactly 1 BU
-    within one step and one place cell. Measured in ``arena`` (600 s, seeds 0-9) against None:
-    the Sargolini rat 0.87 BU mean over the seeds against 1.02, RatInABox foraging 0.67 against
-    1.35; the 60 generated worlds' mean error medians 1.15 / 0.88 / 0.25 BU (rooms / maze /
-    arena) against 1.27 / 1.25 / 0.26, worst max 12.2 against 16.7, 27 wrong closures against
-    33; ``loop`` the same at both noises. A window of 1 on every step (``tracking_radius = 1``)
-    gave foraging 0.95 and the rat, whose frames change more often, 1.14."""
+    """The window on a step that stays in the frame of the step before (None: ``tracking_radius`` on
+    every step, the paper's model). There the prediction errs only by how much the movement changed
+    in one step (0.1 BU at most at the simulator's 0.05 BU a step); on the first step in a frame (a
+    place cell made, switched to, recognised or re-anchored) it also carries that frame's link
+    error, and after a step whose view was not matched (none seen, none that fitted, one the
+    self-motion's gate refused) the error of the prediction carried on: ``tracking_radius`` applies
+    there. The walls of unit blocks repeat every BU, and the wider window, with the barycentre and
+    the refinement around its best cell, reaches the alias one block away: under animal motion the
+    estimate jumped by exactly 1 BU within one step and one place cell. Only the primary module's
+    own match uses it (the other modules and the matches in neighbours and candidates keep
+    ``tracking_radius``). Measured in ``arena`` (600 s, seeds 0-9) against None: the Sargolini rat
+    0.87 BU mean over the seeds against 1.02, RatInABox foraging 0.67 against 1.35; the 60
+    generated worlds' mean error medians 1.15 / 0.88 / 0.25 BU (rooms / maze / arena) against 1.27
+    / 1.25 / 0.26, worst max 12.2 against 16.7, 27 wrong closures against 33; ``loop`` the same at
+    both noises. A window of 1 on every step (``tracking_radius = 1``) gave foraging 0.95 and the
+    rat, whose frames change more often, 1.14."""
     refinement: bool = True
     """Fine joint refinement of heading and position around the coarse maximum (the paper's
     interpolation, Sec. 4.4; ``docs/interpretation.md``, "Grid cells"):
