@@ -136,3 +136,32 @@ def test_a_view_of_fewer_cues_than_min_heading_cues_keeps_the_predicted_heading(
 def test_min_heading_cues_is_validated():
     with pytest.raises(ParameterError, match="min_heading_cues"):
         HeadDirectionParams(min_heading_cues=-1)
+
+
+def test_a_saved_state_resumes_with_the_window_the_run_would_have_searched():
+    """``navigator_state`` keeps ``measured``: restored, the next step searches the steady
+    window, as the uninterrupted run does, and gives its estimate; a pose placed from outside
+    (``set_pose`` without it) searches the wide one."""
+    import copy
+
+    from predinav.store.mapfile import navigator_state, restore_navigator_state
+
+    nav = Navigator(_params(steady=1))
+    _walk(nav, steps=20)
+    assert nav.measured
+    state = navigator_state(nav)
+    resumed = copy.deepcopy(nav)
+    resumed.set_pose(nav.active_id, nav.position, nav.heading)
+    assert not resumed.measured
+    restore_navigator_state(resumed, state)
+    assert resumed.measured
+    view = observe(TYPES, XY, (-6.0 + 0.05 * 20, 0.0, 0.0))
+    a, b = nav.step(view), resumed.step(view)
+    assert np.array_equal(a.position, b.position) and a.heading == b.heading
+
+
+def test_a_stored_measured_flag_that_is_not_a_bool_is_refused(tmp_path):
+    from predinav.store.mapfile import MapFileError, _check_state
+
+    with pytest.raises(MapFileError, match="measured must be true or false"):
+        _check_state(tmp_path / "x.map", {"active": 0, "measured": "yes"})

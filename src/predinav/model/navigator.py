@@ -332,6 +332,12 @@ class Navigator:
         return float(self._omega)
 
     @property
+    def measured(self) -> bool:
+        """Whether the last step's view was matched in the active place cell: then the next
+        step searches ``GridModuleParams.steady_radius``, else ``tracking_radius``."""
+        return not self._wide_next
+
+    @property
     def step_index(self) -> int:
         """How many contexts ``step`` has processed, minus one (-1 before the first)."""
         return int(self._t)
@@ -412,10 +418,13 @@ class Navigator:
         velocity: np.ndarray | None = None,
         omega: float = 0.0,
         step: int | None = None,
+        measured: bool = False,
     ) -> None:
         """Make ``place_cell`` active with the agent at ``position`` (its frame) and ``heading``:
         for starting from a known place of a loaded map. The motion prediction is reset, unless
-        ``velocity``/``omega`` (and the step counter ``step``) restore a saved one."""
+        ``velocity``/``omega`` (and the step counter ``step``) restore a saved one; ``measured``
+        restores a saved ``Navigator.measured`` (a pose placed from outside is not one the view
+        has measured in this frame)."""
         self.graph[place_cell]  # noqa: B018 - validates the id
         pos = np.asarray(position, float).reshape(2)
         vel = np.zeros(2) if velocity is None else np.asarray(velocity, float).reshape(2)
@@ -427,6 +436,7 @@ class Navigator:
             )
         # placed by whoever knows where the agent is
         self._take_place(place_cell, pos, heading, vel, omega)
+        self._wide_next = not measured
         if step is not None:
             self._t = int(step)
 
@@ -1465,10 +1475,10 @@ class Navigator:
         place_cell: PlaceCell | None = None, radius: int | None = None,
         window_deg: float | None = None,
     ) -> ModuleMatch | None:  # fmt: skip
-        """Eq. 2 in ``module`` over the tracking windows: the head direction cells around
-        ``heading`` and the grid cells around ``position`` (within ``radius``, default the
-        module's ``tracking_radius``), in ``place_cell`` (default: the one the module has
-        loaded)."""
+        """Eq. 2 in ``module`` over the tracking windows: the head direction cells within
+        ``window_deg`` of ``heading`` (default ``tracking_window_deg``) and the grid cells around
+        ``position`` (within ``radius``, default the module's ``tracking_radius``), in
+        ``place_cell`` (default: the one the module has loaded)."""
         hd = self.head_direction
         window = hd.params.tracking_window_deg if window_deg is None else window_deg
         idx, angles = hd.window(heading, window)

@@ -547,6 +547,8 @@ def _check_state(path: Path, state: Any) -> None:
     step = state.get("step", 0)
     if not isinstance(step, int) or isinstance(step, bool):
         raise fail("step must be an integer")
+    if not isinstance(state.get("measured", False), bool):
+        raise fail("measured must be true or false")
     if "filter" in state:
         _check_filter_state(state["filter"], fail)
     if "lost" in state:
@@ -1241,7 +1243,8 @@ def _initialise(con: sqlite3.Connection, params: NavigatorParams) -> None:
 # ---------------------------------------------------------------------------------------------
 def navigator_state(nav: Navigator) -> dict[str, Any]:
     """The navigator's pose state, JSON-ready: active place cell, position and heading in its
-    frame, the last movement it extrapolates, and the step counter; once self-motion has been
+    frame, the last movement it extrapolates, the step counter and whether the last view was
+    matched there (``Navigator.measured``); once self-motion has been
     fused, also the filter's state (``filter``: the pose's covariance and the sensor's
     calibration, ``Navigator.filter_state``); once the lost-and-found search has anything to
     keep, its state (``lost``, ``Navigator.lost_state``)."""
@@ -1252,6 +1255,7 @@ def navigator_state(nav: Navigator) -> dict[str, Any]:
         "velocity": [float(v) for v in nav.velocity],
         "omega": nav.omega,
         "step": nav.step_index,
+        "measured": nav.measured,
     }
     fs = nav.filter_state
     if fs.calibrated:
@@ -1310,7 +1314,11 @@ def restore_navigator_state(nav: Navigator, state: dict[str, Any]) -> None:
     finite = np.all(np.isfinite(position)) and np.all(np.isfinite(velocity))
     if not (finite and math.isfinite(heading) and math.isfinite(omega)):
         raise MapFileError("stored navigator state is not finite")
-    nav.set_pose(int(active), position, heading, velocity=velocity, omega=omega, step=step)
+    measured = bool(state.get("measured", False))  # absent: saved before the steady window
+    nav.set_pose(
+        int(active), position, heading, velocity=velocity, omega=omega, step=step,
+        measured=measured,
+    )  # fmt: skip
     fs = state.get("filter")
     if fs is not None:
         from predinav.model.fusion import FilterState
