@@ -119,6 +119,29 @@ def test_exact_search_of_close_offsets_equals_reference():
     np.testing.assert_allclose(scorer(ot, oxy, headings, offsets), ref, atol=1e-9, rtol=0)
 
 
+@pytest.mark.parametrize("radius", [1, 2])
+@pytest.mark.parametrize("nearest", [False, True])
+def test_exact_search_of_a_tracking_window_equals_reference(radius, nearest):
+    # a tracking window: 25 headings 1 degree apart and the 3 x 3 or 5 x 5 grid cells around the
+    # prediction (the grouped exact path, whose cues are gathered once over the headings' arc);
+    # cues up to 12 BU away sweep arcs longer than a bucket, some land beyond every stored cue
+    rng = np.random.default_rng(11)
+    pt, pxy = _random_context(rng, 400, 3, 8.0)
+    ot = np.concatenate([pt[:150], rng.integers(0, 4, 30)])  # type 3 is never stored
+    oxy = np.concatenate([pxy[:150] + rng.normal(0.0, 0.1, (150, 2)),
+                          rng.uniform(-12.0, 12.0, (30, 2))])  # fmt: skip
+    headings = math.radians(40.0) + np.deg2rad(np.arange(-12.0, 12.5, 1.0))
+    cells = _module()
+    offsets = cells[np.max(np.abs(cells), axis=1) <= 0.3 * radius + 1e-9] + [0.2, -0.1]
+    scorer = FastGridScorer(pt, pxy, ALPHA_P, nearest=nearest, nearest_exact_max_entries=10**9)
+    assert 0.5 * math.hypot(*np.ptp(offsets, axis=0)) <= scorer.group_spread
+    ref = kernels.grid_activity_reference(ot, oxy, pt, pxy, headings, offsets, ALPHA_P,
+                                          "nearest" if nearest else "sum")  # fmt: skip
+    got = scorer(ot, oxy, headings, offsets)
+    assert ref.max() > 1.0  # the stored cues are reached
+    np.testing.assert_allclose(got, ref, atol=1e-9, rtol=0)
+
+
 # --- score fields ----------------------------------------------------------------------------
 
 

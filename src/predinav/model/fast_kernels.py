@@ -406,8 +406,10 @@ def _grid_full_grouped(
     nearest,
 ):  # pragma: no cover
     # Eq. 5 on the full (H, G) grid when the offsets are close together (within ``reach`` -
-    # alpha' of their centre (mcx, mcy)): for each heading and observed cue, the stored cues that
-    # any offset could reach are gathered once from the buckets, then every offset meets only them
+    # alpha' of their centre (mcx, mcy)). For each observed cue, the stored cues of its type
+    # that any heading's rotation could bring within reach are gathered once from the buckets
+    # (the rotations span a short arc); each heading keeps those within reach of its own point,
+    # in the same bucket order, and every offset meets only them
     n_h = cos_h.shape[0]
     n_g = gx.shape[0]
     out = np.zeros((n_h, n_g))
@@ -415,38 +417,60 @@ def _grid_full_grouped(
     inv_a = 1.0 / alpha_p
     reach2 = reach * reach
     ring = int(math.ceil(reach * inv_c))
+    arc_x = np.empty(sx.shape[0])
+    arc_y = np.empty(sx.shape[0])
     cand_x = np.empty(sx.shape[0])
     cand_y = np.empty(sx.shape[0])
+    px = np.empty(n_h)
+    py = np.empty(n_h)
     acc = np.empty(n_g)
-    for h in range(n_h):
-        c = cos_h[h]
-        s = sin_h[h]
-        for i in range(ot.shape[0]):
-            t = ot[i]
-            if t < 0:
-                continue
+    for i in range(ot.shape[0]):
+        t = ot[i]
+        if t < 0:
+            continue
+        lo_x = lo_y = np.inf
+        hi_x = hi_y = -np.inf
+        for h in range(n_h):
+            c = cos_h[h]
+            s = sin_h[h]
             qx = c * ox[i] - s * oy[i]
             qy = s * ox[i] + c * oy[i]
-            px = qx + mcx
-            py = qy + mcy
-            fx = (px - bx0[t]) * inv_c
-            fy = (py - by0[t]) * inv_c
-            if fx < -ring or fy < -ring or fx >= bnx[t] + ring or fy >= bny[t] + ring:
-                continue
-            cx = int(math.floor(fx))
-            cy = int(math.floor(fy))
+            px[h] = qx + mcx
+            py[h] = qy + mcy
+            lo_x = min(lo_x, px[h])
+            hi_x = max(hi_x, px[h])
+            lo_y = min(lo_y, py[h])
+            hi_y = max(hi_y, py[h])
+        # buckets within ``ring`` of any heading's point: a stored cue within reach of a point
+        # lies at most ``ring`` buckets from the point's own bucket
+        x_lo = max(0, int(math.floor((lo_x - bx0[t]) * inv_c)) - ring)
+        x_hi = min(bnx[t], int(math.floor((hi_x - bx0[t]) * inv_c)) + ring + 1)
+        y_lo = max(0, int(math.floor((lo_y - by0[t]) * inv_c)) - ring)
+        y_hi = min(bny[t], int(math.floor((hi_y - by0[t]) * inv_c)) + ring + 1)
+        if x_lo >= x_hi or y_lo >= y_hi:
+            continue
+        n_a = 0
+        for yy in range(y_lo, y_hi):
+            row = boff[t] + yy * bnx[t]
+            for xx in range(x_lo, x_hi):
+                cell = row + xx
+                for j in range(cstart[cell], cstart[cell + 1]):
+                    arc_x[n_a] = sx[j]
+                    arc_y[n_a] = sy[j]
+                    n_a += 1
+        if n_a == 0:
+            continue
+        for h in range(n_h):
+            ph_x = px[h]
+            ph_y = py[h]
             n_c = 0
-            for yy in range(max(0, cy - ring), min(bny[t], cy + ring + 1)):
-                row = boff[t] + yy * bnx[t]
-                for xx in range(max(0, cx - ring), min(bnx[t], cx + ring + 1)):
-                    cell = row + xx
-                    for j in range(cstart[cell], cstart[cell + 1]):
-                        dx = px - sx[j]
-                        dy = py - sy[j]
-                        if dx * dx + dy * dy < reach2:
-                            cand_x[n_c] = sx[j] - px
-                            cand_y[n_c] = sy[j] - py
-                            n_c += 1
+            for j in range(n_a):
+                dx = ph_x - arc_x[j]
+                dy = ph_y - arc_y[j]
+                if dx * dx + dy * dy < reach2:
+                    cand_x[n_c] = arc_x[j] - ph_x
+                    cand_y[n_c] = arc_y[j] - ph_y
+                    n_c += 1
             if n_c == 0:
                 continue
             # candidates outer, offsets inner and branch-free, so that the compiler runs the
