@@ -58,6 +58,7 @@ def test_bench_quick_json_has_every_key(tmp_path, capsys):
 def test_tiny_step_and_ratinabox_anchor_give_a_positive_ratio():
     cfg = BenchConfig(steps=3, ratinabox_updates=20)
     step = bench_step(cfg)
+    assert step["warm_up_s"] > 0 and step["place_cells"] >= 1  # an untimed pass came first
     before = np.random.get_state()  # noqa: NPY002 - RatInABox's generator must be given back
     peers = ratinabox_rate(cfg.ratinabox_updates, cfg.seed)
     after = np.random.get_state()  # noqa: NPY002
@@ -83,7 +84,8 @@ def test_the_table_says_n_a_without_a_peer():
     result = {
         "machine": dict.fromkeys(("cpu", "cores", "load_average", "python", "numpy", "numba"), "x"),
         "kernel": kernel,
-        "step": {"steps_per_s": 500.0, "model_share": 0.9, "ratio_to_ratinabox": None},
+        "step": {"steps_per_s": 500.0, "model_share": 0.9, "ratio_to_ratinabox": None,
+                 "warm_up_s": 1.0},
         "peers": {"ratinabox_steps_per_s": None, "note": RATINABOX_MISSING},
         "recognition": {},
         "memory": {"bytes_per_place_cell": 1.0, "peak_traced_bytes_10000": 1.0},

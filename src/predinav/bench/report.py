@@ -43,6 +43,7 @@ def format_table(result: dict) -> str:
         f"{'  steps per s':<28}{s['steps_per_s']:>14.0f}",
         f"{'  model share':<28}{s['model_share']:>14.2f}",
         f"{'  ratio to ratinabox':<28}{_or_na(s.get('ratio_to_ratinabox'), '.3f'):>14}",
+        f"{'  untimed first pass s':<28}{_or_na(s.get('warm_up_s'), '.2f'):>14}",
         "",
         f"{'peers':<28}{'value':>14}",
         f"{'  ratinabox updates per s':<28}{_or_na(peers.get('ratinabox_steps_per_s'), '.0f'):>14}",

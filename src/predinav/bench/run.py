@@ -6,8 +6,9 @@ Sections (the JSON keys):
   directions x 121 grid cells, contexts rendered by the simulator in ``loop``; ms each, their
   ratio, the largest score difference, whether the argmax agrees.
 - ``step``: the full step (render, cues, localisation, graph upkeep) over 2,000 exploration steps
-  on ``loop`` with the fast kernel: steps per second and the model's share of the time, and
-  ``ratio_to_ratinabox``, the step rate over the peer's (below).
+  on ``loop`` with the fast kernel, timed on a second pass (``warm_up_s``: the first, untimed):
+  steps per second and the model's share of the time, and ``ratio_to_ratinabox``, the step rate
+  over the peer's (below).
 - ``peers``: RatInABox's ``Agent.update()`` rate, timed right after the step section in the same
   process (``peers.py``): an anchor for machines whose absolute speeds differ severalfold.
 - ``recognition``: query time and recall@1 against the exhaustive search for N = 100, 1,000 and
@@ -343,7 +344,26 @@ def bench_fast_paths(cfg: BenchConfig) -> dict:
 
 def bench_step(cfg: BenchConfig) -> dict:
     """The full step over ``cfg.steps`` exploration steps on ``loop`` (the route is followed
-    again from the start when it ends)."""
+    again from the start when it ends), timed on a second pass: the first one, untimed, loads
+    or compiles every kernel the run reaches (a loop closure's, a new place cell's), which in a
+    fresh install would otherwise be counted as stepping."""
+    t_warm = _clock()
+    _exploration(cfg)
+    warm_up = _clock() - t_warm
+    total, t_model, place_cells = _exploration(cfg)
+    return {
+        "steps": cfg.steps,
+        "steps_per_s": cfg.steps / total,
+        "ms_per_step": 1e3 * total / cfg.steps,
+        "model_share": t_model / total,
+        "place_cells": place_cells,
+        "kernel": "fast",
+        "warm_up_s": warm_up,
+    }
+
+
+def _exploration(cfg: BenchConfig) -> tuple[float, float, int]:
+    """One pass of the step section: (total s, model s, place cells at the end)."""
     from predinav.model.navigator import Navigator
     from predinav.model.params import GridModuleParams, NavigatorParams
     from predinav.sim import Simulation, load_scenario
@@ -352,8 +372,6 @@ def bench_step(cfg: BenchConfig) -> dict:
     sim = Simulation(load_scenario("loop"), seed=cfg.seed)
     follower = sim.route_follower()
     nav = Navigator(params)
-    # one warm-up step so that loading compiled kernels is not counted as stepping
-    nav.step(sim.observe().context)
     t_model = 0.0
     t0 = _clock()
     for _ in range(cfg.steps):
@@ -367,15 +385,7 @@ def bench_step(cfg: BenchConfig) -> dict:
             command = follower.next_command(sim.true_pose)
         if command is not None:
             sim.apply(command)
-    total = _clock() - t0
-    return {
-        "steps": cfg.steps,
-        "steps_per_s": cfg.steps / total,
-        "ms_per_step": 1e3 * total / cfg.steps,
-        "model_share": t_model / total,
-        "place_cells": len(nav.graph),
-        "kernel": "fast",
-    }
+    return _clock() - t0, t_model, len(nav.graph)
 
 
 # --------------------------------------------------------------------------------------------
