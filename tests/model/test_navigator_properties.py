@@ -18,7 +18,7 @@ import copy
 import math
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from model_synth import observe
 
@@ -142,19 +142,30 @@ def test_turning_on_the_spot_by_whole_head_direction_cells_is_exact(world, cells
     assert abs(est.quality - 1.0) < EXACT
 
 
+_LATTICE_WORLD = (
+    np.zeros(8, np.int64),
+    np.array([[6.0, -1.5], [1.5, -4.5], [4.5, -3.0], [1.5, -3.0], [3.0, -3.0], [3.0, -1.5],
+              [6.0, -4.5], [1.5, 0.0]]),
+)  # fmt: skip
+
+
 @_PROPERTY
 @given(world=worlds(), turn_deg=st.floats(-10.0, 10.0, allow_nan=False))
+@example(world=_LATTICE_WORLD, turn_deg=0.5)
 def test_turning_on_the_spot_by_any_angle_turns_the_estimate_by_it(world, turn_deg):
     """Between two head direction cells the coarse search (Eq. 2) takes the nearest cell and the
     refinement searches around it in steps of 0.25 then 0.05 degree (and 0.05 then 0.01 BU).
     Its best grid point may trade a little heading for a little position, so the tolerance is
     one step of the first refinement level: 0.25 degree and 0.05 BU (measured worst over 200
-    random worlds of 12 cues at least 1 BU apart: 0.1 degree, 0.007 BU)."""
+    random worlds of 12 cues at least 1 BU apart: 0.1 degree, 0.007 BU). One step exactly is
+    reached in a world of one cue type on a 1.5 BU lattice (0.5 degree turned, 0.75 found): the
+    comparison allows rounding (EXACT) beyond it."""
     nav = _mapped(world)
     est = nav.step(_view(world, 0.0, 0.0, math.radians(turn_deg)))
     assert est.events == () and est.place_cell == 0
-    assert abs(math.degrees(_angle_between(est.heading, math.radians(turn_deg)))) <= FIRST_LEVEL[1]
-    assert np.max(np.abs(est.position)) <= FIRST_LEVEL[3]
+    error_deg = abs(math.degrees(_angle_between(est.heading, math.radians(turn_deg))))
+    assert error_deg <= FIRST_LEVEL[1] + EXACT
+    assert np.max(np.abs(est.position)) <= FIRST_LEVEL[3] + EXACT
 
 
 @_PROPERTY
