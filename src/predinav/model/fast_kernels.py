@@ -506,41 +506,58 @@ class _Buckets:
     """Stored cues of each type in a uniform grid of buckets of side ``cell`` (>= alpha')."""
 
     def __init__(self, cues: _SortedCues, cell: float) -> None:
-        n_t = cues.present.shape[0]
         self.inv_c = 1.0 / cell
-        self.bx0 = np.zeros(n_t)
-        self.by0 = np.zeros(n_t)
-        self.bnx = np.zeros(n_t, np.int64)
-        self.bny = np.zeros(n_t, np.int64)
-        self.boff = np.zeros(n_t, np.int64)
-        starts: list[np.ndarray] = []
-        xs: list[np.ndarray] = []
-        ys: list[np.ndarray] = []
-        total = 0
-        for t in range(n_t):
-            sl = slice(cues.t_start[t], cues.t_end[t])
-            x, y = cues.x[sl], cues.y[sl]
-            self.bx0[t], self.by0[t] = x.min(), y.min()
-            nx = int((x.max() - x.min()) / cell) + 1
-            ny = int((y.max() - y.min()) / cell) + 1
-            self.bnx[t], self.bny[t] = nx, ny
-            cx = np.minimum(((x - x.min()) / cell).astype(np.int64), nx - 1)
-            cy = np.minimum(((y - y.min()) / cell).astype(np.int64), ny - 1)
-            ids = cy * nx + cx
-            order = np.argsort(ids, kind="stable")
-            counts = np.bincount(ids, minlength=nx * ny)
-            starts.append(total + np.concatenate([[0], np.cumsum(counts)])[:-1])
-            xs.append(x[order])
-            ys.append(y[order])
-            self.boff[t] = sum(a.shape[0] for a in starts[:-1])
-            total += x.shape[0]
-        n_cells = sum(a.shape[0] for a in starts)
-        self.cstart = np.empty(n_cells + 1, np.int64)
-        if starts:
-            self.cstart[:-1] = np.concatenate(starts)
-        self.cstart[-1] = total
-        self.sx = np.concatenate(xs) if xs else np.zeros(0)
-        self.sy = np.concatenate(ys) if ys else np.zeros(0)
+        (self.bx0, self.by0, self.bnx, self.bny, self.boff, self.cstart, self.sx,
+         self.sy) = _bucket_cues(cues.x, cues.y, cues.t_start, cues.t_end, float(cell))  # fmt: skip
+
+
+@nb.njit(cache=True)
+def _bucket_cues(x, y, t_start, t_end, cell):  # pragma: no cover
+    # each type's cues (contiguous slices of x, y) in a row-major grid of buckets of side
+    # ``cell`` from the type's lowest x and y: per type its origin, size and first bucket; per
+    # bucket (all types in turn) its first cue; the cues bucket by bucket, in their own order
+    # within a bucket (a stable counting sort), so that sums over them keep one order
+    n_t = t_start.shape[0]
+    bx0 = np.zeros(n_t)
+    by0 = np.zeros(n_t)
+    bnx = np.zeros(n_t, np.int64)
+    bny = np.zeros(n_t, np.int64)
+    boff = np.zeros(n_t, np.int64)
+    n_cells = 0
+    for t in range(n_t):
+        lo_x = hi_x = x[t_start[t]]
+        lo_y = hi_y = y[t_start[t]]
+        for k in range(t_start[t] + 1, t_end[t]):
+            lo_x = min(lo_x, x[k])
+            hi_x = max(hi_x, x[k])
+            lo_y = min(lo_y, y[k])
+            hi_y = max(hi_y, y[k])
+        bx0[t] = lo_x
+        by0[t] = lo_y
+        bnx[t] = int((hi_x - lo_x) / cell) + 1
+        bny[t] = int((hi_y - lo_y) / cell) + 1
+        boff[t] = n_cells
+        n_cells += bnx[t] * bny[t]
+    total = x.shape[0]
+    cstart = np.zeros(n_cells + 1, np.int64)
+    sx = np.empty(total)
+    sy = np.empty(total)
+    ids = np.empty(total, np.int64)
+    for t in range(n_t):
+        for k in range(t_start[t], t_end[t]):
+            cx = min(int((x[k] - bx0[t]) / cell), bnx[t] - 1)
+            cy = min(int((y[k] - by0[t]) / cell), bny[t] - 1)
+            ids[k] = boff[t] + cy * bnx[t] + cx
+            cstart[ids[k] + 1] += 1
+    for c in range(n_cells):
+        cstart[c + 1] += cstart[c]
+    fill = cstart[:-1].copy()
+    for k in range(total):
+        j = fill[ids[k]]
+        sx[j] = x[k]
+        sy[j] = y[k]
+        fill[ids[k]] += 1
+    return bx0, by0, bnx, bny, boff, cstart, sx, sy
 
 
 class _SortedCues:
