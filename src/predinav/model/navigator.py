@@ -1250,7 +1250,7 @@ class Navigator:
             vel *= max_speed / speed
         max_turn = np.deg2rad(self.head_direction.params.tracking_window_deg) / 2
         self._vel = vel
-        self._omega = float(np.clip(omega, -max_turn, max_turn))
+        self._omega = float(min(max(float(omega), -max_turn), max_turn))  # np.clip, per scalar
 
     def _upkeep(
         self,

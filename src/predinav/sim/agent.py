@@ -120,13 +120,13 @@ class Agent:
 
     def turn(self, angle: float) -> MoveResult:
         """Turn in place by ``angle`` radians (CCW positive), clipped to the turn rate."""
-        a = float(np.clip(angle, -self.turn_rate, self.turn_rate))
+        a = _clamp(float(angle), self.turn_rate)
         self.pose = Pose(self.pose.x, self.pose.y, self.pose.heading + a)
         return MoveResult(0.0, a, False, self.pose)
 
     def forward(self, distance: float) -> MoveResult:
         """Move ``distance`` BU along the heading (clipped to the speed); stop at contact."""
-        d = float(np.clip(distance, -self.speed, self.speed))
+        d = _clamp(float(distance), self.speed)
         p = self.pose
         ux, uy = math.cos(p.heading), math.sin(p.heading)
 
@@ -163,6 +163,12 @@ class Agent:
             self.world.is_free(x + t * k / n * ux, y + t * k / n * uy, self.radius)
             for k in range(1, n + 1)
         )
+
+
+def _clamp(value: float, bound: float) -> float:
+    """``value`` clipped to [-bound, bound] (NaN stays NaN), as np.clip does, without its cost
+    per scalar: every step moves the agent once."""
+    return min(max(value, -bound), bound)
 
 
 STEP_CAP_FACTOR: float = 2.0
@@ -263,7 +269,7 @@ class RouteFollower:
             self._count()
             err = wrap_angle(math.atan2(dy, dx) - pose.heading)
             if abs(err) > self.heading_tolerance and abs(err) * dist > 0.1 * self.tolerance:
-                return ("turn", float(np.clip(err, -self.turn_rate, self.turn_rate)))
+                return ("turn", _clamp(float(err), self.turn_rate))
             return ("forward", min(dist, self.speed))
         return None
 

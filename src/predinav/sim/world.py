@@ -112,7 +112,7 @@ class World:
         Touching (distance exactly ``radius``) is allowed; overlapping is not. With radius 0 a
         point on a block's boundary is not free (blocks are closed).
         """
-        if not (np.isfinite(x) and np.isfinite(y)):
+        if not (math.isfinite(x) and math.isfinite(y)):
             return False
         if radius <= 0.0:
             if not (0.0 <= x <= self.width and 0.0 <= y <= self.height):
