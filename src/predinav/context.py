@@ -40,17 +40,22 @@ def _as_types(types: Iterable[int] | np.ndarray) -> np.ndarray:
     arr = np.asarray(types)
     if arr.ndim != 1:
         raise ContextError(f"cue types must be a 1-D array, got shape {arr.shape}")
-    if arr.size and not np.issubdtype(arr.dtype, np.integer):
-        if not np.all(np.isfinite(arr)) or np.any(arr != np.round(arr)):
-            raise ContextError("cue types must be integers (CueType values)")
-    arr = arr.astype(np.int8)
-    if arr.size and (arr.min() < 0 or arr.max() >= N_CUE_TYPES):
-        bad = sorted({int(t) for t in arr if t < 0 or t >= N_CUE_TYPES})
-        raise ContextError(
-            f"unknown cue type(s) {bad}: valid types are 0..{N_CUE_TYPES - 1} "
-            f"({', '.join(t.name for t in CueType)})"
+    if arr.size:
+        if arr.dtype.kind not in "iu":
+            if not np.isfinite(arr).all() or np.any(arr != np.round(arr)):
+                raise ContextError("cue types must be integers (CueType values)")
+        # the range is checked before the cast to int8, which would wrap 263 into a valid type;
+        # int8 seen as uint8 puts the negatives above every type, in one pass
+        out = arr.view(np.uint8).max() >= N_CUE_TYPES if arr.dtype == np.int8 else (
+            arr.min() < 0 or arr.max() >= N_CUE_TYPES
         )
-    return arr
+        if out:
+            bad = sorted({int(t) for t in arr if t < 0 or t >= N_CUE_TYPES})
+            raise ContextError(
+                f"unknown cue type(s) {bad}: valid types are 0..{N_CUE_TYPES - 1} "
+                f"({', '.join(t.name for t in CueType)})"
+            )
+    return arr.astype(np.int8)
 
 
 @dataclass(frozen=True, eq=False)
@@ -74,7 +79,7 @@ class Context:
             raise ContextError(
                 f"{types.shape[0]} cue types but {xy.shape[0]} cue positions: they must match"
             )
-        if not np.all(np.isfinite(xy)):
+        if not np.isfinite(xy).all():
             bad = int(np.flatnonzero(~np.all(np.isfinite(xy), axis=1))[0])
             raise ContextError(f"cue {bad} has a non-finite position {xy[bad].tolist()}")
         types = np.ascontiguousarray(types)
