@@ -361,3 +361,30 @@ def test_close_offsets_are_centred_as_numpy_would():
         assert gx.tobytes() == (offsets[:, 0] - centre[0]).tobytes()
         assert gy.tobytes() == (offsets[:, 1] - centre[1]).tobytes()
         assert spread == pytest.approx(0.5 * float(np.hypot(*(hi - lo))), rel=1e-15)
+
+
+def test_cue_buckets_hold_each_stored_cue_once_in_its_bucket_in_order():
+    # brute force: each type's cues, bucket by bucket (row-major from the type's lowest x and
+    # y, side alpha'), in their sorted order within a bucket; a lattice puts cues on edges
+    from predinav.model.fast_kernels import _Buckets, _SortedCues
+
+    rng = np.random.default_rng(8)
+    types = rng.integers(0, 4, 300)
+    xy = np.round(rng.normal(0.0, 3.0, (300, 2)) * 5.0) / 5.0
+    cues = _SortedCues(types, xy)
+    b = _Buckets(cues, ALPHA_P)
+    for t, (s, e) in enumerate(zip(cues.t_start, cues.t_end, strict=True)):
+        x, y = cues.x[s:e], cues.y[s:e]
+        assert (b.bx0[t], b.by0[t]) == (x.min(), y.min())
+        nx, ny = b.bnx[t], b.bny[t]
+        col = np.minimum(np.floor((x - x.min()) / ALPHA_P).astype(int), nx - 1)
+        row = np.minimum(np.floor((y - y.min()) / ALPHA_P).astype(int), ny - 1)
+        assert col.max() == nx - 1 and row.max() == ny - 1
+        for r in range(ny):
+            for c in range(nx):
+                cell = b.boff[t] + r * nx + c
+                got = slice(b.cstart[cell], b.cstart[cell + 1])
+                want = (row == r) & (col == c)
+                assert b.sx[got].tolist() == x[want].tolist()
+                assert b.sy[got].tolist() == y[want].tolist()
+    assert b.cstart[-1] == len(types) and b.cstart[0] == 0
