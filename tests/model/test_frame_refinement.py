@@ -214,6 +214,7 @@ def test_a_refinement_matches_each_view_in_the_parent_as_it_was_then(monkeypatch
             m = self.primary.localise(
                 ctx.types, ctx.xy, angles, idx, r.link + self._pos,
                 self.primary.params.tracking_radius, place_cell=parent,
+                predicted_heading=self._heading,
             )  # fmt: skip
             if m is not None and m.quality >= 0.5 * match.quality:
                 eager.setdefault(r.child, []).append(

@@ -14,16 +14,25 @@ from predinav.experiments.common import explore, vision_params
 from predinav.model.graph import NavigationGraph
 from predinav.model.map_relaxation import MapRelaxation
 from predinav.model.navigator import Navigator
-from predinav.model.params import MapRelaxationParams, NavigatorParams, ParameterError
+from predinav.model.params import (
+    GridModuleParams,
+    MapRelaxationParams,
+    NavigatorParams,
+    ParameterError,
+)
 from predinav.model.posegraph import RelaxParams, se2_compose, wrap_angle
 
 NO_GATE = MapRelaxationParams(enabled=True, relax=RelaxParams(gate_probability=None))
 
 
 def _params(enabled: bool, **relax: object) -> NavigatorParams:
-    # the paper's place cells (border cells only), whose heading errors the relaxation was
-    # measured against; the defaults' renewal after a turn is measured on its own below
-    p = NavigatorParams(renew_turn_deg=None)
+    # the paper's place cells (border cells only) and search (no heading prior), whose heading
+    # errors the relaxation was measured against; the defaults' renewal after a turn is measured
+    # on its own below. With the prior the links drift less (Eq. 3 off 0.08-0.19 BU after the
+    # closure on seeds 0-3, against 0.13-0.58) and the relaxed map gains less (0.05-0.19)
+    p = NavigatorParams(
+        renew_turn_deg=None, grid_modules=(GridModuleParams(heading_weight=0.0),)
+    )
     rp = replace(p.relaxation, enabled=enabled)
     if relax:
         rp = replace(rp, relax=replace(rp.relax, **relax))

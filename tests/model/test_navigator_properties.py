@@ -104,6 +104,9 @@ def _mapped(world: tuple[np.ndarray, np.ndarray], params: NavigatorParams | None
     return nav
 
 
+_PURE_ARGMAX = NavigatorParams(grid_modules=(GridModuleParams(heading_weight=0.0),))
+
+
 def _same_but_pose(a: Estimate, b: Estimate) -> None:
     """The discrete parts of two estimates agree exactly."""
     assert (a.step, a.place_cell, a.events, a.linked, a.previous_place_cell) == (
@@ -206,9 +209,12 @@ def test_rotating_every_later_view_turns_the_heading_estimate_and_nothing_else(w
     search), and at most 6 degrees, half the 12 degree tracking window. The prediction knows
     nothing of the turn, so the first turned view is searched in a window off by theta; at 10
     degrees the true heading fell outside it in one world in 100, and that run went another way.
+    For the same reason the search is Eq. 2's pure argmax here (no heading prior, the paper's):
+    the prior is centred on the prediction, which does not know the turn, so the turned run
+    would pay for its turn and the other not.
     """
     theta = math.radians(cells * HD_RESOLUTION_DEG)
-    base = _mapped(world)
+    base = _mapped(world, _PURE_ARGMAX)
     plain, turned = copy.deepcopy(base), copy.deepcopy(base)
     x = y = h = 0.0
     for dx, dy, dh in moves:

@@ -9,7 +9,12 @@ import numpy as np
 import pytest
 
 from predinav.experiments.common import resolve_scenario, vision_params
-from predinav.model.params import GraphParams, NavigatorParams, RelocalisationParams
+from predinav.model.params import (
+    GraphParams,
+    GridModuleParams,
+    NavigatorParams,
+    RelocalisationParams,
+)
 from predinav.session import RouteDriver, Session
 from predinav.sim import Simulation
 
@@ -17,10 +22,11 @@ RECORD = Path(__file__).parent / "data" / "paper_step_before_self_motion.npz"
 
 
 def _before() -> NavigatorParams:
-    """The defaults of the time: no place cell made after a turn, no refined frames and no lost
-    and found (they came later, on purpose)."""
+    """The defaults of the time: no place cell made after a turn, no refined frames, no lost
+    and found and no heading prior (they came later, on purpose)."""
     return NavigatorParams(
         renew_turn_deg=None,
+        grid_modules=(GridModuleParams(heading_weight=0.0),),
         graph=GraphParams(refine_steps=0),
         relocalisation=RelocalisationParams(enabled=False),
     )

@@ -93,7 +93,7 @@ def test_paper_parameters_are_the_published_model_field_for_field():
     # written out independently: every safeguard and extension the paper does not have is off
     expected = NavigatorParams(
         renew_turn_deg=None,
-        grid_modules=(GridModuleParams(steady_radius=None),),
+        grid_modules=(GridModuleParams(steady_radius=None, heading_weight=0.0),),
         place_cell=PlaceCellParams(all_round=False),
         graph=GraphParams(distinct_shifts=(), closure_steps=0, min_support=0, refine_steps=0),
         relocalisation=RelocalisationParams(enabled=False),
@@ -104,9 +104,10 @@ def test_paper_parameters_are_the_published_model_field_for_field():
     assert Navigator(paper).relaxation is False
     assert Navigator(paper).all_round is False
     assert Navigator(paper).relocalisation is False
-    # the four defaults beyond the paper
+    # the five defaults beyond the paper
     assert NavigatorParams().renew_turn_deg == 60.0
     assert NavigatorParams().grid_modules[0].steady_radius == 1
+    assert NavigatorParams().grid_modules[0].heading_weight == 0.001
     assert NavigatorParams().graph.refine_steps == 8
     assert NavigatorParams().relocalisation.enabled is True
     assert Navigator(NavigatorParams()).relocalisation is True

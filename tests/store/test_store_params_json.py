@@ -80,6 +80,7 @@ def test_parameters_saved_before_a_field_existed_keep_the_model_that_saved_them(
     del data["renew_turn_deg"]
     del data["graph"]["refine_steps"]
     del data["grid_modules"][0]["steady_radius"]
+    del data["grid_modules"][0]["heading_weight"]
     for name in ("continuity_quality", "with_self_motion", "hold_ratio"):
         del data["relocalisation"][name]
     back = params_json.from_jsonable(NavigatorParams, data)
@@ -91,7 +92,7 @@ def test_parameters_saved_before_a_field_existed_keep_the_model_that_saved_them(
     assert back == replace(
         NavigatorParams(), renew_turn_deg=None, graph=replace(GraphParams(), refine_steps=0),
         relocalisation=relocalisation,
-        grid_modules=(replace(GridModuleParams(), steady_radius=None),),
+        grid_modules=(replace(GridModuleParams(), steady_radius=None, heading_weight=0.0),),
     )  # fmt: skip
 
 

@@ -205,8 +205,9 @@ def add_model_args(p: argparse.ArgumentParser) -> None:
         "as published, Gay et al. 2021 (NavigatorParams.paper(): place cells at border cells "
         "only, no relaxation, no relocalisation, one-sided contexts, recognition at the border "
         "event; in this release the two differ in the place cell made after a turn, "
-        "--renew-turn, in refined frames, --refine-steps, and in the steady tracking window, "
-        "--set grid_modules.0.steady_radius=none); the flags below then switch "
+        "--renew-turn, in refined frames, --refine-steps, in the steady tracking window, "
+        "--set grid_modules.0.steady_radius=none, and in the heading prior, --set "
+        "grid_modules.0.heading_weight=0); the flags below then switch "
         "single capabilities; on a map loaded with --map, paper switches its three "
         "capabilities off (default: default)",
     )

@@ -77,7 +77,9 @@ def building_params(spacing: float = 0.3) -> NavigatorParams:
       (``steady_radius``): the robot moves up to 0.84 m and turns up to 172 degrees between
       two scans, so a prediction that repeats the last movement can be off by more than two
       grid cells; with the narrow window the scans alone gave an ATE of 25.0 m and no loop
-      closure (10.1 m and 6 closures with the wide one);
+      closure (10.1 m and 6 closures with the wide one); and no heading prior
+      (``heading_weight``), for the same reason: with the default one the scans alone gave an
+      ATE of 12.2 m, an RPE of 6.2 % and 4 closures;
     - no context update, but a new place cell whenever the match quality falls below 0.8: the
       robot turns on the spot and its 180 degree view leaves the place cell's context long before
       a border cell is reached (this renewal on the match, measured on the log, in place of the
@@ -96,7 +98,7 @@ def building_params(spacing: float = 0.3) -> NavigatorParams:
     )
     grid = GridModuleParams(
         spacing=spacing, alpha_prime=spacing * 4.0 / 3.0, pairing="nearest",
-        prediction_weight=0.004, steady_radius=None,
+        prediction_weight=0.004, steady_radius=None, heading_weight=0.0,
     )
     pc = PlaceCellParams(
         alpha=5.0 * spacing, context_update=False, merge_radius=spacing,

@@ -180,6 +180,7 @@ class GridModule:
         predicted_position: np.ndarray,
         radius: int | None,
         place_cell: PlaceCell | None = None,
+        predicted_heading: float | None = None,
     ) -> ModuleMatch | None:
         """The best (head direction, grid cell) pair, its barycenter and the refined pose.
 
@@ -187,8 +188,9 @@ class GridModule:
         only grid cells within toric Chebyshev distance ``radius`` of the cell of
         ``predicted_position`` compete (``None``: the whole module). ``place_cell`` is the context
         matched against (default: the loaded place cell): matching a neighbour or a recognition
-        candidate leaves the module's own state as it is. Returns None when nothing matches
-        (every activity is zero).
+        candidate leaves the module's own state as it is. ``predicted_heading`` (rad): the centre
+        of ``GridModuleParams.heading_weight``'s prior (None: no heading prior). Returns None
+        when nothing matches (every activity is zero).
         """
         p = self.params
         pc = self.place_cell if place_cell is None else place_cell
@@ -209,7 +211,8 @@ class GridModule:
         window_offsets = self.cells_to_offsets(window)
         act = score(obs_types, obs_xy, headings, window_offsets)  # (H, W)
         prior = self._prior(window_offsets, predicted_position, n_obs)  # (W,)
-        h_best, w_best = np.unravel_index(int(np.argmax(act - prior)), act.shape)
+        h_prior = self._heading_prior(headings, predicted_heading, n_obs)  # (H, 1) or 0
+        h_best, w_best = np.unravel_index(int(np.argmax(act - prior - h_prior)), act.shape)
         if act[h_best, w_best] <= 0.0:
             return None
         best_cell = window[w_best]
@@ -224,7 +227,7 @@ class GridModule:
         )
         best_value = best_score - float(
             self._prior(barycenter[None], predicted_position, n_obs)[0]
-        )
+        ) - float(np.sum(self._heading_prior(np.array([heading]), predicted_heading, n_obs)))
         if p.refinement:
             for level in p.refine_levels:
                 d_heading, d_position = self._refine_grid(level)
@@ -232,6 +235,7 @@ class GridModule:
                 offs = best_position + d_position
                 a = score(obs_types, obs_xy, hs, offs)
                 value = a - self._prior(offs, predicted_position, n_obs)
+                value = value - self._heading_prior(hs, predicted_heading, n_obs)
                 hk, gk = np.unravel_index(int(np.argmax(value)), a.shape)
                 if value[hk, gk] > best_value:
                     best_score, best_value = float(a[hk, gk]), float(value[hk, gk])
@@ -266,6 +270,17 @@ class GridModule:
             return np.zeros(np.shape(offsets)[0])
         d = (np.asarray(offsets, float) - np.asarray(predicted, float).reshape(1, 2))
         return w * n_obs * np.sum(d * d, axis=1) / self.params.spacing**2
+
+    def _heading_prior(
+        self, headings: np.ndarray, predicted: float | None, n_obs: int
+    ) -> np.ndarray | float:
+        """Activity lost by head direction cells away from the predicted heading (see
+        ``GridModuleParams.heading_weight``): (H, 1), or 0.0 without a weight or a prediction."""
+        w = self.params.heading_weight
+        if w == 0.0 or predicted is None:
+            return 0.0
+        d = np.degrees(np.angle(np.exp(1j * (np.asarray(headings, float) - predicted))))
+        return (w * n_obs * d * d).reshape(-1, 1)
 
     def _stencil(self, radius: int) -> np.ndarray:
         """Cell offsets (K, 2) of the (2 radius + 1)^2 square around a cell, row-major (cached:

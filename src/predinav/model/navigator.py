@@ -1478,13 +1478,17 @@ class Navigator:
         """Eq. 2 in ``module`` over the tracking windows: the head direction cells within
         ``window_deg`` of ``heading`` (default ``tracking_window_deg``) and the grid cells around
         ``position`` (within ``radius``, default the module's ``tracking_radius``), in
-        ``place_cell`` (default: the one the module has loaded)."""
+        ``place_cell`` (default: the one the module has loaded). The heading prior
+        (``GridModuleParams.heading_weight``) is centred on ``heading``, except on a step with
+        self-motion: the fusion weighs the prediction against the view, which must then be the
+        view's own evidence, not already drawn towards the prediction."""
         hd = self.head_direction
         window = hd.params.tracking_window_deg if window_deg is None else window_deg
         idx, angles = hd.window(heading, window)
         return module.localise(
             ctx.types, ctx.xy, angles, idx, position,
             module.params.tracking_radius if radius is None else radius, place_cell=place_cell,
+            predicted_heading=None if self._fused else heading,
         )  # fmt: skip
 
     def _update_context(self, ctx: Context, quality: float) -> None:

@@ -251,9 +251,9 @@ class PlaceCellParams:
 class GridModuleParams:
     """One grid cell module (Sec. 4.4-4.5, Eq. 2 and 5; 11 x 11 and 0.3 BU from Sec. 5.1-5.2)."""
 
-    __absent_defaults__: ClassVar[dict[str, Any]] = {"steady_radius": None}
-    """Saved before the steady window existed: the model that saved them searched
-    ``tracking_radius`` on every step."""
+    __absent_defaults__: ClassVar[dict[str, Any]] = {"steady_radius": None, "heading_weight": 0.0}
+    """Saved before the steady window and the heading prior existed: the model that saved them
+    searched ``tracking_radius`` on every step, by the pure argmax."""
 
     size: int = 11
     """Cells per side of the toroidal module (Sec. 5.1: 11 x 11); odd, so that a centre exists."""
@@ -317,6 +317,28 @@ class GridModuleParams:
     position undetermined (along a corridor with no features) the prediction then decides,
     instead of whichever cell of an even tie comes first."""
 
+    heading_weight: float = 0.001
+    """Weight of the predicted heading in the tracking search (0: none, the paper's pure
+    argmax): a head direction cell d degrees from the prediction loses
+    ``heading_weight * n_observed * d^2`` of activity, as ``prediction_weight`` does for
+    position. Where the view barely constrains the turn (a few cues close by, each within
+    alpha' of a partner over many headings: an animal turning with its nose to a wall) the
+    prediction then decides the heading, not the edge of a flat ridge of the window; a view
+    that sees its turn pays the prior many times over (a 10 degree turn costs 0.1 per cue, a
+    cue 3 BU away moves 0.5 BU). Recognition and the wide search keep the pure argmax, and so
+    does a step with self-motion (the fusion weighs the prediction against the view already).
+
+    Measured against 0 (vision only, default noise unless said): under the rat's path
+    (``track arena --motion sargolini``, seeds 0-9) mean error 0.65 BU over the seeds against
+    0.87 (the worst max 6.4 BU against 10.9; 24 wrong recognitions against 20), under
+    RatInABox's foraging 0.64 against 0.67 (worst max 4.1 against 7.9; 27 wrong against 17);
+    in generated worlds (20 of each kind) median mean errors 0.81 / 0.77 / 0.29 BU in rooms /
+    mazes / arenas (1.15 / 0.88 / 0.25), worst max 10.1 BU (12.2), 15 wrong closures (27), 10
+    runs lost (15); ``loop`` 0.202 / 0.840 BU (0.209 / 0.544), at 1 degree / 2 % noise 0.449 /
+    1.709 BU but 6 loops of 10 closed (0.541 / 1.838, 9). 0.0005 and 0.002 did worse (the rooms'
+    median 1.55 BU; the rat's seed 7 lost its heading, 2.89 BU). The laser's ``building_params``
+    keep 0: the robot turns up to 172 degrees between two scans."""
+
     def __post_init__(self) -> None:
         if not isinstance(self.size, int) or self.size < 5 or self.size % 2 == 0:
             raise ParameterError(
@@ -350,6 +372,7 @@ class GridModuleParams:
                 f"GridModuleParams.pairing must be 'sum' or 'nearest', got {self.pairing!r}"
             )
         _non_negative("GridModuleParams", "prediction_weight", self.prediction_weight)
+        _non_negative("GridModuleParams", "heading_weight", self.heading_weight)
         if self.field_resolution is not None:
             _positive("GridModuleParams", "field_resolution", self.field_resolution)
 
@@ -1100,12 +1123,13 @@ class NavigatorParams:
     @classmethod
     def paper(cls) -> NavigatorParams:
         """The model as published (Gay et al. 2021): place cells made at border cells only (no
-        renewal after a turn), one tracking window on every step, no relaxed map, no all-round
-        contexts, no relocalisation, and recognition confirmed at the border event by the grid
-        match alone (no distinctness test, no waiting closure), whatever the defaults are."""
+        renewal after a turn), one tracking window on every step searched by the pure argmax
+        (no heading prior), no relaxed map, no all-round contexts, no relocalisation, and
+        recognition confirmed at the border event by the grid match alone (no distinctness
+        test, no waiting closure), whatever the defaults are."""
         return cls(
             renew_turn_deg=None,
-            grid_modules=(GridModuleParams(steady_radius=None),),
+            grid_modules=(GridModuleParams(steady_radius=None, heading_weight=0.0),),
             place_cell=PlaceCellParams(all_round=False),
             graph=GraphParams(distinct_shifts=(), closure_steps=0, min_support=0, refine_steps=0),
             relocalisation=RelocalisationParams(enabled=False),
