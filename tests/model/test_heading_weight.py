@@ -9,8 +9,10 @@ from model_synth import observe, scattered_cues
 
 from predinav.model.grid_module import GridModule
 from predinav.model.head_direction import HeadDirectionCells
-from predinav.model.params import GridModuleParams, ParameterError
+from predinav.model.navigator import Navigator
+from predinav.model.params import GridModuleParams, NavigatorParams, ParameterError
 from predinav.model.place_cell import PlaceCell
+from predinav.self_motion import SelfMotion
 
 HD = HeadDirectionCells()
 
@@ -75,17 +77,13 @@ def test_a_negative_weight_is_refused():
 
 def _turning_walk(nav, fused: bool):
     """A walk that turns 2 degrees a step through noisy views, with or without an odometer."""
-    from model_synth import observe as seen_from
-
-    from predinav.self_motion import SelfMotion
-
     types, xy = scattered_cues(np.random.default_rng(5), n=400, size=14.0, n_types=3)
     rng = np.random.default_rng(2)
     out = []
     for k in range(60):
         pose = (-2.0 + 0.04 * k, 0.02 * k, math.radians(2.0 * k))
         motion = SelfMotion(0.04, 0.0, math.radians(2.0), 5e-4, 5e-4, 1e-4) if fused and k else None
-        est = nav.step(seen_from(types, xy, pose, rng, 0.5, 0.01), motion=motion)
+        est = nav.step(observe(types, xy, pose, rng, 0.5, 0.01), motion=motion)
         out.append((est.position.copy(), est.heading, est.place_cell))
     return out
 
@@ -94,9 +92,6 @@ def test_a_step_with_self_motion_keeps_the_pure_argmax():
     # the fusion weighs the prediction against the view: the view's match must not already
     # lean on the prediction. Fused, the prior changes nothing, bit for bit; vision only, it
     # does change the run (so the comparison can fail)
-    from predinav.model.navigator import Navigator
-    from predinav.model.params import NavigatorParams
-
     def run(weight: float, fused: bool):
         params = NavigatorParams(grid_modules=(GridModuleParams(heading_weight=weight),))
         return _turning_walk(Navigator(params), fused)

@@ -335,9 +335,10 @@ class GridModuleParams:
     in generated worlds (20 of each kind) median mean errors 0.81 / 0.77 / 0.29 BU in rooms /
     mazes / arenas (1.15 / 0.88 / 0.25), worst max 10.1 BU (12.2), 15 wrong closures (27), 10
     runs lost (15); ``loop`` 0.202 / 0.840 BU (0.209 / 0.544), at 1 degree / 2 % noise 0.449 /
-    1.709 BU but 6 loops of 10 closed (0.541 / 1.838, 9). 0.0005 and 0.002 did worse (the rooms'
-    median 1.55 BU; the rat's seed 7 lost its heading, 2.89 BU). The laser's ``building_params``
-    keep 0: the robot turns up to 172 degrees between two scans."""
+    1.709 BU but 6 loops of 10 closed (0.541 / 1.838, 9). 0.0005 did worse in the rooms (median
+    1.55 BU), 0.002 under the rat (seed 7 lost its heading: 2.89 BU, 55 wrong recognitions). The
+    laser's ``building_params`` keep 0: the robot turns up to 172 degrees between two scans
+    (with 0.001 its scans alone gave an ATE of 12.2 m against 10.1)."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.size, int) or self.size < 5 or self.size % 2 == 0:
